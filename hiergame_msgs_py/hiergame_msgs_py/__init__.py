@@ -1,0 +1,1 @@
+"""Conversions between hiergame core dataclasses and ROS messages."""

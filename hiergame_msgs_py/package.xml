@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hiergame_msgs_py</name>
+  <version>0.1.0</version>
+  <description>Conversions between hiergame core dataclasses and hiergame_msgs ROS messages; message texts for MCAP.</description>
+  <maintainer email="maintainers@hiergame.invalid">hiergame maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>hiergame_planner</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
