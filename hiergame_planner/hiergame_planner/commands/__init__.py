@@ -1,0 +1,1 @@
+"""Sub-commands of the ``hiergame`` CLI (see ``hiergame_planner.cli.COMMANDS``)."""
