@@ -1,0 +1,230 @@
+"""Game structure: the general hierarchical game and its 2-level intersection instance.
+
+The paper (section "Formalization") defines a hierarchical game by N agents, K action levels,
+action sets A_{i,k}, mapping functions f_{i,1}: X_i -> P(A_{i,1}) and
+f_{i,k}: A_{i,1} x ... x A_{i,k-1} -> P(A_{i,k}), strategies s_i = (a_{i,1}, ..., a_{i,K}) and
+utilities U = {u_i(s_i, s_-i)}.  ``HierarchicalGame`` is that definition and
+``backward_induction`` is the paper's Algorithm "Backward induction for a hierarchical game":
+solve the action-level game G_k at every level root (nodes whose parent lies on the level
+above), bottom up, each level's utilities being the game values V*_{k+1} of the level below,
+tracking every solution when an action-level game has several.
+
+``IntersectionGame`` is the K = 2 instance of section "Game Structure" (manoeuvres over
+trajectory samples) solved the same way but on arrays: G_2 under *every* manoeuvre profile at
+once, exploiting that u_v_inh is a minimum of pairwise terms.  ``reference`` checks it against
+``backward_induction`` on enumerated profiles.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Callable, Hashable, Sequence
+
+import numpy as np
+
+from .spec import GameSpec
+from .utilities import GameUtilities, aggregate
+
+#: A solution concept of an action-level game: payoffs (N, n_1, ..., n_N) -> solution profiles.
+Concept = Callable[[np.ndarray], Sequence[tuple[int, ...]]]
+
+
+@dataclass(frozen=True)
+class NormalFormGame:
+    """An N-player normal-form game: ``payoffs[i][a_1, ..., a_N]`` = u_i(a) (cf. nashpy.Game)."""
+
+    payoffs: np.ndarray
+
+    def __post_init__(self) -> None:
+        payoffs = np.asarray(self.payoffs, dtype=float)
+        if payoffs.ndim < 2 or payoffs.shape[0] != payoffs.ndim - 1:
+            raise ValueError(f"payoffs must have shape (N, n_1, ..., n_N), got {payoffs.shape}")
+        if 0 in payoffs.shape or not np.all(np.isfinite(payoffs)):
+            raise ValueError("payoffs must be finite with non-empty action sets")
+        object.__setattr__(self, "payoffs", payoffs)
+
+    @property
+    def n_agents(self) -> int:
+        return self.payoffs.shape[0]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.payoffs.shape[1:]
+
+    def __getitem__(self, profile: tuple[int, ...]) -> np.ndarray:
+        """The utility vector (u_1, ..., u_N) of a pure profile."""
+        return self.payoffs[(slice(None),) + tuple(profile)]
+
+
+@dataclass(frozen=True)
+class HierarchicalGame:
+    """The paper's hierarchical game for N agents and K levels.
+
+    ``actions(i, partial)`` is f_{i,k}: agent i's available actions at level
+    k = len(partial) + 1 after its own partial strategy ``partial`` (for k = 1, ``partial`` is
+    empty and the result is f_{i,1}(X_i)).  ``utility(profile)`` maps a profile of complete
+    strategies (one K-tuple per agent) to the N utilities u_i.
+    """
+
+    n_agents: int
+    n_levels: int
+    actions: Callable[[int, tuple], Sequence[Hashable]]
+    utility: Callable[[tuple[tuple, ...]], Sequence[float]]
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One solution of a hierarchical game: a strategy profile and its value V*_1."""
+
+    strategies: tuple[tuple, ...]
+    values: tuple[float, ...]
+
+
+def backward_induction(game: HierarchicalGame, concepts: Sequence[Concept],
+                       ties: str = "all", max_branches: int = 4096) -> list[Solution]:
+    """Algorithm "Backward induction for a hierarchical game", tracking multiple solutions.
+
+    ``concepts[k-1]`` solves the action-level game G_k.  With ``ties="all"`` every solution of
+    every G_k is propagated (the algorithm "repeated for each solution"): a level game is
+    instantiated once per combination of its children's solutions, at most ``max_branches``
+    times.  ``ties="first"`` keeps only the first solution of each G_k.
+    """
+    if len(concepts) != game.n_levels:
+        raise ValueError(f"need one solution concept per level ({game.n_levels}), "
+                         f"got {len(concepts)}")
+    if ties not in ("all", "first"):
+        raise ValueError(f"ties must be 'all' or 'first', got {ties!r}")
+    root = tuple(() for _ in range(game.n_agents))
+    return [Solution(s, tuple(float(v) for v in vals))
+            for s, vals in _solve_level(game, concepts, 1, root, ties, max_branches)]
+
+
+def _solve_level(game, concepts, level, partial, ties, max_branches):
+    """Alternatives (continuation strategies, values) of the level root reached by ``partial``."""
+    sets = [list(game.actions(i, partial[i])) for i in range(game.n_agents)]
+    if any(not s for s in sets):
+        empty = [i for i, s in enumerate(sets) if not s]
+        raise ValueError(f"level {level}: agents {empty} have no available action")
+    shape = tuple(len(s) for s in sets)
+    profiles = list(itertools.product(*(range(n) for n in shape)))
+    children = {}
+    for prof in profiles:
+        step = tuple(p + (sets[i][a],) for i, (p, a) in enumerate(zip(partial, prof)))
+        if level == game.n_levels:
+            children[prof] = [(tuple(() for _ in prof), np.asarray(game.utility(step), float))]
+        else:
+            children[prof] = _solve_level(game, concepts, level + 1, step, ties, max_branches)
+    n_games = int(np.prod([len(children[p]) for p in profiles], dtype=float))
+    if n_games > max_branches:
+        raise ValueError(f"level {level}: {n_games} combinations of lower-level solutions "
+                         f"exceed max_branches={max_branches}")
+    out = []
+    for choice in itertools.product(*(range(len(children[p])) for p in profiles)):
+        payoffs = np.empty((game.n_agents,) + shape)
+        for prof, c in zip(profiles, choice):
+            payoffs[(slice(None),) + prof] = children[prof][c][1]
+        solutions = list(concepts[level - 1](payoffs))
+        for sol in solutions[:1] if ties == "first" else solutions:
+            cont, value = children[sol][choice[profiles.index(sol)]]
+            strategies = tuple((sets[i][a],) + cont[i] for i, a in enumerate(sol))
+            out.append((strategies, value))
+        if ties == "first":
+            break
+    return out
+
+
+@dataclass(frozen=True)
+class Level1Game:
+    """G_1 of an intersection game after solving every G_2 with one response (MX or MM).
+
+    ``game.payoffs[i][m]`` = V*_2(i) = u_i at the G_2 solution under manoeuvre profile m
+    (section "Utilities": u_i(a_{i,1}, a_{-i,1}) = V*_{2,eta}(i)); ``sample[i][m]`` is the
+    trajectory sample agent i plays there.
+    """
+
+    game: NormalFormGame
+    sample: np.ndarray
+    response: str
+
+
+class IntersectionGame:
+    """The N-player 2-level hierarchical game of one ``GameSpec`` (section "Game Structure").
+
+    Level 1: manoeuvres; level 2: trajectory samples, f_{i,2}(a_{i,1}) = the samples of that
+    manoeuvre.  Utilities are computed once on construction.
+    """
+
+    def __init__(self, spec: GameSpec, utilities: GameUtilities):
+        if utilities.shape != spec.shape:
+            raise ValueError(f"utilities of shape {utilities.shape} do not match the game "
+                             f"{spec.shape}")
+        self.spec = spec
+        self.utilities = utilities
+        self._level1: dict[str, Level1Game] = {}
+
+    def level1(self, response: str) -> Level1Game:
+        """G_1 with every G_2 solved by maxmax ("MX") or maxmin ("MM"); cached."""
+        if response not in self._level1:
+            self._level1[response] = solve_level2(self.utilities, response)
+        return self._level1[response]
+
+
+def solve_level2(util: GameUtilities, response: str) -> Level1Game:
+    """Solve G_2 under every manoeuvre profile with a non-strategic response, vectorised.
+
+    Agent i's maxmax (eq. ``ns_br``) value of sample k under profile m is
+    W . [min_j max_{k_j} u_v_inh(k, k_j), u_p_inh(k), u_v_exc(k)] because u_v_inh is a minimum
+    of terms that each depend on one other agent; maxmin (eq. ``ns_mm``) takes min_{k_j}.
+    Ties between samples go to the lowest index (sample 0 is the S(1) prototype).  With a
+    single sample per manoeuvre (S(1)) both responses coincide.
+    """
+    if response not in ("MX", "MM"):
+        raise ValueError(f"G2 response must be 'MX' or 'MM', got {response!r}")
+    shape, n = util.shape, util.n_agents
+    choice = np.empty((n,) + shape, dtype=np.intp)
+    for i in range(n):
+        value = _inhibitory_over_profiles(util, i, response)
+        value = aggregate(value, _along(util.ped[i], i, n), _along(util.exc[i], i, n),
+                          util.weights)
+        value = np.where(_along(util.valid[i], i, n), value, -np.inf)
+        choice[i] = np.argmax(np.broadcast_to(value, shape + value.shape[-1:]), axis=-1)
+    payoffs = np.empty((n,) + shape)
+    grid = np.indices(shape)
+    for i in range(n):
+        inh = np.ones(shape)
+        for j in range(n):
+            if j != i:
+                inh = np.minimum(inh, util.inh[(i, j)][grid[i], choice[i], grid[j], choice[j]])
+        payoffs[i] = aggregate(inh, util.ped[i][grid[i], choice[i]],
+                               util.exc[i][grid[i], choice[i]], util.weights)
+    return Level1Game(NormalFormGame(payoffs), choice, response)
+
+
+def _inhibitory_over_profiles(util: GameUtilities, i: int, response: str) -> np.ndarray:
+    """min_j of max (MX) / min (MM) over j's samples of u_v_inh: shape (..profile.., K)."""
+    n = util.n_agents
+    out = np.ones((1,) * n + (util.n_samples,))
+    for j in range(n):
+        if j == i:
+            continue
+        block = util.inh[(i, j)]                       # (M_i, K, M_j, K_j)
+        fill = -np.inf if response == "MX" else np.inf
+        block = np.where(util.valid[j][None, None], block, fill)
+        agg = block.max(axis=3) if response == "MX" else block.min(axis=3)  # (M_i, K, M_j)
+        out = np.minimum(out, _place(agg.transpose(0, 2, 1), (i, j), n))
+    return out
+
+
+def _along(arr: np.ndarray, i: int, n: int) -> np.ndarray:
+    """Put an (M_i, K) array on profile axis i of an (M_1, ..., M_N, K) broadcast shape."""
+    return _place(arr, (i,), n)
+
+
+def _place(arr: np.ndarray, axes: tuple[int, ...], n: int) -> np.ndarray:
+    """Broadcast an array whose leading dims are profile axes ``axes`` (in that order)."""
+    rank = [sorted(axes).index(ax) for ax in axes]
+    arr = np.moveaxis(arr, list(range(len(axes))), rank)
+    target = [1] * n + [arr.shape[-1]]
+    for r, ax in enumerate(sorted(axes)):
+        target[ax] = arr.shape[r]
+    return arr.reshape(target)

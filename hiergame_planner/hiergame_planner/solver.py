@@ -1,0 +1,104 @@
+"""Solve one intersection game with the behaviour models: the function every front end calls.
+
+The batch CLI, the demo and the ROS solver node all go through ``solve_models``: it builds each
+sampling scheme's ``IntersectionGame`` once (utilities and distance tensors computed once per
+game), solves G_2 once per (sampling, G_2 response), finds pure Nash equilibria once per G_1,
+and then applies each model's G_1 concept.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from . import solution_concepts as sc
+from .config import Config
+from .game import IntersectionGame, Level1Game
+from .models import MODELS, BehaviourModel
+from .spec import GameSpec
+from .utilities import GameUtilities
+
+
+@dataclass(frozen=True)
+class ModelSolution:
+    """The solution of one game under one behaviour model, for every agent."""
+
+    model: BehaviourModel
+    agents: tuple[sc.AgentSolution, ...]
+    level1: Level1Game
+    note: str = ""
+
+    def manoeuvres(self, i: int) -> tuple[int, ...]:
+        """Agent i's solution manoeuvre set (indices into A_{i,1})."""
+        return self.agents[i].manoeuvres
+
+    def chosen(self, i: int) -> tuple[int, int] | None:
+        """(manoeuvre, trajectory sample) agent i plays under its first solution profile."""
+        sol = self.agents[i]
+        if not sol.exists:
+            return None
+        profile = sol.profiles[0]
+        return profile[i], int(self.level1.sample[(i,) + profile])
+
+    def error(self, i: int, observed: int | None) -> float:
+        """eps_{i,b} for agent i's observed manoeuvre (NaN if unobserved or no solution)."""
+        return float("nan") if observed is None else self.agents[i].error(observed)
+
+    def mixed(self, i: int, precision: float) -> np.ndarray:
+        """Agent i's quantal response over its manoeuvres with precision lambda."""
+        return self.agents[i].mixed(precision)
+
+
+def sampling_games(specs: Mapping[str, GameSpec], cfg: Config = Config()) -> dict[str, IntersectionGame]:
+    """One ``IntersectionGame`` per sampling scheme; S(1) is derived from sample 0 if absent."""
+    games = {}
+    for sampling, spec in specs.items():
+        games[sampling] = IntersectionGame(spec, GameUtilities.from_spec(spec, cfg.utility))
+    if "S(1)" not in games and games:
+        parent = next(iter(games.values()))
+        s1 = parent.spec.select([0])
+        games["S(1)"] = IntersectionGame(s1, parent.utilities.restrict([0]))
+    return games
+
+
+def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel] = MODELS,
+                 cfg: Config = Config()) -> dict[str, ModelSolution]:
+    """Solve the game (given per sampling scheme) with every requested model, by name."""
+    games = sampling_games(specs, cfg)
+    return solve_prepared(games, models, cfg)
+
+
+def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[BehaviourModel] = MODELS,
+                   cfg: Config = Config()) -> dict[str, ModelSolution]:
+    """``solve_models`` on games whose utilities are already computed."""
+    equilibria: dict[tuple[str, str], list] = {}
+    out = {}
+    for model in models:
+        if model.sampling not in games:
+            raise ValueError(f"model {model.name} needs a {model.sampling} game; "
+                             f"have {sorted(games)}")
+        game = games[model.sampling]
+        level1 = game.level1(model.g2_for_solving)
+        key = (model.sampling, model.g2_for_solving)
+        if model.metamodel == "PNE-QE" and key not in equilibria:
+            equilibria[key] = sc.pure_nash(level1.game.payoffs, cfg.solver.tie_tolerance)
+        agents = tuple(_agent_solution(model, level1, game.spec.rule_profile(), i,
+                                       equilibria.get(key, ()), cfg)
+                       for i in range(game.spec.n_agents))
+        note = ("no pure Nash equilibrium" if model.metamodel == "PNE-QE"
+                and not equilibria[key] else "")
+        out[model.name] = ModelSolution(model, agents, level1, note)
+    return out
+
+
+def _agent_solution(model: BehaviourModel, level1: Level1Game, rules: Sequence[int], i: int,
+                    equilibria: Sequence[tuple[int, ...]], cfg: Config) -> sc.AgentSolution:
+    payoffs, tol = level1.game.payoffs, cfg.solver.tie_tolerance
+    if model.metamodel == "Ql0":
+        return sc.ql0(payoffs, i, model.g1, tol)
+    if model.metamodel == "Ql1":
+        return sc.ql1(payoffs, i, model.g1, cfg.solver.ql1_alpha, tol)
+    if model.metamodel == "QlkR":
+        return sc.qlkr(payoffs, i, rules, tol)
+    return sc.pne_qe(payoffs, i, equilibria)

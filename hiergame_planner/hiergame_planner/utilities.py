@@ -1,0 +1,208 @@
+"""Utilities of the paper's section "Game Structure: Utilities" (DESIGN.md 7).
+
+u_i(a_{i,2}, a_{-i,2}) = W . [u_v_inh(a_{i,2}, a_{-i,2}), u_p_inh(a_{i,2}), u_v_exc(a_{i,2})]
+
+* excitatory      u_v_exc(a) = min(||a|| / d_g, 1), ||a|| the path length over the horizon;
+* vehicle inhib.  u_v_inh(a_i, a_j) = erf((d(a_i, a_j) - d*) / (2 sigma)), the closed form of
+                  the paper's integral  int erf[(d - theta) / (sigma sqrt 2)] N(theta; d*, sigma)
+                  d theta; with several others the minimum over j, with none 1;
+* pedestrian      u_p_inh(a) = -1 if a enters a relevant pedestrian's crosswalk while the
+                  pedestrian has the right of way, else 1.
+
+d(a_i, a_j) is the minimum over the horizon of the gap between the two footprints.  Footprints
+are covered by discs (``footprint_discs``): a car of 4.5 x 1.8 m by 3 discs of radius 1.17 m,
+which over-estimates the side extent by ~0.27 m and never under-estimates any extent, so the
+gap is conservative.  All pairwise gaps of a game are computed once, vectorised over every
+trajectory pair and time step (``GameUtilities.from_spec``); solvers only index into them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.special import erf
+
+from .config import UtilityConfig
+from .spec import GameSpec, X, Y, YAW
+
+#: erf(x) == 1.0 exactly in float64 for x >= this; gaps beyond it need no exact distance.
+_ERF_SATURATION = 6.0
+
+
+def aggregate(inh, ped, exc, weights: Sequence[float]):
+    """The weighted sum W . [u_v_inh, u_p_inh, u_v_exc] of the utility equation.
+
+    Every solver evaluates utilities through this one function, in this one order, so the
+    vectorised and the brute-force paths produce bit-identical numbers.
+    """
+    return weights[0] * inh + weights[1] * ped + weights[2] * exc
+
+
+def footprint_discs(length: float, width: float, min_discs: int = 1) -> tuple[np.ndarray, float]:
+    """Offsets along the heading [m] and common radius [m] of discs covering a rectangle.
+
+    n = max(min_discs, ceil(length / width)) discs centred on the long axis; radius
+    sqrt((length / 2n)^2 + (width / 2)^2) makes every disc cover its slice of the rectangle.
+    """
+    n = max(int(min_discs), int(math.ceil(length / width - 1e-9)))
+    half_slice = length / (2 * n)
+    offsets = -length / 2 + half_slice * (1 + 2 * np.arange(n))
+    return offsets, float(math.hypot(half_slice, width / 2))
+
+
+def disc_centres(traj: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Disc centres of trajectories ``(n, T, 5)`` -> ``(n, T, n_discs, 2)``."""
+    heading = np.stack([np.cos(traj[..., YAW]), np.sin(traj[..., YAW])], axis=-1)
+    return traj[..., None, [X, Y]] + offsets[:, None] * heading[..., None, :]
+
+
+def min_gaps(traj_i: np.ndarray, traj_j: np.ndarray,
+             disc_i: tuple[np.ndarray, float], disc_j: tuple[np.ndarray, float],
+             prune_beyond: float = math.inf) -> np.ndarray:
+    """Minimum footprint gap over the horizon for every trajectory pair: ``(n_i, n_j)``.
+
+    Negative gaps mean overlap.  Pairs whose bounding circles stay further apart than
+    ``prune_beyond`` get that lower bound instead of the exact disc gap (callers pass a bound
+    beyond which the utility saturates, so the result is unchanged).
+    """
+    ci, cj = disc_centres(traj_i, disc_i[0]), disc_centres(traj_j, disc_j[0])
+    reach = disc_i[1] + disc_j[1]
+    centre_i, centre_j = traj_i[..., [X, Y]], traj_j[..., [X, Y]]
+    diff = centre_i[:, None] - centre_j[None, :]
+    centre_dist = np.sqrt(np.min(np.sum(diff * diff, axis=-1), axis=-1))
+    bound_i = abs(disc_i[0]).max() + disc_i[1]
+    bound_j = abs(disc_j[0]).max() + disc_j[1]
+    lower = centre_dist - bound_i - bound_j
+    gaps = lower.copy()
+    near = np.nonzero(lower < prune_beyond)
+    if near[0].size:
+        d = ci[near[0]][:, :, :, None, :] - cj[near[1]][:, :, None, :, :]
+        gaps[near] = np.sqrt(np.min(np.sum(d * d, axis=-1), axis=(1, 2, 3))) - reach
+    return gaps
+
+
+def vehicle_inhibitory(gap: np.ndarray, safe_gap: float, sigma: float) -> np.ndarray:
+    """u_v_inh = erf((d - d*) / (2 sigma)), the paper's Gaussian integral in closed form."""
+    return erf((gap - safe_gap) / (2.0 * sigma))
+
+
+def excitatory(traj: np.ndarray, goal_distance: float) -> np.ndarray:
+    """u_v_exc = min(||a|| / d_g, 1) with ||a|| the path length of each trajectory."""
+    steps = np.diff(traj[..., [X, Y]], axis=-2)
+    length = np.sum(np.sqrt(np.sum(steps * steps, axis=-1)), axis=-1)
+    return np.minimum(length / goal_distance, 1.0)
+
+
+def pedestrian_inhibitory(conflict: np.ndarray) -> np.ndarray:
+    """u_p_inh = -1 for trajectories that violate a pedestrian's right of way, else 1."""
+    return np.where(np.asarray(conflict, dtype=bool), -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class GameUtilities:
+    """The level-2 utility structure of one game, on padded arrays.
+
+    Agent i has ``shape[i]`` manoeuvres with up to ``K`` samples each; ``valid[i]`` (M_i, K)
+    marks real samples.  ``exc[i]``, ``ped[i]`` are (M_i, K); ``inh[(i, j)]`` is
+    (M_i, K, M_j, K) for every ordered pair i != j (u_v_inh(a_i, a_j), symmetric in the pair).
+    Padded entries hold NaN and are never selected.
+    """
+
+    shape: tuple[int, ...]
+    valid: tuple[np.ndarray, ...]
+    exc: tuple[np.ndarray, ...]
+    ped: tuple[np.ndarray, ...]
+    inh: dict
+    weights: tuple[float, float, float]
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.shape)
+
+    @property
+    def n_samples(self) -> int:
+        """K, the padded number of trajectory samples per manoeuvre."""
+        return self.valid[0].shape[1]
+
+    @classmethod
+    def from_spec(cls, spec: GameSpec, cfg: UtilityConfig = UtilityConfig()) -> "GameUtilities":
+        """Compute every utility term of ``spec`` once (all trajectory pairs, vectorised)."""
+        k_max = max(len(t) for a in spec.agents for t in a.trajectories)
+        flat, valid, exc, ped = [], [], [], []
+        for agent in spec.agents:
+            traj, mask = _pad(agent.trajectories, k_max)
+            flat.append(traj.reshape((-1,) + traj.shape[2:]))
+            valid.append(mask)
+            exc.append(np.where(mask, excitatory(traj, cfg.goal_distance), np.nan))
+            flags, _ = _pad(tuple(f.astype(float) for f in agent.ped_conflict), k_max)
+            ped.append(np.where(mask, pedestrian_inhibitory(flags > 0), np.nan))
+        inh = {}
+        for i in range(spec.n_agents):
+            for j in range(i + 1, spec.n_agents):
+                inh[(i, j)] = _pair_inhibitory(spec, cfg, i, j, flat, valid, k_max)
+                inh[(j, i)] = inh[(i, j)].transpose(2, 3, 0, 1)
+        return cls(spec.shape, tuple(valid), tuple(exc), tuple(ped), inh, cfg.weights)
+
+    @classmethod
+    def from_arrays(cls, exc: Sequence[np.ndarray], ped: Sequence[np.ndarray], inh: dict,
+                    weights: Sequence[float] = UtilityConfig().weights,
+                    valid: Sequence[np.ndarray] | None = None) -> "GameUtilities":
+        """Build directly from utility terms (hand-built golden games, property tests).
+
+        ``inh`` needs the pairs (i, j) with i < j; the transposed (j, i) entries are added.
+        """
+        exc = tuple(np.asarray(e, dtype=float) for e in exc)
+        ped = tuple(np.asarray(p, dtype=float) for p in ped)
+        valid = tuple(np.ones(e.shape, bool) if valid is None else np.asarray(v, bool)
+                      for e, v in zip(exc, valid or [None] * len(exc)))
+        full = {}
+        for (i, j), block in inh.items():
+            if i < j:
+                full[(i, j)] = np.asarray(block, dtype=float)
+                full[(j, i)] = full[(i, j)].transpose(2, 3, 0, 1)
+        shape = tuple(e.shape[0] for e in exc)
+        return cls(shape, valid, exc, ped, full, tuple(float(w) for w in weights))
+
+    def restrict(self, samples: Sequence[int]) -> "GameUtilities":
+        """The utilities of the sub-game with only the given sample columns (e.g. [0] = S(1))."""
+        k = np.asarray(samples)
+        return GameUtilities(
+            self.shape, tuple(v[:, k] for v in self.valid), tuple(e[:, k] for e in self.exc),
+            tuple(p[:, k] for p in self.ped),
+            {key: b[:, k][:, :, :, k] for key, b in self.inh.items()}, self.weights)
+
+    def utility(self, i: int, profile: Sequence[tuple[int, int]]) -> float:
+        """u_i of one joint trajectory profile ((manoeuvre, sample) per agent), unvectorised."""
+        mi, ki = profile[i]
+        inh = min((self.inh[(i, j)][mi, ki, mj, kj] for j, (mj, kj) in enumerate(profile)
+                   if j != i), default=1.0)
+        return float(aggregate(inh, self.ped[i][mi, ki], self.exc[i][mi, ki], self.weights))
+
+
+def _pad(arrays: tuple[np.ndarray, ...], k_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stack per-manoeuvre arrays (n_k, ...) into (M, k_max, ...) plus a validity mask."""
+    out = np.zeros((len(arrays), k_max) + arrays[0].shape[1:])
+    mask = np.zeros((len(arrays), k_max), dtype=bool)
+    for m, arr in enumerate(arrays):
+        out[m, :len(arr)] = arr
+        out[m, len(arr):] = arr[0]  # padding repeats sample 0 so geometry stays finite
+        mask[m, :len(arr)] = True
+    return out, mask
+
+
+def _pair_inhibitory(spec: GameSpec, cfg: UtilityConfig, i: int, j: int,
+                     flat: list[np.ndarray], valid: list[np.ndarray], k_max: int) -> np.ndarray:
+    """u_v_inh for every trajectory pair of agents i and j: (M_i, K, M_j, K)."""
+    ai, aj = spec.agents[i], spec.agents[j]
+    safe_gap = cfg.safe_gap(spec.collision_type(i, j))
+    gaps = min_gaps(flat[i], flat[j],
+                    footprint_discs(ai.length, ai.width, cfg.min_discs),
+                    footprint_discs(aj.length, aj.width, cfg.min_discs),
+                    prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
+    block = vehicle_inhibitory(gaps, safe_gap, cfg.sigma)
+    block = block.reshape(len(ai.manoeuvres), k_max, len(aj.manoeuvres), k_max)
+    pad = ~(valid[i][:, :, None, None] & valid[j][None, None, :, :])
+    block[pad] = np.nan
+    return block
