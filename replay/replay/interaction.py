@@ -1,0 +1,354 @@
+"""Strict reader of the INTERACTION dataset format (DESIGN.md 12), with a lenient mode.
+
+Directory layout
+----------------
+One directory holds the files of one or more *recordings* ``REC`` (INTERACTION uses ``000``,
+``001``, ...):
+
+* ``vehicle_tracks_REC.csv`` (required) with the columns
+  ``track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy,psi_rad,length,width``;
+* ``pedestrian_tracks_REC.csv`` (optional: many INTERACTION recordings have no pedestrians)
+  with the columns ``track_id,frame_id,timestamp_ms,agent_type,x,y,vx,vy``;
+* ``signals_REC.csv`` (optional; the format of :mod:`replay.signals`).
+
+A pedestrian or signals file without its vehicle file is a layout error.  If the directory holds
+several recordings, one must be chosen: ``interaction:DIR#000`` (:func:`read_interaction`'s
+``recording``); otherwise the error lists them.
+
+The map (path only; parsing is the scene code's job): exactly one ``*.osm`` in the directory;
+if there is none, ``maps/<DIR name>.osm`` in the directory's parent or grandparent (the
+official INTERACTION release has ``recorded_trackfiles/<LOCATION>/`` next to
+``maps/<LOCATION>.osm``).  Several ``.osm`` files in the directory, or none found, is an error.
+Positions are in the frame of ``UtmProjector(Origin(0, 0))`` (``Recording.map_origin``).
+
+Row rules (every violation is an :class:`~replay.errors.InteractionFormatError` naming file,
+line and column; the reason code in brackets)
+----------------------------------------------------------------------------------------------
+* header: exactly the columns above, any order (``missing-column``, ``extra-column``,
+  ``duplicate-column``); always fatal, also in lenient mode;
+* every row has as many fields as the header (``field-count``);
+* ``track_id``: vehicles a positive decimal integer, pedestrians ``P`` + integer (``bad-id``);
+* ``frame_id``, ``timestamp_ms``: integer literals (``non-integer``), ``frame_id >= 0``
+  (``negative-frame``), and ``timestamp_ms == 100 * frame_id`` (10 Hz, ``timestamp-mismatch``);
+* numbers: finite decimals (``non-numeric``, ``non-finite``); ``length, width > 0``
+  (``non-positive``);
+* ``agent_type``: vehicles ``car``, ``truck``, ``bus``, ``motorcycle``; pedestrian file
+  ``pedestrian/bicycle``, ``pedestrian`` or ``bicycle`` (``unknown-agent-type``);
+* per track: frame ids strictly increasing in file order (``duplicate-frame`` if the pair
+  (track, frame) was seen before, ``frame-out-of-order`` if smaller than the last one) and
+  consecutive (``frame-gap``; strict mode only, since in lenient mode skipped rows make gaps);
+  ``agent_type``, ``length``, ``width`` constant (``track-attribute-changed``).
+
+Strict mode raises at the first violation.  Lenient mode skips the offending row, counts it in
+``Recording.skipped[reason]`` and lists it in ``Recording.skipped_rows``; a track keeps its
+valid rows, and its kinematics are computed per gap-free run.  Nothing is dropped silently.
+
+Agent state (see :mod:`replay.kinematics` for the filters): ``v = hypot(vx, vy)``, ``a`` smoothed
+dv/dt; vehicles ``yaw = psi_rad`` wrapped to ``[-pi, pi)`` and their recorded ``length/width``.
+INTERACTION's ``pedestrian/bicycle`` is split by speed: a track whose median speed exceeds
+``ReaderConfig.bicycle_min_median_speed`` (3 m/s; brisk walking is ~1.5–2 m/s, urban cycling
+4–6 m/s) is a ``bicycle``, otherwise a ``pedestrian``; explicit ``pedestrian``/``bicycle`` types
+are kept.  Pedestrians and bicycles have no recorded footprint: they get the documented defaults
+of :class:`ReaderConfig` and a heading from their velocity.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .csvformat import CsvTable, parse_float, parse_int, parse_token
+from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
+from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
+from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
+from .signals import SignalTimeline, read_signals, signals_filename
+
+__all__ = [
+    "VEHICLE_COLUMNS",
+    "PEDESTRIAN_COLUMNS",
+    "FRAME_PERIOD_MS",
+    "ReaderConfig",
+    "RecordingFiles",
+    "locate_recording",
+    "read_interaction",
+]
+
+VEHICLE_COLUMNS = ("track_id", "frame_id", "timestamp_ms", "agent_type", "x", "y", "vx", "vy",
+                   "psi_rad", "length", "width")
+PEDESTRIAN_COLUMNS = ("track_id", "frame_id", "timestamp_ms", "agent_type", "x", "y", "vx", "vy")
+#: Frame period in the files' millisecond clock: 10 Hz.
+FRAME_PERIOD_MS = 1000 // FRAME_RATE
+#: Agent types allowed in pedestrian files; ``pedestrian/bicycle`` is classified by speed.
+PEDESTRIAN_FILE_TYPES = ("pedestrian/bicycle", "pedestrian", "bicycle")
+
+_REC = r"[A-Za-z0-9_\-]+"
+_FILE_RE = re.compile(rf"^(vehicle_tracks|pedestrian_tracks|signals)_({_REC})\.csv$")
+_VEHICLE_ID_RE = re.compile(r"^[0-9]+$")
+_PEDESTRIAN_ID_RE = re.compile(r"^P[0-9]+$")
+
+
+@dataclass(frozen=True)
+class ReaderConfig:
+    """Parameters of the INTERACTION reader (documented defaults, one place).
+
+    pedestrian_length, pedestrian_width: footprint (m) given to pedestrians, which the data
+        does not measure: 0.5 x 0.5 m, a walking person with some clearance.
+    bicycle_length, bicycle_width: footprint (m) of bicycles: 1.8 x 0.6 m, a typical bicycle.
+    bicycle_min_median_speed: m/s; a ``pedestrian/bicycle`` track with a higher median speed
+        is a bicycle (module docstring).
+    kinematics: the acceleration / heading filter (:class:`replay.kinematics.KinematicsFilter`).
+    """
+
+    pedestrian_length: float = 0.5
+    pedestrian_width: float = 0.5
+    bicycle_length: float = 1.8
+    bicycle_width: float = 0.6
+    bicycle_min_median_speed: float = 3.0
+    kinematics: KinematicsFilter = field(default_factory=KinematicsFilter)
+
+
+@dataclass(frozen=True)
+class RecordingFiles:
+    """The files of one recording, as located by :func:`locate_recording`."""
+
+    directory: Path
+    recording: str
+    vehicle_csv: Path
+    pedestrian_csv: Path | None
+    signals_csv: Path | None
+    map_path: Path
+
+
+def _layout_error(detail: str, directory: Path, reason: str) -> DatasetLayoutError:
+    return DatasetLayoutError(detail, file=directory, reason=reason)
+
+
+def _find_map(directory: Path) -> Path:
+    """The recording's ``.osm`` map by the rule of the module docstring."""
+    local = sorted(p for p in directory.iterdir() if p.suffix == ".osm" and p.is_file())
+    if len(local) == 1:
+        return local[0]
+    if len(local) > 1:
+        raise _layout_error("several maps: " + ", ".join(p.name for p in local)
+                            + "; keep exactly one .osm in the directory", directory,
+                            "ambiguous-map")
+    candidates = [directory.parent / "maps" / f"{directory.name}.osm",
+                  directory.parent.parent / "maps" / f"{directory.name}.osm"]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise _layout_error("no Lanelet2 map: expected one .osm file in the directory, or one of "
+                        + ", ".join(str(c) for c in candidates), directory, "missing-map")
+
+
+def locate_recording(directory: str | Path, recording: str | None = None) -> RecordingFiles:
+    """Find the files of ``recording`` (or of the only recording) in ``directory``."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise _layout_error("not a directory", directory, "missing-directory")
+    files: dict[str, dict[str, Path]] = {"vehicle_tracks": {}, "pedestrian_tracks": {},
+                                         "signals": {}}
+    for path in directory.iterdir():
+        match = _FILE_RE.match(path.name)
+        if match and path.is_file():
+            files[match.group(1)][match.group(2)] = path
+    vehicles = files["vehicle_tracks"]
+    for kind in ("pedestrian_tracks", "signals"):
+        for rec, path in sorted(files[kind].items()):
+            if rec not in vehicles:
+                raise _layout_error(f"{path.name} has no matching vehicle_tracks_{rec}.csv",
+                                    directory, "unpaired-file")
+    if not vehicles:
+        raise _layout_error("no vehicle_tracks_*.csv file", directory, "no-recording")
+    if recording is None:
+        if len(vehicles) > 1:
+            raise _layout_error("several recordings (" + ", ".join(sorted(vehicles))
+                                + f"); choose one, e.g. interaction:{directory}#"
+                                + sorted(vehicles)[0], directory, "ambiguous-recording")
+        recording = next(iter(vehicles))
+    elif recording not in vehicles:
+        raise _layout_error(f"no recording {recording!r}; available: "
+                            + ", ".join(sorted(vehicles)), directory, "no-recording")
+    return RecordingFiles(directory, recording, vehicles[recording],
+                          files["pedestrian_tracks"].get(recording),
+                          files["signals"].get(recording), _find_map(directory))
+
+
+class _RawTrack:
+    """Rows of one track while reading: columns as lists, constant attributes from row one."""
+
+    __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "seen",
+                 "x", "y", "vx", "vy", "psi")
+
+    def __init__(self, agent_id: str, source_type: str, length: float, width: float,
+                 line: int) -> None:
+        self.agent_id, self.source_type = agent_id, source_type
+        self.length, self.width, self.line = length, width, line
+        self.frames: list[int] = []
+        self.seen: set[int] = set()
+        self.x: list[float] = []
+        self.y: list[float] = []
+        self.vx: list[float] = []
+        self.vy: list[float] = []
+        self.psi: list[float] = []
+
+
+@dataclass(frozen=True)
+class _Kind:
+    """What differs between the vehicle and the pedestrian file."""
+
+    columns: tuple[str, ...]
+    id_re: re.Pattern[str]
+    id_what: str
+    types: tuple[str, ...]
+    has_pose: bool
+
+
+_VEHICLE = _Kind(VEHICLE_COLUMNS, _VEHICLE_ID_RE, "a vehicle id (decimal integer)",
+                 VEHICLE_TYPES, True)
+_PEDESTRIAN = _Kind(PEDESTRIAN_COLUMNS, _PEDESTRIAN_ID_RE, "a pedestrian id ('P' + integer)",
+                    PEDESTRIAN_FILE_TYPES, False)
+
+
+def _parse_row(table: CsvTable, line: int, row: dict[str, str], kind: _Kind) -> dict:
+    """Parse and check one row in isolation (everything except the per-track rules)."""
+    out: dict = {"track_id": parse_token(table, line, row, "track_id", kind.id_re, kind.id_what)}
+    frame = out["frame_id"] = parse_int(table, line, row, "frame_id")
+    if frame < 0:
+        raise table.field_error(line, "frame_id", f"negative frame id {frame}", "negative-frame")
+    stamp = parse_int(table, line, row, "timestamp_ms")
+    if stamp != FRAME_PERIOD_MS * frame:
+        raise table.field_error(line, "timestamp_ms", f"timestamp {stamp} ms does not match "
+                                f"frame {frame} at 10 Hz (expected {FRAME_PERIOD_MS * frame})",
+                                "timestamp-mismatch")
+    if row["agent_type"] not in kind.types:
+        raise table.field_error(line, "agent_type", f"unknown agent type {row['agent_type']!r}; "
+                                "expected one of " + ", ".join(kind.types), "unknown-agent-type")
+    out["agent_type"] = row["agent_type"]
+    numeric = [c for c in kind.columns if c not in ("track_id", "frame_id", "timestamp_ms",
+                                                      "agent_type")]
+    for column in numeric:
+        out[column] = parse_float(table, line, row, column)
+    for column in ("length", "width"):
+        if kind.has_pose and out[column] <= 0.0:
+            raise table.field_error(line, column, f"{column} must be > 0, found "
+                                    f"{row[column]!r}", "non-positive")
+    return out
+
+
+def _track_rule(table: CsvTable, line: int, track: _RawTrack, values: dict,
+                strict: bool) -> InteractionFormatError | None:
+    """The per-track rule ``values`` breaks (duplicate, order, gap, attributes), or ``None``."""
+    frame = values["frame_id"]
+    where = f"track {track.agent_id}"
+    if frame in track.seen:
+        return table.field_error(line, "frame_id", f"{where}: frame {frame} appears twice",
+                                 "duplicate-frame")
+    if track.frames and frame < track.frames[-1]:
+        return table.field_error(line, "frame_id", f"{where}: frame {frame} after frame "
+                                 f"{track.frames[-1]}", "frame-out-of-order")
+    if strict and track.frames and frame != track.frames[-1] + 1:
+        return table.field_error(line, "frame_id", f"{where}: frame {frame} follows frame "
+                                 f"{track.frames[-1]}; frames must be consecutive", "frame-gap")
+    for column, expected in (("agent_type", track.source_type), ("length", track.length),
+                             ("width", track.width)):
+        if column in values and values[column] != expected:
+            return table.field_error(line, column, f"{where}: {column} {values[column]!r} "
+                                     f"differs from {expected!r} (line {track.line})",
+                                     "track-attribute-changed")
+    return None
+
+
+def _read_rows(path: Path, kind: _Kind, log: SkipLog | None) -> dict[str, _RawTrack]:
+    """All valid rows of one track file, grouped by track (file order within each track)."""
+    tracks: dict[str, _RawTrack] = {}
+    with CsvTable(path, kind.columns, InteractionFormatError) as table:
+        for line, row in table.rows(log):
+            try:
+                values = _parse_row(table, line, row, kind)
+            except InteractionFormatError as error:
+                report(error, log)
+                continue
+            agent_id = values["track_id"]
+            track = tracks.get(agent_id)
+            if track is None:
+                track = tracks[agent_id] = _RawTrack(agent_id, values["agent_type"],
+                                                     values.get("length", 0.0),
+                                                     values.get("width", 0.0), line)
+            error = _track_rule(table, line, track, values, strict=log is None)
+            if error is not None:
+                report(error, log)
+                continue
+            track.frames.append(values["frame_id"])
+            track.seen.add(values["frame_id"])
+            for name in ("x", "y", "vx", "vy"):
+                getattr(track, name).append(values[name])
+            track.psi.append(values.get("psi_rad", 0.0))
+    return {agent_id: raw for agent_id, raw in tracks.items() if raw.frames}
+
+
+def _build_track(raw: _RawTrack, config: ReaderConfig) -> Track:
+    """Arrays and derived kinematics (v, a, yaw, footprint) of one raw track."""
+    frames = np.array(raw.frames, dtype=np.int64)
+    x, y = np.array(raw.x), np.array(raw.y)
+    vx, vy = np.array(raw.vx), np.array(raw.vy)
+    v = speed(vx, vy)
+    a = acceleration(v, frames, FRAME_PERIOD, config.kinematics)
+    if raw.source_type in VEHICLE_TYPES:
+        agent_type, length, width = raw.source_type, raw.length, raw.width
+        yaw = wrap_angle(np.array(raw.psi))
+    else:
+        agent_type = raw.source_type
+        if agent_type == "pedestrian/bicycle":
+            fast = float(np.median(v)) > config.bicycle_min_median_speed
+            agent_type = "bicycle" if fast else "pedestrian"
+        length, width = ((config.bicycle_length, config.bicycle_width) if agent_type == "bicycle"
+                         else (config.pedestrian_length, config.pedestrian_width))
+        yaw = heading_from_velocity(x, y, vx, vy, config.kinematics)
+    return Track(raw.agent_id, agent_type, float(length), float(width), frames,
+                 frames / FRAME_RATE, x, y, yaw, v, a, vx, vy, source_type=raw.source_type)
+
+
+def _check_signals_cover(signals: SignalTimeline | None, tracks: dict[str, Track],
+                         path: Path | None) -> None:
+    """Signals must be defined from the first frame on (else early frames lack a state)."""
+    if signals is None or signals.start is None or not tracks:
+        return
+    first = min(t.first_frame for t in tracks.values()) / FRAME_RATE
+    if signals.start > first + 1e-9:
+        raise DatasetLayoutError(f"signal states start at {signals.start:.3f} s, after the first "
+                                 f"frame at {first:.3f} s", file=path, reason="signals-late")
+
+
+def read_interaction(directory: str | Path, recording: str | None = None, *,
+                     lenient: bool = False, config: ReaderConfig | None = None,
+                     source: str | None = None) -> Recording:
+    """Read one recording of an INTERACTION-format directory (module docstring).
+
+    ``lenient=True`` skips bad rows (counted in ``Recording.skipped``) instead of raising.
+    """
+    config = ReaderConfig() if config is None else config
+    files = locate_recording(directory, recording)
+    log = SkipLog() if lenient else None
+    raw = _read_rows(files.vehicle_csv, _VEHICLE, log)
+    if files.pedestrian_csv is not None:
+        raw.update(_read_rows(files.pedestrian_csv, _PEDESTRIAN, log))
+    vehicles = sum(1 for r in raw.values() if r.source_type in VEHICLE_TYPES)
+    if vehicles == 0:
+        raise InteractionFormatError("no valid vehicle rows", file=files.vehicle_csv,
+                                     reason="no-data")
+    tracks = {agent_id: _build_track(r, config) for agent_id, r in raw.items()}
+    signals = read_signals(files.signals_csv, log=log) if files.signals_csv else None
+    _check_signals_cover(signals, tracks, files.signals_csv)
+    described = source or f"interaction:{files.directory}#{files.recording}"
+    return Recording(
+        source=described,
+        map_path=files.map_path,
+        tracks=tracks,
+        signals=signals,
+        skipped=log.counts() if log else {},
+        skipped_rows=tuple(log.rows) if log else (),
+        recording_id=files.recording,
+    )
