@@ -1,0 +1,103 @@
+"""Utilities of section "Game Structure: Utilities": closed forms, footprints, distances."""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+from scipy import integrate, stats
+from scipy.special import erf
+
+from hiergame_planner.config import UtilityConfig
+from hiergame_planner.examples import illustrative_game
+from hiergame_planner.spec import CollisionType
+from hiergame_planner.utilities import (GameUtilities, excitatory, footprint_discs, min_gaps,
+                                        pedestrian_inhibitory, vehicle_inhibitory)
+
+
+@pytest.mark.parametrize("d", [-3.0, -0.5, 0.0, 0.7, 1.0, 2.5, 4.0, 9.0])
+@pytest.mark.parametrize("d_star,sigma", [(1.0, 1.0), (2.0, 0.5), (3.0, 1.7)])
+def test_closed_form_equals_the_papers_gaussian_integral(d, d_star, sigma):
+    """int erf[(d - theta) / (sigma sqrt 2)] N(theta; d*, sigma) d theta = erf((d - d*)/(2 sigma))."""
+    integrand = lambda th: erf((d - th) / (sigma * math.sqrt(2))) * stats.norm.pdf(th, d_star, sigma)
+    numeric, _ = integrate.quad(integrand, -np.inf, np.inf, epsabs=1e-12, epsrel=1e-12)
+    assert vehicle_inhibitory(np.array(d), d_star, sigma) == pytest.approx(numeric, abs=1e-6)
+
+
+@given(st.floats(2.0, 8.0), st.floats(0.8, 2.6), st.floats(-1, 1), st.floats(-1, 1))
+def test_discs_cover_the_footprint(length, width, fx, fy):
+    offsets, radius = footprint_discs(length, width)
+    point = np.array([fx * length / 2, fy * width / 2])       # any point of the rectangle
+    dist = np.hypot(point[0] - offsets, point[1])
+    assert dist.min() <= radius + 1e-9
+
+
+def straight(x0, y0, yaw, v, steps=51, dt=0.1):
+    t = np.arange(steps) * dt
+    return np.stack([t, x0 + v * t * np.cos(yaw), y0 + v * t * np.sin(yaw),
+                     np.full(steps, yaw), np.full(steps, v)], -1)
+
+
+def loop_gap(a, b, disc_a, disc_b):
+    """Minimum disc gap by explicit loops over time and disc pairs."""
+    best = math.inf
+    for ta, tb in zip(a, b):
+        for oa, ob in itertools.product(disc_a[0], disc_b[0]):
+            pa = ta[1:3] + oa * np.array([math.cos(ta[3]), math.sin(ta[3])])
+            pb = tb[1:3] + ob * np.array([math.cos(tb[3]), math.sin(tb[3])])
+            best = min(best, math.dist(pa, pb) - disc_a[1] - disc_b[1])
+    return best
+
+
+def test_vectorised_gaps_equal_loops_and_pruning_changes_nothing():
+    rng = np.random.default_rng(3)
+    a = np.stack([straight(*rng.uniform(-20, 20, 2), rng.uniform(-3, 3), rng.uniform(0, 12))
+                  for _ in range(5)])
+    b = np.stack([straight(*rng.uniform(-20, 20, 2), rng.uniform(-3, 3), rng.uniform(0, 12))
+                  for _ in range(4)])
+    da, db = footprint_discs(4.5, 1.8), footprint_discs(5.0, 2.0)
+    gaps = min_gaps(a, b, da, db)
+    for i, j in itertools.product(range(5), range(4)):
+        assert gaps[i, j] == pytest.approx(loop_gap(a[i], b[j], da, db), abs=1e-9)
+    pruned = min_gaps(a, b, da, db, prune_beyond=3.0)
+    near = gaps < 3.0
+    np.testing.assert_array_equal(pruned[near], gaps[near])
+    assert np.all(pruned[~near] >= 3.0 - 1e-9) and np.all(pruned <= gaps + 1e-9)
+
+
+def test_side_by_side_cars_gap():
+    # Two 4 x 2 cars side by side, centres 3 m apart: 2 discs of radius hypot(1, 1).
+    a, b = straight(0, 0, 0, 0)[None], straight(0, 3, 0, 0)[None]
+    gap = min_gaps(a, b, footprint_discs(4, 2), footprint_discs(4, 2))[0, 0]
+    assert gap == pytest.approx(3 - 2 * math.sqrt(2))
+
+
+def test_excitatory_and_pedestrian_terms():
+    t = straight(0, 0, 0.3, 10.0)                 # 50 m in 5 s
+    assert excitatory(t[None], 100.0)[0] == pytest.approx(0.5)
+    assert excitatory(straight(0, 0, 0, 30.0)[None], 100.0)[0] == 1.0   # saturates
+    np.testing.assert_array_equal(pedestrian_inhibitory([True, False]), [-1.0, 1.0])
+
+
+def test_illustrative_utilities_by_hand():
+    """Every utility term of the S(1) example, recomputed here from the trajectories."""
+    spec = illustrative_game("S(1)")
+    cfg = UtilityConfig()
+    util = GameUtilities.from_spec(spec, cfg)
+    assert spec.collision_type(0, 1) is CollisionType.SIDE
+    discs = [footprint_discs(a.length, a.width) for a in spec.agents]
+    for i, agent in enumerate(spec.agents):
+        for m, traj in enumerate(agent.trajectories):
+            path = sum(math.dist(p[1:3], q[1:3]) for p, q in zip(traj[0][:-1], traj[0][1:]))
+            assert util.exc[i][m, 0] == pytest.approx(min(path / 100.0, 1.0), abs=1e-12)
+            assert util.ped[i][m, 0] == 1.0
+    for m0, m1 in itertools.product(range(2), range(2)):
+        g = loop_gap(spec.agents[0].trajectories[m0][0], spec.agents[1].trajectories[m1][0],
+                     discs[0], discs[1])
+        expected = math.erf((g - 1.0) / 2.0)           # side collision: d* = 1 m, sigma = 1
+        assert util.inh[(0, 1)][m0, 0, m1, 0] == pytest.approx(expected, abs=1e-9)
+        assert util.inh[(1, 0)][m1, 0, m0, 0] == util.inh[(0, 1)][m0, 0, m1, 0]
+    # turning (T) while the through vehicle keeps its speed (U) brings them close
+    assert util.inh[(0, 1)][1, 0, 1, 0] < 0 < util.inh[(0, 1)][0, 0, 0, 0]
