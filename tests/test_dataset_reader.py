@@ -17,7 +17,7 @@ from replay.dataset import (FRAME_PERIOD, AgentState, Dataset, Recording, agent_
 from replay.errors import (DatasetError, DatasetLayoutError, DatasetNameError,
                            InteractionFormatError)
 from replay.interaction import (PEDESTRIAN_COLUMNS, VEHICLE_COLUMNS, ReaderConfig,
-                                read_interaction)
+                                read_interaction, write_tracks)
 from replay.kinematics import KinematicsFilter, acceleration, savgol_derivative
 from replay.signals import write_signals
 
@@ -433,3 +433,35 @@ def test_short_runs_and_filter_validation():
     for bad in ({"window": 4}, {"window": 1}, {"polyorder": 11}, {"min_heading_speed": -1.0}):
         with pytest.raises(ValueError, match="KinematicsFilter"):
             KinematicsFilter(**bad)
+
+
+# ------------------------------------------------------------------ writer (for generators)
+def test_write_tracks_round_trip_and_determinism(tmp_path):
+    directory = tmp_path / "gen"
+    directory.mkdir()
+    (directory / "gen.osm").write_text(OSM)
+    rows = [(7, f, 100 * f, "bus", 1.0 + 0.5 * f, -2.0, 5.0, -0.0, 0.25, 12.0, 2.55)
+            for f in range(1, 21)]
+    peds = [{"track_id": "P3", "frame_id": f, "timestamp_ms": 100 * f,
+             "agent_type": "pedestrian", "x": 0.0, "y": 0.12 * f, "vx": 0.0, "vy": 1.2}
+            for f in range(4, 9)]
+    assert write_tracks(directory / "vehicle_tracks_000.csv", rows) == 20
+    assert write_tracks(directory / "pedestrian_tracks_000.csv", peds, pedestrians=True) == 5
+    first = (directory / "vehicle_tracks_000.csv").read_bytes()
+    assert first.splitlines()[1] == b"7,1,100,bus,1.500,-2.000,5.000,0.000,0.250,12.000,2.550"
+    write_tracks(directory / "vehicle_tracks_000.csv", rows)
+    assert (directory / "vehicle_tracks_000.csv").read_bytes() == first
+    rec = open_dataset(f"interaction:{directory}")
+    assert rec.track("7").agent_type == "bus" and len(rec.track("7")) == 20
+    assert rec.track("P3").first_frame == 4 and np.allclose(rec.track("P3").yaw, np.pi / 2)
+
+
+def test_write_tracks_rejects_bad_rows_and_leaves_no_file(tmp_path):
+    target = tmp_path / "vehicle_tracks_000.csv"
+    bad = [(1, 1, 100, "car", 0, 0, 0, 0, 0, 4, 2), (1, 3, 300, "car", 0, 0, 0, 0, 0, 4, 2)]
+    with pytest.raises(InteractionFormatError, match="frame-gap") as info:
+        write_tracks(target, bad)
+    assert info.value.line == 3 and not target.exists()
+    with pytest.raises(InteractionFormatError, match="field-count"):
+        write_tracks(target, [(1, 1, 100, "car")])
+    assert not target.exists()

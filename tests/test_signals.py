@@ -1,13 +1,14 @@
-"""The signals file format (replay.signals): round trip, query semantics, strict and lenient reading."""
+"""The signals file format (replay.signals): round trip, queries, strict and lenient reading."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+from hypothesis import given, strategies as st
 
 from replay.errors import SignalsFormatError, SkipLog
-from replay.signals import (SIGNALS_COLUMNS, SignalEvent, SignalTimeline, events_from_changes,
-                            read_signals, signals_filename, write_signals)
+from replay.signals import (SIGNAL_STATES, SIGNALS_COLUMNS, SignalEvent, SignalTimeline,
+                            events_from_changes, read_signals, signals_filename, write_signals)
 
 HEADER = ",".join(SIGNALS_COLUMNS) + "\n"
 
@@ -166,3 +167,37 @@ def test_writer_rejects_invalid_events_and_writes_nothing(tmp_path):
     with pytest.raises(SignalsFormatError, match="unknown-state"):
         SignalTimeline([SignalEvent(0, "1", "blue")])
     assert not target.exists()
+
+
+@st.composite
+def timelines(draw):
+    """Random valid event lists: a few signals, each with increasing change times."""
+    ids = draw(st.lists(st.integers(1, 5000), min_size=1, max_size=4, unique=True))
+    events = []
+    for sid in ids:
+        state = draw(st.sampled_from(SIGNAL_STATES))
+        events.append((0, str(sid), state))
+        ms = 0
+        for step in draw(st.lists(st.integers(1, 5000), max_size=6)):
+            ms += step
+            state = draw(st.sampled_from([s for s in SIGNAL_STATES if s != state]))
+            events.append((ms, str(sid), state))
+    return events
+
+
+@given(timelines(), st.floats(-5.0, 40.0))
+def test_queries_match_brute_force(tmp_path_factory, events, t):
+    path = tmp_path_factory.mktemp("sig") / "signals_000.csv"
+    write_signals(path, events)
+    tl = read_signals(path)
+    assert sorted((e.timestamp_ms, e.signal_id, e.state) for e in tl.events) == sorted(events)
+    for sid in tl.signal_ids:
+        mine = [(ms, st_) for ms, s, st_ in events if s == sid]
+        past = [st_ for ms, st_ in mine if ms <= t * 1000 + 1e-6]
+        assert tl.state_at(t).get(sid) == (past[-1] if past else None)
+        future = [(ms, st_) for ms, st_ in mine if ms > t * 1000 + 1e-6]
+        got = tl.next_change(sid, t)
+        if future:
+            assert got[1] == future[0][1] and got[0] == pytest.approx(future[0][0] / 1000 - t)
+        else:
+            assert got is None

@@ -65,7 +65,8 @@ class DatasetError(ValueError):
 
 
 class InteractionFormatError(DatasetError):
-    """A malformed INTERACTION track file (``vehicle_tracks_*.csv``, ``pedestrian_tracks_*.csv``)."""
+    """A malformed INTERACTION track file (``vehicle_tracks_*.csv``, ``pedestrian_tracks_*.csv``).
+    """
 
 
 class SignalsFormatError(DatasetError):

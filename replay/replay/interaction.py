@@ -27,7 +27,7 @@ line and column; the reason code in brackets)
 * header: exactly the columns above, any order (``missing-column``, ``extra-column``,
   ``duplicate-column``); always fatal, also in lenient mode;
 * every row has as many fields as the header (``field-count``);
-* ``track_id``: vehicles a positive decimal integer, pedestrians ``P`` + integer (``bad-id``);
+* ``track_id``: vehicles a non-negative decimal integer, pedestrians ``P`` + integer (``bad-id``);
 * ``frame_id``, ``timestamp_ms``: integer literals (``non-integer``), ``frame_id >= 0``
   (``negative-frame``), and ``timestamp_ms == 100 * frame_id`` (10 Hz, ``timestamp-mismatch``);
 * numbers: finite decimals (``non-numeric``, ``non-finite``); ``length, width > 0``
@@ -53,9 +53,11 @@ of :class:`ReaderConfig` and a heading from their velocity.
 """
 from __future__ import annotations
 
+import csv
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -63,7 +65,7 @@ from .csvformat import CsvTable, parse_float, parse_int, parse_token
 from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
 from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
 from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
-from .signals import SignalTimeline, read_signals, signals_filename
+from .signals import SignalTimeline, read_signals
 
 __all__ = [
     "VEHICLE_COLUMNS",
@@ -73,6 +75,7 @@ __all__ = [
     "RecordingFiles",
     "locate_recording",
     "read_interaction",
+    "write_tracks",
 ]
 
 VEHICLE_COLUMNS = ("track_id", "frame_id", "timestamp_ms", "agent_type", "x", "y", "vx", "vy",
@@ -352,3 +355,49 @@ def read_interaction(directory: str | Path, recording: str | None = None, *,
         skipped_rows=tuple(log.rows) if log else (),
         recording_id=files.recording,
     )
+
+
+def _format_cell(value: object, decimals: int) -> str:
+    """Integers and strings as they are; floats with ``decimals`` places and no ``-0``."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return str(int(value))
+    text = f"{float(value):.{decimals}f}"
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text
+
+
+def write_tracks(path: str | Path, rows: Iterable[Sequence[object] | Mapping[str, object]], *,
+                 pedestrians: bool = False, decimals: int = 3) -> int:
+    """Write a ``vehicle_tracks_*.csv`` (or, with ``pedestrians``, a ``pedestrian_tracks_*.csv``).
+
+    ``rows`` are sequences in :data:`VEHICLE_COLUMNS` / :data:`PEDESTRIAN_COLUMNS` order or
+    mappings with those keys; they are written in the given order (the reader needs each track's
+    frames consecutive and increasing).  Floats get ``decimals`` places (INTERACTION uses 3).
+    The written file is then read back with the strict reader: if any row breaks a rule of the
+    module docstring the file is removed and the located error raised, so every file this
+    function leaves behind is readable.  Returns the number of rows.  Deterministic: the same
+    rows give byte-identical files.
+    """
+    path = Path(path)
+    kind = _PEDESTRIAN if pedestrians else _VEHICLE
+    count = 0
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(kind.columns)
+        for row in rows:
+            values = [row[c] for c in kind.columns] if isinstance(row, Mapping) else list(row)
+            if len(values) != len(kind.columns):
+                handle.close()
+                path.unlink()
+                raise InteractionFormatError(f"row {count}: expected {len(kind.columns)} values "
+                                             f"({','.join(kind.columns)}), got {len(values)}",
+                                             file=path, line=count + 2, reason="field-count")
+            writer.writerow([_format_cell(v, decimals) for v in values])
+            count += 1
+    try:
+        _read_rows(path, kind, None)
+    except InteractionFormatError:
+        path.unlink()
+        raise
+    return count

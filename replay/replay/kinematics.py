@@ -10,7 +10,8 @@ for vehicles only.  The agent state of the game needs speed ``v``, longitudinal 
   centre; at the ends of a run the derivative of the polynomial fitted to the first/last window
   is used, so no padding artefacts appear.  This is exactly
   ``scipy.signal.savgol_filter(v, window, polyorder, deriv=1, delta=dt, mode="interp")`` (a test
-  checks it), computed with numpy because importing ``scipy.signal`` alone takes ~0.8 s.  Runs shorter
+  checks it), computed with numpy because importing ``scipy.signal`` alone takes ~0.8 s.
+  Runs shorter
   than the window use the longest odd window that fits; runs too short for the polynomial
   (fewer than ``polyorder + 2`` samples) use central differences (``numpy.gradient``), and a
   single sample has ``a = 0``.  Gaps in the frame ids split a track into runs that are filtered
@@ -97,7 +98,10 @@ def _savgol_derivative_weights(window: int, polyorder: int) -> np.ndarray:
 
 
 def savgol_derivative(v: np.ndarray, window: int, polyorder: int, dt: float) -> np.ndarray:
-    """First derivative by Savitzky–Golay, edges from the end windows' fits (``len(v) >= window``)."""
+    """First derivative by Savitzky–Golay; edges from the end windows' fits.
+
+    Needs ``len(v) >= window``; equals ``scipy.signal.savgol_filter(..., deriv=1, mode="interp")``.
+    """
     weights = _savgol_derivative_weights(window, polyorder)
     half = window // 2
     out = np.empty(len(v))

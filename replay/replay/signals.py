@@ -243,7 +243,8 @@ class SignalTimeline:
     def changes(self, signal_id: str) -> tuple[tuple[float, str], ...]:
         """All ``(time s, state)`` events of one signal, initial state first."""
         sid = self._known(signal_id)
-        return tuple((float(ms) / 1000.0, st) for ms, st in zip(self._times[sid], self._states[sid]))
+        return tuple((float(ms) / 1000.0, state)
+                     for ms, state in zip(self._times[sid], self._states[sid]))
 
 
 def read_signals(path: str | Path, *, lenient: bool = False,
@@ -285,7 +286,8 @@ def _as_event(item: SignalEvent | tuple, path: Path, position: int) -> SignalEve
             timestamp, signal_id, state = item
         except (TypeError, ValueError):
             raise SignalsFormatError(f"event #{position}: expected (timestamp_ms, signal_id, "
-                                     f"state), got {item!r}", file=path, reason="bad-event") from None
+                                     f"state), got {item!r}", file=path,
+                                     reason="bad-event") from None
     if isinstance(timestamp, bool):
         timestamp = None
     try:
@@ -326,4 +328,5 @@ def write_signals(path: str | Path, events: Iterable[SignalEvent | tuple]) -> Si
 
 def events_from_changes(changes: Mapping[str, Sequence[tuple[int, str]]]) -> list[SignalEvent]:
     """Convenience for generators: ``{signal_id: [(timestamp_ms, state), ...]}`` -> events."""
-    return [SignalEvent(int(ms), str(sid), state) for sid, seq in changes.items() for ms, state in seq]
+    return [SignalEvent(int(ms), str(sid), state)
+            for sid, seq in changes.items() for ms, state in seq]
