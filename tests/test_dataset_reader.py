@@ -465,3 +465,21 @@ def test_write_tracks_rejects_bad_rows_and_leaves_no_file(tmp_path):
     with pytest.raises(InteractionFormatError, match="field-count"):
         write_tracks(target, [(1, 1, 100, "car")])
     assert not target.exists()
+
+
+def test_crlf_bom_and_bad_encoding(tmp_path):
+    plain = read_interaction(write_dir(tmp_path / "a"))
+    directory = write_dir(tmp_path / "b")
+    path = directory / "vehicle_tracks_000.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes().replace(b"\n", b"\r\n"))
+    windows = read_interaction(directory)
+    assert all(np.array_equal(plain.track(k).x, windows.track(k).x) for k in plain.tracks)
+    lines = path.read_bytes().split(b"\r\n")
+    lines[6] = lines[6].replace(b"car", b"c\xe4r")  # latin-1 byte in line 7
+    path.write_bytes(b"\r\n".join(lines))
+    with pytest.raises(InteractionFormatError) as info:
+        read_interaction(directory)
+    assert (info.value.line, info.value.reason) == (7, "encoding")
+    rec = read_interaction(directory, lenient=True)
+    assert dict(rec.skipped) == {"encoding": 1} and rec.skipped_rows[0].line == 7
+    assert 6 not in rec.track("1").frame_id

@@ -2,13 +2,16 @@
 
 Header and field checks live here once, so every reader reports problems the same way: a
 :class:`~replay.errors.DatasetError` subclass naming file, line (1-based; the header is line 1)
-and column (name and 1-based index).  Completely empty lines carry no data and are ignored;
-surrounding whitespace of a field is stripped.  Everything else is either parsed exactly or
-reported.
+and column (name and 1-based index).  Files are UTF-8 (a BOM is allowed; a line that is not
+UTF-8 is reported with reason ``encoding``), with ``\n``, ``\r\n`` or ``\r`` line ends.
+Completely empty lines carry no data and are ignored; surrounding whitespace of a field is
+stripped.  Everything else is either parsed exactly or reported.
 """
 from __future__ import annotations
 
+import codecs
 import csv
+import io
 import math
 import re
 from pathlib import Path
@@ -28,10 +31,12 @@ class CsvTable:
     else).  Header problems are always fatal (even in lenient mode): no row can be read safely.
     """
 
-    def __init__(self, path: Path, columns: Sequence[str], error: type[DatasetError]) -> None:
+    def __init__(self, path: Path, columns: Sequence[str], error: type[DatasetError],
+                 log: SkipLog | None = None) -> None:
         self.path = Path(path)
         self.error = error
-        self._handle = open(self.path, newline="", encoding="utf-8-sig")
+        self.log = log
+        self._handle = io.StringIO(self._decode(log), newline="")
         self._reader = csv.reader(self._handle)
         try:
             self.header = self._read_header(columns)
@@ -40,6 +45,27 @@ class CsvTable:
             raise
         #: column name -> 0-based position in the file
         self.index = {name: i for i, name in enumerate(self.header)}
+
+    def _decode(self, log: SkipLog | None) -> str:
+        """The file as text (UTF-8, optional BOM).  A line that is not UTF-8 is reported
+        (fatal in the header) and replaced by an empty line, keeping the line numbers."""
+        data = self.path.read_bytes()
+        if data.startswith(codecs.BOM_UTF8):
+            data = data[len(codecs.BOM_UTF8):]
+        try:
+            return data.decode("utf-8")
+        except UnicodeDecodeError:
+            pass
+        lines = []
+        for number, raw in enumerate(data.splitlines(keepends=True), start=1):
+            try:
+                lines.append(raw.decode("utf-8"))
+            except UnicodeDecodeError as exc:
+                error = self._fail(f"not valid UTF-8 (byte {exc.start + 1} of the line)",
+                                   "encoding", line=number)
+                report(error, None if number == 1 else log)
+                lines.append("\n")
+        return "".join(lines)
 
     def _fail(self, detail: str, reason: str, line: int | None = 1, column: str | None = None,
               column_index: int | None = None) -> DatasetError:
@@ -76,11 +102,13 @@ class CsvTable:
         self.close()
 
     def close(self) -> None:
-        """Close the underlying file (also done when :meth:`rows` is exhausted)."""
+        """Release the decoded text (also done when :meth:`rows` is exhausted)."""
         self._handle.close()
 
-    def rows(self, log: SkipLog | None) -> Iterator[tuple[int, dict[str, str]]]:
-        """Yield ``(line, {column: raw text})`` per data row; bad rows go through ``report``."""
+    def rows(self) -> Iterator[tuple[int, dict[str, str]]]:
+        """Yield ``(line, {column: raw text})`` per data row; bad rows go through ``report``
+        (raise in strict mode, skip and log in lenient mode)."""
+        log = self.log
         width = len(self.header)
         with self._handle:
             while True:

@@ -267,8 +267,8 @@ def _track_rule(table: CsvTable, line: int, track: _RawTrack, values: dict,
 def _read_rows(path: Path, kind: _Kind, log: SkipLog | None) -> dict[str, _RawTrack]:
     """All valid rows of one track file, grouped by track (file order within each track)."""
     tracks: dict[str, _RawTrack] = {}
-    with CsvTable(path, kind.columns, InteractionFormatError) as table:
-        for line, row in table.rows(log):
+    with CsvTable(path, kind.columns, InteractionFormatError, log) as table:
+        for line, row in table.rows():
             try:
                 values = _parse_row(table, line, row, kind)
             except InteractionFormatError as error:

@@ -261,8 +261,8 @@ def read_signals(path: str | Path, *, lenient: bool = False,
         log = SkipLog()
     first_skipped = len(log) if log is not None else 0
     builder = _Builder(path, log)
-    with CsvTable(path, SIGNALS_COLUMNS, SignalsFormatError) as table:
-        for line, row in table.rows(log):
+    with CsvTable(path, SIGNALS_COLUMNS, SignalsFormatError, log) as table:
+        for line, row in table.rows():
             try:
                 event = SignalEvent(parse_int(table, line, row, "timestamp_ms"),
                                     parse_token(table, line, row, "signal_id", _SIGNAL_ID_RE,
