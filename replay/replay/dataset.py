@@ -28,12 +28,15 @@ import types
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Iterator, Mapping, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Iterator, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
 from .errors import DatasetError, DatasetNameError, SkippedRow
 from .signals import SignalTimeline
+
+if TYPE_CHECKING:  # interaction imports this module; the reader is imported lazily below
+    from .interaction import ReaderConfig
 
 __all__ = [
     "VEHICLE_TYPES",
@@ -355,7 +358,8 @@ class Recording:
                 f"signals={'none' if self.signals is None else len(self.signals.signal_ids)})")
 
 
-def open_dataset(name: str, *, lenient: bool = False, config: object | None = None) -> Recording:
+def open_dataset(name: str, *, lenient: bool = False,
+                 config: ReaderConfig | None = None) -> Recording:
     """Open a dataset by its command-line name (module docstring lists the forms).
 
     ``lenient`` skips bad rows and counts them in ``Recording.skipped`` instead of raising.

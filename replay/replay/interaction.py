@@ -50,6 +50,9 @@ INTERACTION's ``pedestrian/bicycle`` is split by speed: a track whose median spe
 4–6 m/s) is a ``bicycle``, otherwise a ``pedestrian``; explicit ``pedestrian``/``bicycle`` types
 are kept.  Pedestrians and bicycles have no recorded footprint: they get the documented defaults
 of :class:`ReaderConfig` and a heading from their velocity.
+
+Writing: generators write track files with :func:`write_tracks`, which checks its output with
+this reader, and signals with :func:`replay.signals.write_signals`.
 """
 from __future__ import annotations
 
