@@ -10,6 +10,7 @@ import sys
 COMMANDS = (
     "hiergame_planner.commands.models",
     "hiergame_planner.commands.demo",
+    "hiergame_planner.commands.mapinfo",
 )
 
 

@@ -1,0 +1,18 @@
+"""Scene layer: the Lanelet2 intersection map and map matching of tracks (DESIGN.md 4).
+
+- ``lanelet_map``  :class:`IntersectionMap` (lanelets, routing graph, conflict pairs and points,
+                   junction / approach lanelets and turns, crosswalks, stop lines, all-way stop,
+                   right-of-way and traffic-light rules) and its :class:`MapConfig`.
+- ``matching``     HMM / Viterbi map matching of a whole track to a lanelet route, the vehicle's
+                   :class:`Task`, and the dataset-wide :func:`map_fit_report`.
+- ``tasks``        the :class:`Turn` and :class:`Task` enums.
+- ``geometry``     vectorised polyline / polygon helpers.
+
+No ROS imports here: this is core library code.
+"""
+from .tasks import Task, Turn
+from .lanelet_map import (Conflict, ConflictKind, Crosswalk, IntersectionMap, LaneletInfo,
+                          MapConfig, MapError, StopLine)
+
+__all__ = ["Task", "Turn", "Conflict", "ConflictKind", "Crosswalk", "IntersectionMap",
+           "LaneletInfo", "MapConfig", "MapError", "StopLine"]

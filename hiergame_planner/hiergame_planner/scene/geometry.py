@@ -1,0 +1,185 @@
+"""Vectorised 2-D polyline and polygon geometry used by the map layer and map matching.
+
+Everything works on plain ``(n, 2)`` float arrays in the map frame (metres).  The heavy
+operations (projecting many points onto many centerlines, point-in-polygon for many lanelets)
+are vectorised over points; loops run only over lanelets.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from matplotlib.path import Path as MplPath
+
+#: Points per block when projecting onto a polyline set (bounds memory to ~block x segments).
+_BLOCK_ELEMENTS = 4_000_000
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def dedupe(points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Drop consecutive duplicate vertices (zero-length segments have no direction)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts
+    keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > tol]
+    return pts[keep]
+
+
+def cumulative_length(points: np.ndarray) -> np.ndarray:
+    """Arc length at every vertex of a polyline, starting at 0."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return np.r_[0.0, np.cumsum(seg)]
+
+
+def resample(points: np.ndarray, step: float) -> np.ndarray:
+    """Points every ``step`` metres along a polyline (both end points kept)."""
+    s = cumulative_length(points)
+    n = max(int(np.ceil(s[-1] / step)), 1) + 1
+    grid = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(grid, s, points[:, 0]), np.interp(grid, s, points[:, 1])])
+
+
+def point_at(points: np.ndarray, s: float) -> np.ndarray:
+    """The point at arc length ``s`` (clipped to the polyline)."""
+    cum = cumulative_length(points)
+    s = float(np.clip(s, 0.0, cum[-1]))
+    return np.array([np.interp(s, cum, points[:, 0]), np.interp(s, cum, points[:, 1])])
+
+
+def end_headings(points: np.ndarray, window: float) -> tuple[float, float]:
+    """Heading [rad] of the chord over the first and over the last ``window`` metres.
+
+    A chord over a couple of metres is insensitive to digitisation jitter of single vertices.
+    """
+    cum = cumulative_length(points)
+    w = min(window, cum[-1])
+    a0, a1 = points[0], point_at(points, w)
+    b0, b1 = point_at(points, cum[-1] - w), points[-1]
+    return (float(np.arctan2(a1[1] - a0[1], a1[0] - a0[0])),
+            float(np.arctan2(b1[1] - b0[1], b1[0] - b0[0])))
+
+
+def signed_area(polygon: np.ndarray) -> float:
+    """Shoelace area, positive for a counter-clockwise ring."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def overlap_area(poly_a: np.ndarray, poly_b: np.ndarray, cell: float) -> tuple[float, np.ndarray]:
+    """Area of the intersection of two simple polygons and its centroid, by rasterisation.
+
+    The common bounding box is sampled at cell centres spaced ``cell`` metres; the area is the
+    number of centres inside both polygons times ``cell**2``.  With ``cell = 0.1`` m the error is
+    a few hundredths of a square metre, far below the 1 m^2 sliver threshold it serves.  The
+    centroid is NaN when the polygons do not overlap.
+    """
+    lo = np.maximum(poly_a.min(axis=0), poly_b.min(axis=0))
+    hi = np.minimum(poly_a.max(axis=0), poly_b.max(axis=0))
+    if np.any(hi <= lo):
+        return 0.0, np.full(2, np.nan)
+    xs = np.arange(lo[0] + cell / 2, hi[0], cell)
+    ys = np.arange(lo[1] + cell / 2, hi[1], cell)
+    gx, gy = np.meshgrid(xs, ys)
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    inside = MplPath(poly_a).contains_points(pts) & MplPath(poly_b).contains_points(pts)
+    if not inside.any():
+        return 0.0, np.full(2, np.nan)
+    return float(inside.sum() * cell * cell), pts[inside].mean(axis=0)
+
+
+def segment_intersections(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """All intersection points of two polylines, shape ``(k, 2)`` (vectorised over segment pairs)."""
+    p, r = a[:-1], np.diff(a, axis=0)
+    q, s = b[:-1], np.diff(b, axis=0)
+    denom = r[:, None, 0] * s[None, :, 1] - r[:, None, 1] * s[None, :, 0]
+    qp = q[None, :, :] - p[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[..., 0] * s[None, :, 1] - qp[..., 1] * s[None, :, 0]) / denom
+        u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / denom
+    hit = (np.abs(denom) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    i, _ = np.nonzero(hit)
+    return p[i] + t[hit][:, None] * r[i]
+
+
+@dataclass(frozen=True)
+class Projection:
+    """Projection of N points onto M polylines; every array has shape ``(N, M)``.
+
+    ``dist`` is the distance to the nearest point of the polyline, ``offset`` the same signed
+    (positive left of the direction of travel), ``s`` the arc length of the nearest point and
+    ``heading`` the direction [rad] of the segment it lies on.
+    """
+
+    dist: np.ndarray
+    offset: np.ndarray
+    s: np.ndarray
+    heading: np.ndarray
+
+
+class PolylineSet:
+    """Many polylines flattened into one segment array for vectorised point projection."""
+
+    def __init__(self, polylines: Sequence[np.ndarray]):
+        lines = [dedupe(p) for p in polylines]
+        if any(len(p) < 2 for p in lines):
+            raise ValueError("every polyline needs two distinct points")
+        self.n = len(lines)
+        self._start = np.concatenate([p[:-1] for p in lines])
+        self._vec = np.concatenate([np.diff(p, axis=0) for p in lines])
+        self._len = np.linalg.norm(self._vec, axis=1)
+        self._heading = np.arctan2(self._vec[:, 1], self._vec[:, 0])
+        counts = np.array([len(p) - 1 for p in lines])
+        self._bounds = np.r_[0, np.cumsum(counts)[:-1]]
+        self._s0 = np.concatenate([cumulative_length(p)[:-1] for p in lines])
+
+    def project(self, points: np.ndarray) -> Projection:
+        """Project ``points`` (N, 2) onto every polyline (see :class:`Projection`)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        n_seg = len(self._len)
+        block = max(1, _BLOCK_ELEMENTS // max(n_seg, 1))
+        parts = [self._project_block(pts[i:i + block]) for i in range(0, len(pts), block)]
+        if not parts:
+            empty = np.zeros((0, self.n))
+            return Projection(empty, empty, empty, empty)
+        return Projection(*(np.concatenate([p[k] for p in parts]) for k in range(4)))
+
+    def _project_block(self, pts: np.ndarray) -> tuple[np.ndarray, ...]:
+        rel = pts[:, None, :] - self._start[None, :, :]
+        t = np.clip((rel * self._vec[None]).sum(-1) / self._len ** 2, 0.0, 1.0)
+        foot = self._start[None] + t[..., None] * self._vec[None]
+        d2 = ((pts[:, None, :] - foot) ** 2).sum(-1)
+        best = np.minimum.reduceat(d2, self._bounds, axis=1)
+        n_seg = d2.shape[1]
+        is_best = d2 <= np.repeat(best, np.diff(np.r_[self._bounds, n_seg]), axis=1)
+        rank = np.where(is_best, n_seg - np.arange(n_seg), 0)
+        seg = n_seg - np.maximum.reduceat(rank, self._bounds, axis=1)
+        rows = np.arange(len(pts))[:, None]
+        tt = t[rows, seg]
+        cross = (self._vec[seg, 0] * rel[rows, seg, 1] - self._vec[seg, 1] * rel[rows, seg, 0])
+        sign = np.where(cross >= 0, 1.0, -1.0)
+        dist = np.sqrt(best)
+        return dist, sign * dist, self._s0[seg] + tt * self._len[seg], self._heading[seg]
+
+
+class PolygonSet:
+    """Many polygons with bounding boxes, for vectorised point-in-polygon over all of them."""
+
+    def __init__(self, polygons: Sequence[np.ndarray]):
+        self._paths = [MplPath(np.asarray(p, dtype=float)) for p in polygons]
+        self._lo = np.array([np.asarray(p).min(axis=0) for p in polygons]).reshape(-1, 2)
+        self._hi = np.array([np.asarray(p).max(axis=0) for p in polygons]).reshape(-1, 2)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Boolean matrix (N points, M polygons): point strictly inside the polygon."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.zeros((len(pts), len(self._paths)), dtype=bool)
+        for j, path in enumerate(self._paths):
+            near = np.all((pts >= self._lo[j]) & (pts <= self._hi[j]), axis=1)
+            if near.any():
+                out[near, j] = path.contains_points(pts[near])
+        return out
