@@ -215,6 +215,24 @@ def test_same_lane_overlap_is_rear_end_and_sliver_dropped(tmp_path):
     assert kinds[frozenset((ids["p"], ids["s"]))] is ConflictKind.MERGING
 
 
+def test_standard_crosswalk_lanelet_is_a_crosswalk_not_a_lane(tmp_path):
+    """Standard Lanelet2 maps tag crosswalks as lanelets (subtype=crosswalk)."""
+    b = _Builder()
+    road = b.lanelet(b.line([(0, 2), (20, 2)]), b.line([(0, -2), (20, -2)]))
+    walk = llc.Lanelet(b.new_id(), b.line([(8, -3), (8, 3)]), b.line([(11, -3), (11, 3)]),
+                       llc.AttributeMap({"type": "lanelet", "subtype": "crosswalk"}))
+    path = tmp_path / "walk.osm"
+    llio.write(str(path), llc.createMapFromLanelets([road, walk]),
+               llproj.UtmProjector(llio.Origin(0, 0)))
+    imap = IntersectionMap.load(path)
+    assert imap.ids.tolist() == [road.id]
+    (cw,) = imap.crosswalks
+    assert cw.id == walk.id and cw.lanelets == (road.id,)
+    s_in, s_out = cw.crossings[road.id]
+    assert s_in == pytest.approx(8.0, abs=0.3) and s_out == pytest.approx(11.0, abs=0.3)
+    assert imap.near([5.0], [10.0], 9.0).tolist() == [0] and imap.near([5.0], [10.0], 7.0).size == 0
+
+
 # --------------------------------------------------------------------------------- errors
 
 def test_missing_and_garbage_files_name_the_file(tmp_path):

@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.path import Path as MplPath
 
 #: Points per block when projecting onto a polyline set (bounds memory to ~block x segments).
-_BLOCK_ELEMENTS = 4_000_000
+_BLOCK_ELEMENTS = 1_000_000
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
@@ -92,20 +92,6 @@ def overlap_area(poly_a: np.ndarray, poly_b: np.ndarray, cell: float) -> tuple[f
     return float(inside.sum() * cell * cell), pts[inside].mean(axis=0)
 
 
-def segment_intersections(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """All intersection points of two polylines, shape ``(k, 2)`` (vectorised over segment pairs)."""
-    p, r = a[:-1], np.diff(a, axis=0)
-    q, s = b[:-1], np.diff(b, axis=0)
-    denom = r[:, None, 0] * s[None, :, 1] - r[:, None, 1] * s[None, :, 0]
-    qp = q[None, :, :] - p[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (qp[..., 0] * s[None, :, 1] - qp[..., 1] * s[None, :, 0]) / denom
-        u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / denom
-    hit = (np.abs(denom) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-    i, _ = np.nonzero(hit)
-    return p[i] + t[hit][:, None] * r[i]
-
-
 @dataclass(frozen=True)
 class Projection:
     """Projection of N points onto M polylines; every array has shape ``(N, M)``.
@@ -171,15 +157,20 @@ class PolygonSet:
 
     def __init__(self, polygons: Sequence[np.ndarray]):
         self._paths = [MplPath(np.asarray(p, dtype=float)) for p in polygons]
-        self._lo = np.array([np.asarray(p).min(axis=0) for p in polygons]).reshape(-1, 2)
-        self._hi = np.array([np.asarray(p).max(axis=0) for p in polygons]).reshape(-1, 2)
+        self.lo = np.array([np.asarray(p).min(axis=0) for p in polygons]).reshape(-1, 2)
+        self.hi = np.array([np.asarray(p).max(axis=0) for p in polygons]).reshape(-1, 2)
+
+    def near(self, points: np.ndarray, margin: float) -> np.ndarray:
+        """Boolean matrix (N, M): point within ``margin`` of the polygon's bounding box."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 1, 2)
+        return np.all((pts >= self.lo[None] - margin) & (pts <= self.hi[None] + margin), axis=2)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Boolean matrix (N points, M polygons): point strictly inside the polygon."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         out = np.zeros((len(pts), len(self._paths)), dtype=bool)
         for j, path in enumerate(self._paths):
-            near = np.all((pts >= self._lo[j]) & (pts <= self._hi[j]), axis=1)
+            near = np.all((pts >= self.lo[j]) & (pts <= self.hi[j]), axis=1)
             if near.any():
                 out[near, j] = path.contains_points(pts[near])
         return out

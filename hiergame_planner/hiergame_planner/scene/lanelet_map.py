@@ -38,7 +38,6 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 from matplotlib.path import Path as MplPath
 
-import lanelet2  # noqa: F401  (registers the submodules' types)
 from lanelet2 import core as llcore
 from lanelet2 import geometry as llgeo
 from lanelet2 import io as llio
@@ -150,7 +149,8 @@ class ConflictKind(enum.Enum):
     @property
     def collision_type(self) -> CollisionType:
         """The collision type fixing the safe gap of u_v_inh: angle / side / rear-end."""
-        return {ConflictKind.CROSSING: CollisionType.ANGLE, ConflictKind.MERGING: CollisionType.SIDE,
+        return {ConflictKind.CROSSING: CollisionType.ANGLE,
+                ConflictKind.MERGING: CollisionType.SIDE,
                 ConflictKind.REAR_END: CollisionType.REAR_END}[self]
 
 
@@ -292,7 +292,8 @@ _ID_IN_MESSAGE = re.compile(r"(?:id|primitive)\s+(-?\d+)")
 
 
 def _line_of_id(path: Path, primitive_id: str) -> int | None:
-    """1-based line of the OSM element with this id, to point an error at the file line."""
+    """1-based line of the first OSM element with this id, to point an error at the file line
+    (lanelet2's messages do not say whether the id is a node, way or relation)."""
     pattern = re.compile(rf"""\bid\s*=\s*["']{re.escape(primitive_id)}["']""")
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
@@ -444,11 +445,12 @@ def pair_markings(lines: list[tuple[int, np.ndarray]],
     """Pair ``pedestrian_marking`` lines into crosswalk polygons.
 
     Pairing rule: pieces touching end to end (``marking_join_tol_m``) and continuing in roughly
-    the same direction (``marking_join_max_angle_deg``) are first joined into one line.  Two lines form a crosswalk when their chords are
-    nearly parallel (``crosswalk_max_angle_deg``), the perpendicular distance of one's midpoint
-    from the other's chord is within [``crosswalk_min_gap_m``, ``crosswalk_max_gap_m``], and their
-    extents along the chord overlap by at least ``crosswalk_min_overlap`` of the shorter line.
-    Candidates are taken greedily by increasing gap, each line used once.  Returns the polygons
+    the same direction (``marking_join_max_angle_deg``) are first joined into one line.  Two
+    lines form a crosswalk when their chords are nearly parallel (``crosswalk_max_angle_deg``),
+    the perpendicular distance of one's midpoint from the other's chord is within
+    [``crosswalk_min_gap_m``, ``crosswalk_max_gap_m``], and their extents along the chord
+    overlap by at least ``crosswalk_min_overlap`` of the shorter line.  Candidates are taken
+    greedily by increasing gap, each line used once.  Returns the polygons
     (member line ids, counter-clockwise ring) and the ids of unpaired lines.
     """
     chains = _join_markings(sorted(lines, key=lambda t: t[0]), config.marking_join_tol_m,
@@ -642,9 +644,19 @@ class IntersectionMap:
         """Ids of the lanelets whose polygon contains the point (x, y)."""
         return tuple(self.ids[self.contains([x], [y])[0]].tolist())
 
-    def project(self, x, y) -> geo.Projection:
-        """Project points onto every centerline (arrays (N, M), columns in ``ids`` order)."""
-        return self._centerlines.project(np.column_stack([np.ravel(x), np.ravel(y)]))
+    def project(self, x, y, columns=None) -> geo.Projection:
+        """Project points onto centerlines: every lanelet (columns in ``ids`` order), or only
+        the lanelets at the given column indices (columns in that order)."""
+        pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        if columns is None:
+            return self._centerlines.project(pts)
+        lines = [self.lanelets[int(self.ids[c])].centerline for c in np.ravel(columns)]
+        return geo.PolylineSet(lines).project(pts)
+
+    def near(self, x, y, radius: float) -> np.ndarray:
+        """Column indices of lanelets whose bounding box comes within ``radius`` of a point."""
+        pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        return np.nonzero(self._polygons.near(pts, radius).any(axis=0))[0]
 
     # -------------------------------------------------------------------------- conflicts
     def _topology_of(self, a: int, b: int) -> PairTopology:
@@ -679,8 +691,8 @@ class IntersectionMap:
             if area < cfg.min_overlap_area_m2:
                 dropped["sliver"] += 1
                 continue
-            points = np.array([[p.x, p.y] for p in
-                               llgeo.intersectCenterlines2d(self._ll[a], self._ll[b])]).reshape(-1, 2)
+            hits = llgeo.intersectCenterlines2d(self._ll[a], self._ll[b])
+            points = np.array([[p.x, p.y] for p in hits]).reshape(-1, 2)
             kind, point = classify_conflict(la.centerline, lb.centerline, points,
                                             self._topology_of(a, b), centroid, cfg)
             if kind is None:
@@ -832,7 +844,8 @@ class IntersectionMap:
                 interior = (proj.s[:, 0] > 1e-6) & (proj.s[:, 0] < length - 1e-6)
                 for k in np.nonzero((proj.dist[:, 0] <= cfg.stop_line_tol_m) & interior)[0]:
                     lid = int(self.ids[k])
-                    angle = _angle_between(self.lanelets[lid].end_heading, float(proj.heading[k, 0]))
+                    angle = _angle_between(self.lanelets[lid].end_heading,
+                                           float(proj.heading[k, 0]))
                     if min(angle, 180.0 - angle) >= 45.0:
                         ended.add(lid)
             result.append(StopLine(ls.id, _readonly(pts), tuple(sorted(ended))))

@@ -255,16 +255,16 @@ def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = N
     """Match a whole track (arrays x, y, yaw in the map frame) to a lanelet route."""
     cfg = config or MatchConfig()
     x, y, yaw = _validate(x, y, yaw, track_id)
-    proj = imap.project(x, y)
-    inside_all = imap.contains(x, y)
-    near = (proj.dist <= cfg.candidate_radius_m) | inside_all
-    columns = np.nonzero(near.any(axis=0))[0]
-    if not len(columns):
+    boxed = imap.near(x, y, cfg.candidate_radius_m)  # cheap bounding-box prefilter
+    if len(boxed):
+        proj = imap.project(x, y, boxed)
+        inside_boxed = imap.contains(x, y)[:, boxed]
+        keep = ((proj.dist <= cfg.candidate_radius_m) | inside_boxed).any(axis=0)
+    if not len(boxed) or not keep.any():
         raise MatchError(f"track {track_id or '?'}: no lanelet within "
                          f"{cfg.candidate_radius_m} m of any of its {len(x)} points")
-    states = imap.ids[columns].tolist()
-    dist, heading = proj.dist[:, columns], proj.heading[:, columns]
-    inside = inside_all[:, columns]
+    states = imap.ids[boxed[keep]].tolist()
+    dist, heading, inside = proj.dist[:, keep], proj.heading[:, keep], inside_boxed[:, keep]
     emission = (-0.5 * (dist / cfg.sigma_offset_m) ** 2
                 + cfg.heading_kappa * (np.cos(yaw[:, None] - heading) - 1.0)
                 - cfg.outside_penalty * ~inside)
@@ -274,7 +274,7 @@ def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = N
     passages = _passages(imap, ids)
     turning = [p for p in passages if p.turn is not Turn.STRAIGHT]
     task = Task.from_turn(turning[0].turn) if turning else Task.STRAIGHT
-    col = columns[path]
+    col = np.nonzero(keep)[0][path]
     matched_inside = inside[rows, path]
     return MatchResult(
         lanelet_ids=ids, route=_route(imap, ids, cfg), inside=matched_inside,

@@ -1,0 +1,190 @@
+"""Viterbi map matching: the shared EP0 sample (real tracks) and hand-built maps."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lanelet2 import core as llc
+from lanelet2 import io as llio
+from lanelet2 import projection as llproj
+
+from hiergame_planner.scene import IntersectionMap, Task, Turn
+from hiergame_planner.scene import geometry as geo
+from hiergame_planner.scene.matching import (LEGAL_RELATIONS, MatchConfig, MatchError,
+                                             audit_route, map_fit_report, match_track)
+from test_lanelet_map import EP0, _Builder, build_cross_map
+
+
+@pytest.fixture(scope="module")
+def ep0_recording():
+    if not EP0.is_dir():
+        pytest.skip(f"shared INTERACTION sample not found at {EP0} (read-only test data that "
+                    f"lives outside the repository)")
+    from replay.dataset import open_dataset
+    recording = open_dataset("interaction:" + str(EP0))
+    return recording, IntersectionMap.load(recording.map_path)
+
+
+@pytest.fixture(scope="module")
+def cross(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cross") / "cross.osm"
+    ids = build_cross_map(path)
+    return IntersectionMap.load(path), ids
+
+
+def _along(imap: IntersectionMap, lanelets, step: float, rng=None, noise: float = 0.0):
+    """Samples every ``step`` m along the concatenated centerlines (end points, which lie on
+    the polygon boundary, left out), yaw from the path."""
+    line = np.vstack([imap.lanelets[i].centerline for i in lanelets])
+    pts = geo.resample(geo.dedupe(line), step)
+    d = np.diff(pts, axis=0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    pts, yaw = pts[1:-1], yaw[1:]
+    if rng is not None:
+        pts = pts + rng.normal(0.0, noise, pts.shape)
+    return pts[:, 0], pts[:, 1], yaw
+
+
+# ------------------------------------------------------------------------------ hand-built
+
+def test_right_turn_route_and_task(cross):
+    imap, ids = cross
+    x, y, yaw = _along(imap, [ids["b_in"], ids["right"], ids["a_out"]], 0.8,
+                       np.random.default_rng(7), 0.3)
+    result = match_track(imap, x, y, yaw)
+    assert result.route == (ids["b_in"], ids["right"], ids["a_out"])
+    assert result.task is Task.RIGHT_TURN
+    assert result.fraction_inside == 1.0 and result.fraction_within(0.0) == 1.0
+    assert np.all(result.outside_distance == 0.0) and audit_route(imap, result.route) == []
+    (passage,) = result.passages
+    assert passage.lanelets == (ids["right"],) and passage.turn is Turn.RIGHT
+    assert result.task_at(0) is Task.RIGHT_TURN
+    assert result.task_at(len(x) - 1) is Task.STRAIGHT  # past the junction, nothing ahead
+    assert np.all(np.diff(result.lanelet_ids[result.lanelet_ids == ids["b_in"]]) == 0)
+    assert math.degrees(result.mean_heading_error) < 10
+
+
+def test_straight_route_and_task(cross):
+    imap, ids = cross
+    x, y, yaw = _along(imap, [ids["a_in"], ids["a_j"], ids["a_out"]], 1.0)
+    result = match_track(imap, x, y, yaw)
+    assert result.route == (ids["a_in"], ids["a_j"], ids["a_out"])
+    assert result.task is Task.STRAIGHT and result.fraction_inside == 1.0
+    assert np.allclose(result.offset, 0.0, atol=1e-6)
+    assert result.s[0] == pytest.approx(1.0, abs=0.05)  # first sample one step in
+
+
+def test_impossible_jump_still_gives_a_legal_route(cross):
+    """A track that teleports from A's approach onto B's exit: no legal move explains it, so the
+    route stays legal and the fit statistics show the misfit instead."""
+    imap, ids = cross
+    xa, ya, ta = _along(imap, [ids["a_in"]], 1.0)
+    xb, yb, tb = _along(imap, [ids["b_out"]], 1.0)
+    result = match_track(imap, np.r_[xa, xb], np.r_[ya, yb], np.r_[ta, tb])
+    assert audit_route(imap, result.route) == []
+    assert not {ids["a_in"], ids["b_out"]} <= set(result.route)
+    assert result.fraction_inside < 0.7
+
+
+def test_audit_flags_illegal_moves(cross):
+    imap, ids = cross
+    assert audit_route(imap, [ids["a_in"], ids["a_in"], ids["a_j"]]) == []
+    bad = audit_route(imap, [ids["a_in"], ids["b_out"], ids["b_out"], ids["a_in"]])
+    assert bad == [(1, ids["a_in"], ids["b_out"]), (3, ids["b_out"], ids["a_in"])]
+    assert imap.relation(ids["a_j"], ids["b_j"]) == "conflicting"
+    assert "conflicting" not in LEGAL_RELATIONS
+
+
+def test_short_lanelet_skipped_between_samples_is_restored(tmp_path):
+    b = _Builder()
+    cuts = [0.0, 20.0, 20.6, 40.0]
+    top, bot = [b.pt(x, 2) for x in cuts], [b.pt(x, -2) for x in cuts]
+    lanes = [b.lanelet(b.line([top[k], top[k + 1]]), b.line([bot[k], bot[k + 1]]))
+             for k in range(3)]
+    path = tmp_path / "short.osm"
+    llio.write(str(path), llc.createMapFromLanelets(lanes), llproj.UtmProjector(llio.Origin(0, 0)))
+    imap = IntersectionMap.load(path)
+    x = np.arange(0.25, 40.0, 1.5)  # 19.75 then 21.25: no sample in [20, 20.6]
+    result = match_track(imap, x, np.zeros_like(x), np.zeros_like(x))
+    assert lanes[1].id not in result.lanelet_ids
+    assert result.route == tuple(l.id for l in lanes)
+    assert audit_route(imap, result.route) == []
+    assert audit_route(imap, result.lanelet_ids) != []  # the raw samples do jump
+    assert result.fraction_inside == 1.0
+
+
+def test_bad_input_names_track_field_and_index(cross):
+    imap, _ = cross
+    x = np.linspace(-30, -10, 6)
+    y, yaw = np.zeros(6), np.zeros(6)
+    with pytest.raises(MatchError, match=r"track 12: field y is not finite at index 3"):
+        match_track(imap, x, np.where(np.arange(6) == 3, np.nan, y), yaw, track_id="12")
+    with pytest.raises(MatchError, match="lengths differ"):
+        match_track(imap, x, y[:5], yaw)
+    with pytest.raises(MatchError, match="no points"):
+        match_track(imap, [], [], [])
+    with pytest.raises(MatchError, match="no lanelet within 6.0 m"):
+        match_track(imap, x + 500.0, y, yaw, track_id="far")
+    with pytest.raises(MatchError, match="field yaw is not numeric"):
+        match_track(imap, x, y, ["a"] * 6)
+    with pytest.raises(ValueError, match="sigma_offset_m"):
+        MatchConfig(sigma_offset_m=0.0)
+
+
+# ------------------------------------------------------------------------- EP0 real tracks
+
+def test_ep0_tracks_fit_the_map(ep0_recording):
+    recording, imap = ep0_recording
+    vehicles = {t.agent_id: t for t in recording.vehicles()}
+    report = map_fit_report(imap, vehicles)
+    assert report["tracks"] == 49 and report["points"] == sum(len(t) for t in vehicles.values())
+    assert report["illegal_route_transitions"] == 0
+    # the vehicle's footprint overlaps its matched lanelet for >= 99 % of the points; the
+    # centre itself is inside for >= 97 % (drivers cut corners, swing wide, straddle lines)
+    assert report["fraction_footprint_overlap"] >= 0.99
+    assert report["fraction_inside"] >= 0.97
+    assert report["heading_agreement"] >= 0.95
+    assert report["tasks"] == {"left-turn": 16, "right-turn": 18, "straight": 15}
+    assert report == map_fit_report(imap, vehicles)  # deterministic
+
+
+def test_ep0_routes_are_legal_and_tasks_follow_geometry(ep0_recording):
+    recording, imap = ep0_recording
+    west_north = [i for i in imap.junction_lanelets if imap.turn(i) is Turn.LEFT
+                  and abs(imap.lanelets[i].start_heading) < math.radians(30)
+                  and abs(imap.lanelets[i].end_heading - math.pi / 2) < math.radians(30)]
+    assert len(west_north) == 1
+    takers = 0
+    for track in recording.vehicles():
+        result = match_track(imap, track.x, track.y, track.yaw, track_id=track.agent_id)
+        # independent audit: every route step is a Lanelet2 successor or lane change
+        for a, b in zip(result.route, result.route[1:]):
+            assert imap.relation(a, b) in LEGAL_RELATIONS, (track.agent_id, a, b)
+        # per-point ids appear in route order
+        positions = [result.route.index(i) for i in result.lanelet_ids.tolist()]
+        assert positions == sorted(positions)
+        if west_north[0] in result.route:
+            takers += 1
+            assert result.task is Task.LEFT_TURN
+    assert takers >= 3
+
+
+def test_map_info_cli_reports_track_fit(ep0_recording, capsys):
+    import json
+
+    from hiergame_planner.cli import main as cli_main
+    outputs = []
+    for _ in range(2):
+        assert cli_main(["map-info", "--dataset", "interaction:" + str(EP0), "--json"]) == 0
+        outputs.append(capsys.readouterr().out)
+    assert outputs[0] == outputs[1]  # byte-identical
+    fit = json.loads(outputs[0])["track_fit"]
+    assert fit["tracks"] == 49 and fit["illegal_route_transitions"] == 0
+    assert cli_main(["map-info", "--dataset", "interaction:" + str(EP0), "--details"]) == 0
+    text = capsys.readouterr().out
+    assert "== track fit" in text and "-- conflicts (49)" in text
+    assert cli_main(["map-info", "--dataset", "interaction:/nonexistent/dir"]) == 2
+    assert "/nonexistent/dir" in capsys.readouterr().err
