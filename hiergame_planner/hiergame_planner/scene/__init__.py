@@ -13,6 +13,9 @@ No ROS imports here: this is core library code.
 from .tasks import Task, Turn
 from .lanelet_map import (Conflict, ConflictKind, Crosswalk, IntersectionMap, LaneletInfo,
                           MapConfig, MapError, StopLine)
+from .matching import (MatchConfig, MatchError, MatchResult, Passage, audit_route,
+                       map_fit_report, match_track)
 
 __all__ = ["Task", "Turn", "Conflict", "ConflictKind", "Crosswalk", "IntersectionMap",
-           "LaneletInfo", "MapConfig", "MapError", "StopLine"]
+           "LaneletInfo", "MapConfig", "MapError", "StopLine", "MatchConfig", "MatchError",
+           "MatchResult", "Passage", "audit_route", "map_fit_report", "match_track"]
