@@ -63,7 +63,7 @@ def test_quantal_responses_follow_the_logit_equations():
     kr = sc.qlkr(p, 0, (0, 0))
     assert kr.manoeuvres == (1,) and kr.error(0) == 2.0
     # Ql1 mixture with alpha: alpha * pi_QL0 + (1 - alpha) * pi_QBR (eq. eqn:ql1_g1)
-    q1 = sc.ql1(p, 0, "MM", alpha=0.25)
+    q1 = sc.ql1(p, 0, [sc.ql0(p, j, "MM") for j in range(2)], alpha=0.25)
     # column player's level-0 MM: mins over rows of [[3, 5], [0, 1]] -> [0, 1] -> action 1
     qbr = np.exp(lam * np.array([0, 1])) / np.exp(lam * np.array([0, 1])).sum()
     np.testing.assert_allclose(q1.mixed(lam), 0.25 * mm + 0.75 * qbr)

@@ -24,7 +24,8 @@ def fast_sets(payoffs, metamodel, g1, rules):
     if metamodel == "Ql0":
         return [set(sc.ql0(payoffs, i, g1, TOL).manoeuvres) for i in range(n)]
     if metamodel == "Ql1":
-        return [set(sc.ql1(payoffs, i, g1, 0.5, TOL).profiles) for i in range(n)]
+        level0 = [sc.ql0(payoffs, j, g1, TOL) for j in range(n)]
+        return [set(sc.ql1(payoffs, i, level0, 0.5, TOL).profiles) for i in range(n)]
     if metamodel == "QlkR":
         return [set(sc.qlkr(payoffs, i, rules, TOL).profiles) for i in range(n)]
     eq = sc.pure_nash(payoffs, TOL)

@@ -13,8 +13,8 @@ from scipy.special import erf
 from hiergame_planner.config import UtilityConfig
 from hiergame_planner.examples import illustrative_game
 from hiergame_planner.spec import CollisionType
-from hiergame_planner.utilities import (GameUtilities, excitatory, footprint_discs, min_gaps,
-                                        pedestrian_inhibitory, vehicle_inhibitory)
+from hiergame_planner.utilities import (Footprints, GameUtilities, excitatory, footprint_discs,
+                                        min_gaps, pedestrian_inhibitory, vehicle_inhibitory)
 
 
 @pytest.mark.parametrize("d", [-3.0, -0.5, 0.0, 0.7, 1.0, 2.5, 4.0, 9.0])
@@ -56,12 +56,14 @@ def test_vectorised_gaps_equal_loops_and_pruning_changes_nothing():
     a = np.stack([straight(*rng.uniform(-20, 20, 2), rng.uniform(-3, 3), rng.uniform(0, 12))
                   for _ in range(5)])
     b = np.stack([straight(*rng.uniform(-20, 20, 2), rng.uniform(-3, 3), rng.uniform(0, 12))
-                  for _ in range(4)])
+                  for _ in range(3)] + [straight(a[0, 0, 1], a[0, 0, 2] + 2.5, a[0, 0, 3],
+                                                 a[0, 0, 4])])   # side by side all horizon
     da, db = footprint_discs(4.5, 1.8), footprint_discs(5.0, 2.0)
-    gaps = min_gaps(a, b, da, db)
+    fa, fb = Footprints.of(a, 4.5, 1.8), Footprints.of(b, 5.0, 2.0)
+    gaps = min_gaps(fa, fb)
     for i, j in itertools.product(range(5), range(4)):
-        assert gaps[i, j] == pytest.approx(loop_gap(a[i], b[j], da, db), abs=1e-9)
-    pruned = min_gaps(a, b, da, db, prune_beyond=3.0)
+        assert gaps[i, j] == pytest.approx(loop_gap(a[i], b[j], da, db), abs=1e-4)
+    pruned = min_gaps(fa, fb, prune_beyond=3.0)
     near = gaps < 3.0
     np.testing.assert_array_equal(pruned[near], gaps[near])
     assert np.all(pruned[~near] >= 3.0 - 1e-9) and np.all(pruned <= gaps + 1e-9)
@@ -70,7 +72,7 @@ def test_vectorised_gaps_equal_loops_and_pruning_changes_nothing():
 def test_side_by_side_cars_gap():
     # Two 4 x 2 cars side by side, centres 3 m apart: 2 discs of radius hypot(1, 1).
     a, b = straight(0, 0, 0, 0)[None], straight(0, 3, 0, 0)[None]
-    gap = min_gaps(a, b, footprint_discs(4, 2), footprint_discs(4, 2))[0, 0]
+    gap = min_gaps(Footprints.of(a, 4, 2), Footprints.of(b, 4, 2))[0, 0]
     assert gap == pytest.approx(3 - 2 * math.sqrt(2))
 
 
@@ -97,7 +99,7 @@ def test_illustrative_utilities_by_hand():
         g = loop_gap(spec.agents[0].trajectories[m0][0], spec.agents[1].trajectories[m1][0],
                      discs[0], discs[1])
         expected = math.erf((g - 1.0) / 2.0)           # side collision: d* = 1 m, sigma = 1
-        assert util.inh[(0, 1)][m0, 0, m1, 0] == pytest.approx(expected, abs=1e-9)
+        assert util.inh[(0, 1)][m0, 0, m1, 0] == pytest.approx(expected, abs=1e-5)  # float32 sweep
         assert util.inh[(1, 0)][m1, 0, m0, 0] == util.inh[(0, 1)][m0, 0, m1, 0]
     # turning (T) while the through vehicle keeps its speed (U) brings them close
     assert util.inh[(0, 1)][1, 0, 1, 0] < 0 < util.inh[(0, 1)][0, 0, 0, 0]

@@ -33,26 +33,29 @@ def as_hierarchical_game(util: GameUtilities) -> HierarchicalGame:
     return HierarchicalGame(util.n_agents, 2, actions, utility)
 
 
-def level2_by_enumeration(util: GameUtilities, response: str) -> tuple[np.ndarray, np.ndarray]:
+def level2_by_enumeration(util: GameUtilities, response: str,
+                          profiles=None) -> tuple[np.ndarray, np.ndarray]:
     """(G_1 payoffs, G_2 sample choices) by enumerating every G_2 subgame's joint profiles.
 
     Agent i's MX (MM) value of a sample is the max (min) of u_i over all joint profiles of
-    the others' samples; its choice is the first sample of highest value.
+    the others' samples; its choice is the first sample of highest value.  ``profiles``
+    restricts the work to some manoeuvre profiles (the other entries stay unset).
     """
     n, shape = util.n_agents, util.shape
+    pick = max if response == "MX" else min
     payoffs, choice = np.empty((n,) + shape), np.empty((n,) + shape, dtype=np.intp)
-    for m in itertools.product(*(range(s) for s in shape)):
+    for m in profiles if profiles is not None else itertools.product(*(range(s) for s in shape)):
         options = [samples_of(util, i, m[i]) for i in range(n)]
-        joint = list(itertools.product(*options))
+        value: list[dict[int, float]] = [{} for _ in range(n)]
+        for joint in itertools.product(*options):
+            played = [(m[j], joint[j]) for j in range(n)]
+            for i in range(n):
+                u = util.utility(i, played)
+                k = joint[i]
+                value[i][k] = u if k not in value[i] else pick(value[i][k], u)
         for i in range(n):
-            best_k, best_v = None, -np.inf
-            for k in options[i]:
-                values = [util.utility(i, [(m[j], p[j]) if j != i else (m[i], k)
-                                           for j in range(n)]) for p in joint if p[i] == k]
-                v = max(values) if response == "MX" else min(values)
-                if v > best_v:
-                    best_k, best_v = k, v
-            choice[(i,) + m] = best_k
+            best = max(value[i].values())
+            choice[(i,) + m] = min(k for k, v in value[i].items() if v == best)
         played = [(m[j], int(choice[(j,) + m])) for j in range(n)]
         for i in range(n):
             payoffs[(i,) + m] = util.utility(i, played)

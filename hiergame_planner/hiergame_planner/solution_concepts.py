@@ -154,19 +154,18 @@ def best_responses(payoffs: np.ndarray, i: int, beliefs: Sequence[Sequence[int]]
     return AgentSolution(i, tuple(profiles), np.array(rows).reshape(len(rows), payoffs.shape[1 + i]))
 
 
-def ql1(payoffs: np.ndarray, i: int, response: str, alpha: float,
+def ql1(payoffs: np.ndarray, i: int, level0: Sequence[AgentSolution], alpha: float,
         tol: float = 1e-9) -> AgentSolution:
     """Ql1 (eq. ``eqn:ql1_g1``): level-1 best response to the others' level-0 MX/MM choices.
 
+    ``level0[j]`` is ``ql0(payoffs, j, response)`` for every agent (computed once per game).
     Level-1 agents believe the others are pure level-0 responders (eqs. ``ns_br``/``ns_mm``);
     with tied level-0 choices every combination is a belief.  Level-0 is kept for the mixture.
     """
-    n = payoffs.shape[0]
-    level0_sets = [ql0(payoffs, j, response, tol).manoeuvres if j != i else (0,)
-                   for j in range(n)]
-    level1 = best_responses(payoffs, i, list(itertools.product(*level0_sets)), tol)
-    return AgentSolution(i, level1.profiles, level1.evaluations,
-                         level0=ql0(payoffs, i, response, tol), alpha=float(alpha))
+    sets = [s.manoeuvres if j != i else (0,) for j, s in enumerate(level0)]
+    level1 = best_responses(payoffs, i, list(itertools.product(*sets)), tol)
+    return AgentSolution(i, level1.profiles, level1.evaluations, level0=level0[i],
+                         alpha=float(alpha))
 
 
 def qlkr(payoffs: np.ndarray, i: int, rule_profile: Sequence[int],

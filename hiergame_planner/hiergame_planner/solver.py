@@ -72,7 +72,7 @@ def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel]
 def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[BehaviourModel] = MODELS,
                    cfg: Config = Config()) -> dict[str, ModelSolution]:
     """``solve_models`` on games whose utilities are already computed."""
-    equilibria: dict[tuple[str, str], list] = {}
+    cache: dict[tuple, object] = {}
     out = {}
     for model in models:
         if model.sampling not in games:
@@ -80,25 +80,43 @@ def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[Behav
                              f"have {sorted(games)}")
         game = games[model.sampling]
         level1 = game.level1(model.g2_for_solving)
-        key = (model.sampling, model.g2_for_solving)
-        if model.metamodel == "PNE-QE" and key not in equilibria:
-            equilibria[key] = sc.pure_nash(level1.game.payoffs, cfg.solver.tie_tolerance)
-        agents = tuple(_agent_solution(model, level1, game.spec.rule_profile(), i,
-                                       equilibria.get(key, ()), cfg)
+        shared = _Shared(cache, (model.sampling, model.g2_for_solving), level1, cfg)
+        agents = tuple(_agent_solution(model, shared, game.spec.rule_profile(), i)
                        for i in range(game.spec.n_agents))
         note = ("no pure Nash equilibrium" if model.metamodel == "PNE-QE"
-                and not equilibria[key] else "")
+                and not shared.equilibria() else "")
         out[model.name] = ModelSolution(model, agents, level1, note)
     return out
 
 
-def _agent_solution(model: BehaviourModel, level1: Level1Game, rules: Sequence[int], i: int,
-                    equilibria: Sequence[tuple[int, ...]], cfg: Config) -> sc.AgentSolution:
-    payoffs, tol = level1.game.payoffs, cfg.solver.tie_tolerance
+class _Shared:
+    """Per-G_1 results several models reuse: level-0 choices and pure Nash equilibria."""
+
+    def __init__(self, cache: dict, key: tuple, level1: Level1Game, cfg: Config):
+        self.cache, self.key, self.payoffs = cache, key, level1.game.payoffs
+        self.tol = cfg.solver.tie_tolerance
+        self.alpha = cfg.solver.ql1_alpha
+
+    def level0(self, response: str) -> list[sc.AgentSolution]:
+        key = self.key + ("level0", response)
+        if key not in self.cache:
+            self.cache[key] = [sc.ql0(self.payoffs, i, response, self.tol)
+                               for i in range(self.payoffs.shape[0])]
+        return self.cache[key]
+
+    def equilibria(self) -> list[tuple[int, ...]]:
+        key = self.key + ("pne",)
+        if key not in self.cache:
+            self.cache[key] = sc.pure_nash(self.payoffs, self.tol)
+        return self.cache[key]
+
+
+def _agent_solution(model: BehaviourModel, shared: _Shared, rules: Sequence[int],
+                    i: int) -> sc.AgentSolution:
     if model.metamodel == "Ql0":
-        return sc.ql0(payoffs, i, model.g1, tol)
+        return shared.level0(model.g1)[i]
     if model.metamodel == "Ql1":
-        return sc.ql1(payoffs, i, model.g1, cfg.solver.ql1_alpha, tol)
+        return sc.ql1(shared.payoffs, i, shared.level0(model.g1), shared.alpha, shared.tol)
     if model.metamodel == "QlkR":
-        return sc.qlkr(payoffs, i, rules, tol)
-    return sc.pne_qe(payoffs, i, equilibria)
+        return sc.qlkr(shared.payoffs, i, rules, shared.tol)
+    return sc.pne_qe(shared.payoffs, i, shared.equilibria())

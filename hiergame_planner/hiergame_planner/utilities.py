@@ -52,35 +52,73 @@ def footprint_discs(length: float, width: float, min_discs: int = 1) -> tuple[np
     return offsets, float(math.hypot(half_slice, width / 2))
 
 
-def disc_centres(traj: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Disc centres of trajectories ``(n, T, 5)`` -> ``(n, T, n_discs, 2)``."""
-    heading = np.stack([np.cos(traj[..., YAW]), np.sin(traj[..., YAW])], axis=-1)
-    return traj[..., None, [X, Y]] + offsets[:, None] * heading[..., None, :]
+@dataclass(frozen=True)
+class Footprints:
+    """Disc-covered footprints of n trajectories, laid out for pairwise distance sweeps.
+
+    ``x``/``y`` are (n_discs, n, T) disc-centre coordinates, ``cx``/``cy`` (n, T) the
+    footprint centres, ``radius`` the disc radius, ``bound`` the radius of a circle around
+    the centre enclosing every disc.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    radius: float
+    bound: float
+
+    @classmethod
+    def of(cls, traj: np.ndarray, length: float, width: float, min_discs: int = 1) -> "Footprints":
+        """Footprints of trajectories ``(n, T, 5)`` of a vehicle of the given size."""
+        offsets, radius = footprint_discs(length, width, min_discs)
+        cos, sin = np.cos(traj[..., YAW]), np.sin(traj[..., YAW])
+        x = traj[None, ..., X] + offsets[:, None, None] * cos[None]
+        y = traj[None, ..., Y] + offsets[:, None, None] * sin[None]
+        return cls(x, y, np.ascontiguousarray(traj[..., X]), np.ascontiguousarray(traj[..., Y]),
+                   radius, float(np.abs(offsets).max() + radius))
 
 
-def min_gaps(traj_i: np.ndarray, traj_j: np.ndarray,
-             disc_i: tuple[np.ndarray, float], disc_j: tuple[np.ndarray, float],
-             prune_beyond: float = math.inf) -> np.ndarray:
+def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf) -> np.ndarray:
     """Minimum footprint gap over the horizon for every trajectory pair: ``(n_i, n_j)``.
 
-    Negative gaps mean overlap.  Pairs whose bounding circles stay further apart than
+    Negative gaps mean overlap.  Pairs whose enclosing circles stay further apart than
     ``prune_beyond`` get that lower bound instead of the exact disc gap (callers pass a bound
-    beyond which the utility saturates, so the result is unchanged).
+    beyond which the utility saturates, so utilities are unchanged).  The sweeps run in
+    float32 on coordinates relative to one footprint centre (~1e-5 m resolution at scene
+    scale), which halves memory traffic; results are deterministic.
     """
-    ci, cj = disc_centres(traj_i, disc_i[0]), disc_centres(traj_j, disc_j[0])
-    reach = disc_i[1] + disc_j[1]
-    centre_i, centre_j = traj_i[..., [X, Y]], traj_j[..., [X, Y]]
-    diff = centre_i[:, None] - centre_j[None, :]
-    centre_dist = np.sqrt(np.min(np.sum(diff * diff, axis=-1), axis=-1))
-    bound_i = abs(disc_i[0]).max() + disc_i[1]
-    bound_j = abs(disc_j[0]).max() + disc_j[1]
-    lower = centre_dist - bound_i - bound_j
-    gaps = lower.copy()
-    near = np.nonzero(lower < prune_beyond)
-    if near[0].size:
-        d = ci[near[0]][:, :, :, None, :] - cj[near[1]][:, :, None, :, :]
-        gaps[near] = np.sqrt(np.min(np.sum(d * d, axis=-1), axis=(1, 2, 3))) - reach
+    origin = (fp_i.cx[0, 0], fp_i.cy[0, 0])
+    ci = _local(fp_i.cx, fp_i.cy, origin)
+    cj = _local(fp_j.cx, fp_j.cy, origin)
+    closest = _sweep_min([ci], [cj])
+    gaps = np.sqrt(closest) - fp_i.bound - fp_j.bound
+    near = gaps < prune_beyond
+    rows, cols = np.flatnonzero(near.any(axis=1)), np.flatnonzero(near.any(axis=0))
+    if rows.size:
+        discs_i = [_local(x[rows], y[rows], origin) for x, y in zip(fp_i.x, fp_i.y)]
+        discs_j = [_local(x[cols], y[cols], origin) for x, y in zip(fp_j.x, fp_j.y)]
+        gaps[np.ix_(rows, cols)] = (np.sqrt(_sweep_min(discs_i, discs_j))
+                                    - fp_i.radius - fp_j.radius)
     return gaps
+
+
+def _local(x: np.ndarray, y: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray]:
+    return (x - origin[0]).astype(np.float32), (y - origin[1]).astype(np.float32)
+
+
+def _sweep_min(points_i, points_j) -> np.ndarray:
+    """min over time and point pairs of squared distances, (n_i, T) x (n_j, T) -> (n_i, n_j)."""
+    best = None
+    for xa, ya in points_i:
+        for xb, yb in points_j:
+            dx = xa[:, None, :] - xb[None]
+            dy = ya[:, None, :] - yb[None]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            best = dx if best is None else np.minimum(best, dx, out=best)
+    return best.min(axis=-1).astype(np.float64)
 
 
 def vehicle_inhibitory(gap: np.ndarray, safe_gap: float, sigma: float) -> np.ndarray:
@@ -133,7 +171,8 @@ class GameUtilities:
         flat, valid, exc, ped = [], [], [], []
         for agent in spec.agents:
             traj, mask = _pad(agent.trajectories, k_max)
-            flat.append(traj.reshape((-1,) + traj.shape[2:]))
+            flat.append(Footprints.of(traj.reshape((-1,) + traj.shape[2:]), agent.length,
+                                      agent.width, cfg.min_discs))
             valid.append(mask)
             exc.append(np.where(mask, excitatory(traj, cfg.goal_distance), np.nan))
             flags, _ = _pad(tuple(f.astype(float) for f in agent.ped_conflict), k_max)
@@ -193,14 +232,11 @@ def _pad(arrays: tuple[np.ndarray, ...], k_max: int) -> tuple[np.ndarray, np.nda
 
 
 def _pair_inhibitory(spec: GameSpec, cfg: UtilityConfig, i: int, j: int,
-                     flat: list[np.ndarray], valid: list[np.ndarray], k_max: int) -> np.ndarray:
+                     flat: list[Footprints], valid: list[np.ndarray], k_max: int) -> np.ndarray:
     """u_v_inh for every trajectory pair of agents i and j: (M_i, K, M_j, K)."""
     ai, aj = spec.agents[i], spec.agents[j]
     safe_gap = cfg.safe_gap(spec.collision_type(i, j))
-    gaps = min_gaps(flat[i], flat[j],
-                    footprint_discs(ai.length, ai.width, cfg.min_discs),
-                    footprint_discs(aj.length, aj.width, cfg.min_discs),
-                    prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
+    gaps = min_gaps(flat[i], flat[j], prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
     block = vehicle_inhibitory(gaps, safe_gap, cfg.sigma)
     block = block.reshape(len(ai.manoeuvres), k_max, len(aj.manoeuvres), k_max)
     pad = ~(valid[i][:, :, None, None] & valid[j][None, None, :, :])

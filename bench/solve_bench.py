@@ -1,0 +1,163 @@
+#!/usr/bin/env python3
+"""Benchmark: utilities + all 30 behaviour models on N-agent intersection games.
+
+For games of 2, 4 and 6 agents with 4 manoeuvres each and 9 trajectory samples per manoeuvre
+over 51 steps (an S(1+B) and an S(1+G) game per scene; S(1) is their sample 0), it times
+
+* ``fast``: ``GameUtilities.from_spec`` for both games plus ``solve_prepared`` for all 30
+  models (the path the CLI and the nodes use);
+* ``reference``: the same utilities, then the brute-force reference (``reference``), which
+  enumerates every joint trajectory profile of every G_2 and every G_1 profile.  It runs
+  once; on large games it enumerates only the manoeuvre profiles that fit
+  ``--reference-budget`` utility evaluations and scales the time up
+  (``enumerated_fraction`` says how much was really run).
+
+Prints one JSON object (``--json``) or a short table.  Timings are wall-clock on one core.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import os
+import statistics
+import time
+
+import numpy as np
+
+from hiergame_planner import reference as ref
+from hiergame_planner.game import IntersectionGame
+from hiergame_planner.models import MODELS
+from hiergame_planner.solver import solve_prepared
+from hiergame_planner.spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind, Mode
+from hiergame_planner.trajectories import ManoeuvreEnvelope, Path, sample_trajectories
+from hiergame_planner.utilities import GameUtilities
+
+MANOEUVRES = (Manoeuvre(ManoeuvreKind.PROCEED_TURN, Mode.NORMAL),
+              Manoeuvre(ManoeuvreKind.PROCEED_TURN, Mode.AGGRESSIVE),
+              Manoeuvre(ManoeuvreKind.WAIT_FOR_ONCOMING, Mode.NORMAL),
+              Manoeuvre(ManoeuvreKind.DECELERATE_TO_STOP, Mode.AGGRESSIVE))
+ENVELOPES = (ManoeuvreEnvelope(9.0, 7.0, 11.0, 0.6, 2.0, 2.0),
+             ManoeuvreEnvelope(12.0, 10.0, 14.0, 0.6, 3.6, 3.5),
+             ManoeuvreEnvelope(0.0, 0.0, 1.0, 0.6, 2.0, 2.0),
+             ManoeuvreEnvelope(0.0, 0.0, 1.0, 0.6, 3.6, 3.5))
+
+
+def scene(n_agents: int, seed: int) -> dict[str, GameSpec]:
+    """Agents approaching a junction from random legs, turning or going straight."""
+    rng = np.random.default_rng(seed)
+    specs = {}
+    for sampling in ("S(1+B)", "S(1+G)"):
+        agents = []
+        for a in range(n_agents):
+            leg = rng.integers(4)
+            heading = leg * math.pi / 2
+            start = -np.array([math.cos(heading), math.sin(heading)]) * rng.uniform(15, 35)
+            start += np.array([-math.sin(heading), math.cos(heading)]) * -1.75
+            turn = rng.choice([-math.pi / 2, 0.0, math.pi / 2])
+            path = Path.arc(start, heading, rng.uniform(5, 20), 8.0, turn, 80.0)
+            v0 = rng.uniform(3, 12)
+            trajs = tuple(sample_trajectories(path, 0.0, v0, env, sampling,
+                                              np.random.default_rng([seed, a, m]))
+                          for m, env in enumerate(ENVELOPES))
+            agents.append(AgentSpec(a, MANOEUVRES, trajs, 4.5, 1.8, rule=MANOEUVRES[2]))
+        collision = {(i, j): CollisionType(rng.choice([c.value for c in CollisionType]))
+                     for i in range(n_agents) for j in range(i + 1, n_agents)}
+        specs[sampling] = GameSpec(tuple(agents), collision, sampling)
+    return specs
+
+
+def fast_once(specs: dict[str, GameSpec]) -> tuple[float, float]:
+    """(utilities seconds, solve seconds) for all 30 models."""
+    t0 = time.perf_counter()
+    games = {s: IntersectionGame(spec, GameUtilities.from_spec(spec)) for s, spec in specs.items()}
+    b = games["S(1+B)"]
+    games["S(1)"] = IntersectionGame(b.spec.select([0]), b.utilities.restrict([0]))
+    t1 = time.perf_counter()
+    solve_prepared(games, MODELS)
+    return t1 - t0, time.perf_counter() - t1
+
+
+def reference_once(specs: dict[str, GameSpec], budget: float) -> tuple[float, float]:
+    """(seconds, fraction of G_1 profiles enumerated) for the brute-force reference.
+
+    Each distinct (sampling, G_2 response) sweep is enumerated once and every model's G_1
+    concept then loops over its profiles.  Only as many manoeuvre profiles are enumerated as
+    keep the utility evaluations per sweep within ``budget``; the time is scaled up linearly
+    (every profile has the same number of joint trajectory profiles).
+    """
+    utils = {s: GameUtilities.from_spec(spec) for s, spec in specs.items()}
+    utils["S(1)"] = utils["S(1+B)"].restrict([0])
+    rules = specs["S(1+B)"].rule_profile()
+    shape = utils["S(1)"].shape
+    every = list(itertools.product(*(range(m) for m in shape)))
+    per_profile = joint_profiles(specs) / len(every) * len(shape)
+    subset = every[:max(1, int(budget // per_profile))]
+    t0 = time.perf_counter()
+    sweeps = {}
+    for model in MODELS:
+        key = (model.sampling, model.g2_for_solving)
+        if key not in sweeps:
+            sweeps[key] = ref.level2_by_enumeration(utils[model.sampling], key[1], subset)[0]
+    sweep_seconds = (time.perf_counter() - t0) * len(every) / len(subset)
+    t1 = time.perf_counter()
+    for model in MODELS:
+        payoffs = sweeps[(model.sampling, model.g2_for_solving)]
+        ref.solve_model_sets(np.nan_to_num(payoffs), model.metamodel, model.g1, rules, 1e-9)
+    return sweep_seconds + time.perf_counter() - t1, len(subset) / len(every)
+
+
+def joint_profiles(specs: dict[str, GameSpec]) -> float:
+    """Utility evaluations the reference needs for one (sampling, response) G_2 sweep."""
+    spec = specs["S(1+B)"]
+    return float(np.prod([sum(len(t) for t in a.trajectories) for a in spec.agents]))
+
+
+def percentile(values, q):
+    return float(np.percentile(np.asarray(values) * 1e3, q))
+
+
+def run(sizes, reps, seed, budget) -> dict:
+    out = {"machine": {"cpus": os.cpu_count()}, "models": len(MODELS),
+           "manoeuvres_per_agent": len(MANOEUVRES), "samples_per_manoeuvre": 9, "steps": 51,
+           "cases": []}
+    for n in sizes:
+        specs = scene(n, seed + n)
+        fast_once(specs)                                     # warm-up
+        timings = [fast_once(specs) for _ in range(reps)]
+        total = [u + s for u, s in timings]
+        case = {"agents": n, "reps": reps,
+                "fast_ms": {"median": percentile(total, 50), "p99": percentile(total, 99)},
+                "fast_utilities_ms": {"median": percentile([u for u, _ in timings], 50)},
+                "fast_solve_ms": {"median": percentile([s for _, s in timings], 50)}}
+        util_ms = case["fast_utilities_ms"]["median"]
+        seconds, fraction = reference_once(specs, budget)
+        case["reference_ms"] = {"once": seconds * 1e3 + util_ms, "enumerated_fraction": fraction,
+                                "joint_profiles_per_sweep": joint_profiles(specs)}
+        case["speedup"] = case["reference_ms"]["once"] / case["fast_ms"]["median"]
+        out["cases"].append(case)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[2, 4, 6])
+    parser.add_argument("--reps", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reference-budget", type=float, default=4e5,
+                        help="utility evaluations per G2 sweep the reference really runs")
+    args = parser.parse_args()
+    result = run(args.sizes, args.reps, args.seed, args.reference_budget)
+    if args.json:
+        print(json.dumps(result, indent=1))
+        return
+    for c in result["cases"]:
+        ref_ms = c["reference_ms"]["once"]
+        print(f"{c['agents']} agents: fast {c['fast_ms']['median']:.2f} ms median "
+              f"(p99 {c['fast_ms']['p99']:.2f}), reference {ref_ms:.0f} ms")
+
+
+if __name__ == "__main__":
+    main()
