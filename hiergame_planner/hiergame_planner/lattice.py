@@ -1,0 +1,1067 @@
+"""The trajectory lattice: level-2 actions A_{i,2} = f_{i,2}(a_{i,1}) (paper, "Game Structure";
+DESIGN.md 5 and 6).
+
+Every trajectory of a manoeuvre is built the same way (paper: "lattice endpoints ... extended with
+a temporal lattice ... connected with a smooth cubic spline that adhere to the velocity,
+acceleration, and jerk constraints"):
+
+1. **Route.**  :class:`RoutePath` is a smooth path along the vehicle's route (concatenated lanelet
+   centerlines, Gaussian-smoothed, cubic spline in arc length s) with heading, curvature and the
+   lateral room left / right of it (half lane width minus half the vehicle width) per s.  The
+   vehicle's position is projected on it to Frenet coordinates (s0, d0).
+2. **Velocity profile in time.**  A jerk-limited profile from the current (v0, a0): the
+   acceleration ramps at the mode's jerk limit to a plateau ("peak") |a| = p, holds it, and ramps
+   back to zero exactly when the target speed is reached, then the speed is held (a trapezoidal
+   acceleration profile: the paper's piecewise-constant acceleration model with jerk-limited
+   switches).  ``p`` is the mode's acceleration / deceleration limit for the prototype; a smaller
+   p is found by bisection where a sample must end at a given distance (stops, S(1+G) endpoints).
+3. **Endpoint and path in space.**  The lattice endpoint lies at the distance the profile covers
+   in the horizon, at lateral offset d_end.  The offset moves from d0 to d_end along a cubic
+   (Hermite) in arc length that leaves with the vehicle's heading and arrives parallel to the
+   route; ``n_knots`` lattice points on it are joined in (x, y) by a clamped
+   ``scipy.interpolate.CubicSpline`` (start tangent = vehicle heading, end tangent = route
+   heading), and the vehicle moves along that spline with the speed profile.
+4. **Sampling schemes.**
+   * ``S(1)``   1 sample: the prototype (centerline endpoint, nominal target).
+   * ``S(1+B)`` 9 samples = 3 paths (centerline, +left room, -right room) x 3 velocity profiles
+     (nominal, lower, upper target speed); sample 0 is the prototype.
+   * ``S(1+G)`` 9 samples = the prototype + ``n_gaussian`` (8) endpoints drawn from
+     N([x, y, v]_S(1), diag(gaussian_std^2)) and truncated to what the mode can reach and the
+     lane allows, from a generator seeded by :func:`seed_for` (dataset, time, agent, manoeuvre).
+5. **Feasibility.**  Every sample is checked *on its own arrays*, with the finite differences any
+   consumer would use: acceleration diff(v)/dt, jerk diff(v, 2)/dt^2, lateral acceleration
+   v * dyaw/dt (= v^2 kappa), the lane bounds (the trajectory projected back on the route), the
+   stop point and zero terminal speed of stop manoeuvres, and |a| >= 2 m/s^2 for aggressive
+   manoeuvres (paper table ``tab:l1_manvs``).  Infeasible samples are dropped; a manoeuvre whose
+   prototype is infeasible is dropped (:attr:`LatticeResult.dropped`, with the reason), so that
+   sample 0 of every kept manoeuvre is its S(1) prototype in all three schemes (the ``AgentSpec``
+   contract) and A_{i,1} is the same whichever scheme builds the game.  :func:`fallback` picks the
+   least-infeasible prototype for an agent whose every manoeuvre was dropped.
+
+Stop manoeuvres (the waits and decelerate-to-stop; "generates a trajectory with terminal velocity
+of zero") stop within the horizon at or before ``ManoeuvreTarget.stop_at``; their three
+"velocity profiles" in S(1+B) are three stopping distances: the latest stop allowed (the
+prototype: at the stop point, or the gentlest stop that ends within the horizon), the hardest stop
+the mode allows, and the one half way between.
+
+Everything is deterministic: no global random state, S(1+G) draws come from the caller's
+generator (use :func:`gaussian_rng`).
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .config import HorizonConfig
+from .spec import ManoeuvreKind, Manoeuvre, Mode
+from .scene import geometry as geo
+
+__all__ = [
+    "LatticeConfig", "Limits", "RoutePath", "RoutePathError", "StartState", "ManoeuvreTarget",
+    "TargetContext", "LatticeResult", "SCHEMES", "STOP_KINDS", "generate", "targets_for",
+    "seed_for", "gaussian_rng", "fallback", "profile", "trajectory_kinematics",
+]
+
+#: The sampling schemes of the paper, in the names used by the model registry.
+SCHEMES = ("S(1)", "S(1+B)", "S(1+G)")
+#: Manoeuvres that end with terminal velocity zero (paper table ``tab:l1_manvs``).
+STOP_KINDS = frozenset({ManoeuvreKind.WAIT_FOR_ONCOMING, ManoeuvreKind.DECELERATE_TO_STOP,
+                        ManoeuvreKind.WAIT_FOR_LEAD_TO_CROSS, ManoeuvreKind.WAIT_ON_RED,
+                        ManoeuvreKind.WAIT_FOR_PEDESTRIAN})
+_LEAD_KINDS = frozenset({ManoeuvreKind.FOLLOW_LEAD, ManoeuvreKind.FOLLOW_LEAD_INTO_INTERSECTION})
+_EPS = 1e-9
+
+
+class RoutePathError(ValueError):
+    """A route path cannot be built (bad polyline, unknown lanelet, bad bounds)."""
+
+
+# ----------------------------------------------------------------------------- parameters
+
+@dataclass(frozen=True)
+class Limits:
+    """Kinematic limits of one mode (DESIGN.md 5, from Bae et al. 2019).
+
+    ``min_peak`` is the smallest acceleration plateau a profile may use: 2 m/s^2 for aggressive
+    manoeuvres ("aggressive actions generate trajectories with maximum absolute
+    acceleration/deceleration >= 2 m/s^2"), which is also checked on every aggressive sample.
+    """
+
+    accel: float
+    decel: float
+    jerk: float
+    lateral_accel: float
+    min_peak: float
+    aggressive: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("accel", "decel", "jerk", "lateral_accel"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"Limits.{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(self.min_peak) and 0 <= self.min_peak <= min(self.accel,
+                                                                             self.decel)):
+            raise ValueError(f"Limits.min_peak must lie in [0, min(accel, decel)], "
+                             f"got {self.min_peak!r}")
+
+
+@dataclass(frozen=True)
+class LatticeConfig:
+    """Every parameter of the lattice, with its documented default (one place).
+
+    Limits (DESIGN.md 5): longitudinal acceleration ``accel_*`` [m/s^2], deceleration magnitude
+    ``decel_*`` [m/s^2], longitudinal jerk ``jerk_*`` [m/s^3], lateral acceleration
+    ``lateral_accel_*`` [m/s^2], normal / aggressive; an aggressive trajectory reaches
+    |a| >= ``aggressive_min_accel``.
+    """
+
+    accel_normal: float = 2.0
+    accel_aggressive: float = 3.6
+    decel_normal: float = 2.0
+    decel_aggressive: float = 3.5
+    jerk_normal: float = 0.9
+    jerk_aggressive: float = 2.0
+    lateral_accel_normal: float = 4.0
+    lateral_accel_aggressive: float = 5.6
+    aggressive_min_accel: float = 2.0
+    #: Smallest acceleration plateau [m/s^2] of a normal profile that must end at a given
+    #: distance (lower end of the bisection; below it a profile creeps for ever).
+    min_peak_accel: float = 0.05
+    #: S(1+G): number of Gaussian endpoints besides the prototype, and the standard deviations
+    #: of the endpoint draw in x [m], y [m], v [m/s] (the paper's unit covariance).
+    n_gaussian: int = 8
+    gaussian_std: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    #: Lattice points per sample joined by the (x, y) cubic spline (incl. start and endpoint).
+    n_knots: int = 11
+    #: Points per sample on which the spline's arc length is tabulated.
+    arc_table_points: int = 201
+    #: Below this travel [m] a sample moves straight along its heading (no spline).
+    min_spline_travel_m: float = 0.5
+    #: The start tangent follows the vehicle's heading, clipped to this deviation [rad] from
+    #: the route (yaw of slow or stopped vehicles is noisy).
+    max_heading_deviation: float = 0.5
+    #: RoutePath: resampling step [m], Gaussian smoothing sigma [m] of the centerline, straight
+    #: extension [m] beyond both ends (vehicles may run past a route's last lanelet), and the
+    #: length [m] over which a lane change of the route blends into the new lane.
+    path_step_m: float = 0.5
+    path_smoothing_m: float = 1.0
+    path_extension_m: float = 200.0
+    lane_change_length_m: float = 10.0
+    #: Tolerances of the feasibility checks: on accelerations / jerk [SI units], on the lane
+    #: bounds [m] and on the stop point [m].
+    limit_tolerance: float = 1e-6
+    lane_tolerance_m: float = 0.02
+    stop_tolerance_m: float = 0.05
+    #: Bisection iterations (interval shrinks by 2^-n; 50 reaches float resolution).
+    bisection_iterations: int = 50
+    #: targets_for: speed band around the nominal target: max(fraction * nominal, minimum)
+    #: [m/s]; proceed-turn's nominal speed is capped by the curve speed sqrt(a_lat / kappa)
+    #: at this lateral acceleration [m/s^2].
+    speed_band_fraction: float = 0.2
+    speed_band_min: float = 1.0
+    turn_lateral_accel: float = 2.5
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gaussian_std", tuple(float(v) for v in self.gaussian_std))
+        if len(self.gaussian_std) != 3 or min(self.gaussian_std) < 0:
+            raise ValueError(f"lattice.gaussian_std needs 3 values >= 0, got {self.gaussian_std}")
+        if self.n_gaussian < 0 or self.n_knots < 2 or self.arc_table_points < 3:
+            raise ValueError("lattice.n_gaussian must be >= 0, n_knots >= 2, "
+                             "arc_table_points >= 3")
+        positive = ("path_step_m", "path_extension_m", "min_peak_accel", "turn_lateral_accel")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"lattice.{name} must be positive, got {getattr(self, name)}")
+        self.limits(Mode.NORMAL), self.limits(Mode.AGGRESSIVE)  # validates the limits
+
+    def limits(self, mode: Mode) -> Limits:
+        """The :class:`Limits` of a mode."""
+        if Mode(mode) is Mode.AGGRESSIVE:
+            return Limits(self.accel_aggressive, self.decel_aggressive, self.jerk_aggressive,
+                          self.lateral_accel_aggressive, self.aggressive_min_accel, True)
+        return Limits(self.accel_normal, self.decel_normal, self.jerk_normal,
+                      self.lateral_accel_normal, 0.0, False)
+
+
+DEFAULT_LATTICE = LatticeConfig()
+
+
+# ----------------------------------------------------------------------------- route path
+
+def _gaussian_smooth(points: np.ndarray, step: float, sigma: float) -> np.ndarray:
+    """Gaussian-smooth a uniformly resampled polyline; ends padded by point reflection so that
+    straight ends stay exactly straight and the end points stay put."""
+    if sigma <= 0 or len(points) < 3:
+        return points
+    half = int(math.ceil(3.0 * sigma / step))
+    half = min(half, len(points) - 1)
+    kernel = np.exp(-0.5 * ((np.arange(-half, half + 1) * step) / sigma) ** 2)
+    kernel /= kernel.sum()
+    head = 2.0 * points[0] - points[half:0:-1]
+    tail = 2.0 * points[-1] - points[-2:-half - 2:-1]
+    padded = np.vstack([head, points, tail])
+    out = np.column_stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(2)])
+    out[0], out[-1] = points[0], points[-1]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class RoutePath:
+    """A smooth path along a route, parametrised by arc length s in [0, length] (DESIGN.md 6).
+
+    Sampled every ``path_step_m``: ``s``, ``xy`` (n, 2), ``heading`` [rad], ``curvature``
+    [1/m, positive turning left], and the lateral room ``room_left`` / ``room_right`` [m, >= 0]
+    the vehicle's centre may deviate from the path to either side (half lane width minus half
+    the vehicle width).  Beyond its ends the path continues straight.  ``lanelet_ids`` and
+    ``lanelet_starts`` (route arc length where each lanelet begins) are set by
+    :meth:`from_lanelets`.
+    """
+
+    s: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    curvature: np.ndarray
+    room_left: np.ndarray
+    room_right: np.ndarray
+    lanelet_ids: tuple[int, ...] = ()
+    lanelet_starts: tuple[float, ...] = ()
+    extension: float = DEFAULT_LATTICE.path_extension_m
+    _spline: CubicSpline = field(default=None, repr=False)
+    _lines: geo.PolylineSet = field(default=None, repr=False)
+
+    @property
+    def length(self) -> float:
+        """Arc length [m] of the path between its end points."""
+        return float(self.s[-1])
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_polyline(cls, xy, half_widths, *, vehicle_width: float = 0.0,
+                      config: LatticeConfig = DEFAULT_LATTICE, lanelet_ids=(),
+                      lanelet_starts=()) -> "RoutePath":
+        """Path through the polyline ``xy`` (n, 2) with lateral room from ``half_widths``.
+
+        ``half_widths`` is the half lane width [m] either side: a number, an (n,) array per
+        vertex, or an (n, 2) array of (left, right) per vertex; half of ``vehicle_width`` is
+        subtracted (room is clipped at 0).
+        """
+        raw = np.asarray(xy, dtype=float)
+        if raw.ndim != 2 or raw.shape[1] != 2 or len(raw) < 2:
+            raise RoutePathError(f"route polyline needs shape (n >= 2, 2), got {raw.shape}")
+        if not np.all(np.isfinite(raw)):
+            row = int(np.argwhere(~np.isfinite(raw))[0, 0])
+            raise RoutePathError(f"route polyline has a non-finite point at row {row}")
+        widths = np.asarray(half_widths, dtype=float)
+        if widths.ndim == 0:
+            widths = np.full((len(raw), 2), float(widths))
+        elif widths.shape == (len(raw),):
+            widths = np.column_stack([widths, widths])
+        if widths.shape != (len(raw), 2) or not np.all(np.isfinite(widths)) or widths.min() < 0:
+            raise RoutePathError(f"half_widths must be a number >= 0 or one (left, right) pair "
+                                 f"per vertex ({len(raw)}), got shape {widths.shape}")
+        keep = np.r_[True, np.linalg.norm(np.diff(raw, axis=0), axis=1) > 1e-9]
+        raw, widths = raw[keep], widths[keep]
+        if len(raw) < 2:
+            raise RoutePathError("route polyline has fewer than two distinct points")
+        raw_s = geo.cumulative_length(raw)
+        path = cls._smooth(raw, config, lanelet_ids, lanelet_starts)
+        # room measured at the corresponding raw arc length (smoothing moves s very little)
+        frac = path.s / path.length * raw_s[-1]
+        left = np.interp(frac, raw_s, widths[:, 0]) - vehicle_width / 2.0
+        right = np.interp(frac, raw_s, widths[:, 1]) - vehicle_width / 2.0
+        return path._with_room(np.maximum(left, 0.0), np.maximum(right, 0.0))
+
+    @classmethod
+    def from_lanelets(cls, imap, lanelet_ids: Sequence[int], *, vehicle_width: float,
+                      config: LatticeConfig = DEFAULT_LATTICE) -> "RoutePath":
+        """Path along a lanelet route of an :class:`~hiergame_planner.scene.IntersectionMap`.
+
+        Consecutive lanelets are joined at their shared end points (duplicates dropped); a lane
+        change (a neighbour, not a successor) blends into the new lane over
+        ``lane_change_length_m``.  The lateral room is the distance from the smoothed path to the
+        route's outer lane bounds (lines shared by two route lanelets are interior and ignored)
+        minus half of ``vehicle_width``.
+        """
+        ids = [int(i) for i in lanelet_ids]
+        if not ids:
+            raise RoutePathError("route has no lanelets")
+        for i in ids:
+            if i not in imap.lanelets:
+                raise RoutePathError(f"{imap.path}: route lanelet {i} is not a vehicle lanelet "
+                                     f"of the map")
+        pieces, starts = [], []
+        for k, lid in enumerate(ids):
+            line = np.asarray(imap.lanelets[lid].centerline, dtype=float)
+            if k and lid not in imap.successors(ids[k - 1]):
+                prev_end = pieces[-1][-1]
+                proj = geo.PolylineSet([line]).project(prev_end[None])
+                cum = geo.cumulative_length(line)
+                beyond = cum > float(proj.s[0, 0]) + config.lane_change_length_m
+                line = line[beyond] if beyond.any() else line[-1:]
+            starts.append(float(sum(geo.cumulative_length(p)[-1] for p in pieces))
+                          if pieces else 0.0)
+            if pieces and np.linalg.norm(line[0] - pieces[-1][-1]) < 1e-6:
+                line = line[1:]
+            if len(line):
+                pieces.append(np.vstack([pieces[-1][-1:], line]) if pieces else line)
+        raw = geo.dedupe(np.vstack([pieces[0]] + [p[1:] for p in pieces[1:]]))
+        if len(raw) < 2:
+            raise RoutePathError(f"route {ids} has a degenerate centerline")
+        path = cls._smooth(raw, config, tuple(ids), tuple(starts))
+        left = _outer_bounds(imap, ids, "left")
+        right = _outer_bounds(imap, ids, "right")
+        half = vehicle_width / 2.0
+        room_left = geo.PolylineSet(left).project(path.xy).dist.min(axis=1) - half
+        room_right = geo.PolylineSet(right).project(path.xy).dist.min(axis=1) - half
+        return path._with_room(np.maximum(room_left, 0.0), np.maximum(room_right, 0.0))
+
+    @classmethod
+    def _smooth(cls, raw: np.ndarray, config: LatticeConfig, ids, starts) -> "RoutePath":
+        step = config.path_step_m
+        pts = _gaussian_smooth(geo.resample(raw, step), step, config.path_smoothing_m)
+        pts = geo.dedupe(pts, 1e-6)
+        chord = geo.cumulative_length(pts)
+        spline = CubicSpline(chord, pts, axis=0)
+        n = max(int(math.ceil(chord[-1] / step)), 1) + 1
+        s = np.linspace(0.0, chord[-1], n)
+        xy = spline(s)
+        d1, d2 = spline(s, 1), spline(s, 2)
+        speed = np.hypot(d1[:, 0], d1[:, 1])
+        heading = np.arctan2(d1[:, 1], d1[:, 0])
+        curvature = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.maximum(speed, _EPS) ** 3
+        zeros = np.zeros(n)
+        return cls(s, xy, heading, curvature, zeros, zeros, tuple(ids),
+                   tuple(float(v) for v in starts), config.path_extension_m, spline)
+
+    def _with_room(self, left: np.ndarray, right: np.ndarray) -> "RoutePath":
+        ext = self.extension
+        h0, h1 = self.heading[0], self.heading[-1]
+        before = self.xy[0] - ext * np.array([math.cos(h0), math.sin(h0)])
+        after = self.xy[-1] + ext * np.array([math.cos(h1), math.sin(h1)])
+        lines = geo.PolylineSet([np.vstack([before, self.xy, after])])
+        for arr in (self.s, self.xy, self.heading, self.curvature, left, right):
+            arr.flags.writeable = False
+        return RoutePath(self.s, self.xy, self.heading, self.curvature, left, right,
+                         self.lanelet_ids, self.lanelet_starts, ext, self._spline, lines)
+
+    # ------------------------------------------------------------------ queries
+    def pose(self, s, d=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, heading) at arc lengths ``s`` shifted ``d`` metres to the left (broadcast)."""
+        s, d = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(d, dtype=float))
+        inside = np.clip(s, 0.0, self.length)
+        xy = self._spline(inside)
+        tangent = self._spline(inside, 1)
+        heading = np.arctan2(tangent[..., 1], tangent[..., 0])
+        beyond = s - inside  # straight extension past either end
+        cos, sin = np.cos(heading), np.sin(heading)
+        x = xy[..., 0] + beyond * cos - d * sin
+        y = xy[..., 1] + beyond * sin + d * cos
+        return x, y, heading
+
+    def heading_at(self, s) -> np.ndarray:
+        """Path heading [rad] at arc lengths ``s``."""
+        return self.pose(s)[2]
+
+    def curvature_at(self, s) -> np.ndarray:
+        """Path curvature [1/m] at ``s`` (0 on the straight extensions)."""
+        s = np.asarray(s, dtype=float)
+        k = np.interp(s, self.s, self.curvature)
+        return np.where((s < 0) | (s > self.length), 0.0, k)
+
+    def room_at(self, s) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral room (left, right) [m] at ``s`` (end values on the extensions)."""
+        return np.interp(s, self.s, self.room_left), np.interp(s, self.s, self.room_right)
+
+    def project(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
+        or past ``length`` on the extensions) and signed offset, positive to the left."""
+        proj = self._lines.project(np.column_stack([np.ravel(x), np.ravel(y)]))
+        shape = np.shape(x)
+        return ((proj.s[:, 0] - self.extension).reshape(shape), proj.offset[:, 0].reshape(shape))
+
+    def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
+        """sqrt(lateral_accel / max |kappa|) over [s_from, s_to]: the speed at which the
+        sharpest curve of that stretch gives ``lateral_accel`` (inf on a straight)."""
+        grid = np.linspace(s_from, max(s_to, s_from), 64)
+        kappa = float(np.abs(self.curvature_at(grid)).max())
+        return math.inf if kappa < 1e-6 else math.sqrt(lateral_accel / kappa)
+
+
+def _outer_bounds(imap, ids: list[int], side: str) -> list[np.ndarray]:
+    """The route's ``side`` bound lines, without interior lines shared with another route
+    lanelet's opposite bound (a lane change's common line)."""
+    other = "right" if side == "left" else "left"
+    lines = []
+    for lid in ids:
+        line = np.asarray(getattr(imap.lanelets[lid], side), dtype=float)
+        interior = False
+        for oid in ids:
+            if oid == lid:
+                continue
+            opposite = geo.PolylineSet([np.asarray(getattr(imap.lanelets[oid], other))])
+            if float(opposite.project(line).dist.max()) < 0.2:
+                interior = True
+                break
+        if not interior:
+            lines.append(geo.dedupe(line))
+    return [ln for ln in lines if len(ln) >= 2] or [
+        geo.dedupe(np.asarray(getattr(imap.lanelets[ids[0]], side), dtype=float))]
+
+
+# ----------------------------------------------------------------------------- targets
+
+@dataclass(frozen=True)
+class StartState:
+    """The vehicle's state at game time: position [m], heading [rad], speed [m/s], accel."""
+
+    x: float
+    y: float
+    yaw: float
+    v: float
+    a: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "yaw", "v", "a"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"StartState.{name} must be finite, got {value!r}")
+        if self.v < 0:
+            raise ValueError(f"StartState.v must be >= 0, got {self.v!r}")
+
+    @classmethod
+    def of(cls, state) -> "StartState":
+        """From anything with attributes x, y, yaw, v, a (e.g. ``replay.dataset.AgentState``)."""
+        if isinstance(state, StartState):
+            return state
+        return cls(float(state.x), float(state.y), float(state.yaw), max(float(state.v), 0.0),
+                   float(getattr(state, "a", 0.0)))
+
+
+@dataclass(frozen=True)
+class ManoeuvreTarget:
+    """What a manoeuvre fixes for trajectory generation (DESIGN.md 6).
+
+    Speeds [m/s] ``v_lower <= v_nominal <= v_upper`` are the target speeds of the lower,
+    nominal and upper velocity profiles.  Stop manoeuvres (:data:`STOP_KINDS`) have all three
+    zero and may give ``stop_at``: the route arc length [m] at which the vehicle's *centre* must
+    have stopped (stop line, conflict point or the lead's rear, minus the builder's margin and
+    half the vehicle length).  ``stop_at`` is None for other kinds.
+    """
+
+    kind: ManoeuvreKind
+    mode: Mode
+    v_lower: float
+    v_nominal: float
+    v_upper: float
+    stop_at: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", ManoeuvreKind(self.kind))
+        object.__setattr__(self, "mode", Mode(self.mode))
+        speeds = (self.v_lower, self.v_nominal, self.v_upper)
+        if not all(math.isfinite(v) for v in speeds) or not 0 <= speeds[0] <= speeds[1] <= speeds[2]:
+            raise ValueError(f"{self.manoeuvre}: target speeds must satisfy "
+                             f"0 <= v_lower <= v_nominal <= v_upper, got {speeds}")
+        if self.is_stop and any(speeds):
+            raise ValueError(f"{self.manoeuvre}: a stop manoeuvre has target speeds 0, got {speeds}")
+        if self.stop_at is not None:
+            if not self.is_stop:
+                raise ValueError(f"{self.manoeuvre}: stop_at is only for stop manoeuvres "
+                                 f"({sorted(k.value for k in STOP_KINDS)})")
+            if not math.isfinite(self.stop_at):
+                raise ValueError(f"{self.manoeuvre}: stop_at must be finite, got {self.stop_at}")
+
+    @property
+    def manoeuvre(self) -> Manoeuvre:
+        return Manoeuvre(self.kind, self.mode)
+
+    @property
+    def is_stop(self) -> bool:
+        """True for the manoeuvres with terminal velocity zero."""
+        return self.kind in STOP_KINDS
+
+    @classmethod
+    def stop(cls, kind: ManoeuvreKind, mode: Mode = Mode.NORMAL,
+             stop_at: float | None = None) -> "ManoeuvreTarget":
+        """A stop manoeuvre's target (speeds 0)."""
+        return cls(kind, mode, 0.0, 0.0, 0.0, stop_at)
+
+
+@dataclass(frozen=True)
+class TargetContext:
+    """What :func:`targets_for` needs to know about the scene (filled by the game builder).
+
+    ``speed_limit`` [m/s]: the road's target speed (track-speed, upper cap of the others);
+    ``lead_speed`` [m/s]: the lead vehicle's speed (follow-lead kinds; None without a lead);
+    ``stop_at`` [m]: route arc length where the centre must stop for the stop kinds (None: stop
+    anywhere within the horizon); ``curve_speed`` [m/s]: the speed limit of the curve ahead
+    for proceed-turn (see :meth:`RoutePath.curve_speed`; inf if none).
+    """
+
+    speed_limit: float
+    lead_speed: float | None = None
+    stop_at: float | None = None
+    curve_speed: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.speed_limit) and self.speed_limit > 0):
+            raise ValueError(f"TargetContext.speed_limit must be positive, got {self.speed_limit}")
+        if self.lead_speed is not None and not (math.isfinite(self.lead_speed)
+                                                and self.lead_speed >= 0):
+            raise ValueError(f"TargetContext.lead_speed must be >= 0, got {self.lead_speed}")
+        if not self.curve_speed > 0:
+            raise ValueError(f"TargetContext.curve_speed must be positive, got {self.curve_speed}")
+
+    @classmethod
+    def along(cls, path: RoutePath, s0: float, speed_limit: float, *,
+              lead_speed: float | None = None, stop_at: float | None = None,
+              config: LatticeConfig = DEFAULT_LATTICE,
+              horizon: HorizonConfig = HorizonConfig()) -> "TargetContext":
+        """Context with the curve speed of the route over the distance ``speed_limit`` covers in
+        the horizon from ``s0``, at ``config.turn_lateral_accel``."""
+        ahead = s0 + speed_limit * horizon.horizon
+        return cls(speed_limit, lead_speed, stop_at,
+                   path.curve_speed(s0, ahead, config.turn_lateral_accel))
+
+
+def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
+                config: LatticeConfig = DEFAULT_LATTICE) -> ManoeuvreTarget:
+    """The :class:`ManoeuvreTarget` of a manoeuvre (paper table ``tab:l1_manvs``):
+
+    * stop kinds: terminal speed 0, stopping at ``context.stop_at`` (or anywhere);
+    * track-speed: nominal = the speed limit;
+    * follow-lead, follow-lead-into-intersection: nominal = the lead's speed (capped by the
+      speed limit); ``ValueError`` without a lead;
+    * proceed-turn: nominal = min(speed limit, curve speed of the turn);
+
+    with the band v_nominal -/+ max(speed_band_fraction * v_nominal, speed_band_min), the lower
+    end clipped at 0 and the upper at the speed limit + band.
+    """
+    kind, mode = ManoeuvreKind(kind), Mode(mode)
+    if kind in STOP_KINDS:
+        return ManoeuvreTarget.stop(kind, mode, context.stop_at)
+    if kind is ManoeuvreKind.TRACK_SPEED:
+        nominal = context.speed_limit
+    elif kind in _LEAD_KINDS:
+        if context.lead_speed is None:
+            raise ValueError(f"{Manoeuvre(kind, mode)} needs the lead's speed "
+                             f"(TargetContext.lead_speed)")
+        nominal = min(context.lead_speed, context.speed_limit)
+    elif kind is ManoeuvreKind.PROCEED_TURN:
+        nominal = min(context.speed_limit, context.curve_speed)
+    else:  # pragma: no cover - every kind is handled above
+        raise ValueError(f"no target rule for {kind}")
+    band = max(config.speed_band_fraction * nominal, config.speed_band_min)
+    return ManoeuvreTarget(kind, mode, max(nominal - band, 0.0), nominal, nominal + band)
+
+
+# ----------------------------------------------------------------------------- seeding
+
+def seed_for(*parts) -> int:
+    """A stable 63-bit seed from the parts (dataset name, time, agent id, manoeuvre, ...).
+
+    SHA-256 of the parts' text, joined by a unit separator; floats are written with 6 decimals
+    (so 90.1 and 90.10000000000001 agree), enums by value, anything else by ``str``.  Unlike
+    ``hash`` this does not change between Python processes.
+    """
+    def text(p) -> str:
+        if isinstance(p, float):
+            return f"{p:.6f}"
+        if hasattr(p, "value") and not isinstance(p, (int, str)):
+            return str(p.value)
+        return str(p)
+
+    digest = hashlib.sha256("\x1f".join(text(p) for p in parts).encode("utf-8")).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+def gaussian_rng(dataset: str, time: float, agent_id, manoeuvre: Manoeuvre) -> np.random.Generator:
+    """The S(1+G) generator of one (dataset, game time, agent, manoeuvre) (DESIGN.md 6)."""
+    return np.random.default_rng(seed_for(dataset, float(time), agent_id, str(manoeuvre)))
+
+
+# ----------------------------------------------------------------------------- profiles
+
+@dataclass(frozen=True)
+class _Profiles:
+    """Vectorised trapezoidal-acceleration profiles, one per row (see :func:`profile`)."""
+
+    sign: np.ndarray      # +1 speeding up, -1 slowing down (main change)
+    v0: np.ndarray        # signed-frame start speed
+    a0: np.ndarray        # signed-frame start acceleration
+    phase_t: np.ndarray   # (n, 4) phase start times
+    phase_s: np.ndarray   # (n, 4) signed-frame states at the phase starts
+    phase_v: np.ndarray
+    phase_a: np.ndarray
+    phase_j: np.ndarray   # (n, 4) jerk in each phase
+
+    @property
+    def reach_time(self) -> np.ndarray:
+        """Time at which the target speed is reached (acceleration back at 0)."""
+        return self.phase_t[:, 3]
+
+    def at(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, v, a) at ``times`` (T,) for every row: arrays (n, T), in the real frame."""
+        t = np.asarray(times, dtype=float)[None, :]
+        k = ((t >= self.phase_t[:, 1:2]).astype(int) + (t >= self.phase_t[:, 2:3])
+             + (t >= self.phase_t[:, 3:4]))
+        take = lambda arr: np.take_along_axis(arr, k, axis=1)  # noqa: E731
+        tau = t - take(self.phase_t)
+        a_k, j_k = take(self.phase_a), take(self.phase_j)
+        v = take(self.phase_v) + a_k * tau + 0.5 * j_k * tau ** 2
+        s = take(self.phase_s) + take(self.phase_v) * tau + 0.5 * a_k * tau ** 2 + j_k * tau ** 3 / 6
+        a = a_k + j_k * tau
+        sg = self.sign[:, None]
+        return sg * s, np.maximum(sg * v, 0.0), sg * a
+
+    def distance_at(self, time: float) -> np.ndarray:
+        """Distance covered by ``time`` for every row."""
+        return self.at([time])[0][:, 0]
+
+
+def _start_accel(v0: float, a0: float, limits: Limits) -> float:
+    """The acceleration a profile starts from: the measured one, clipped to the mode's limits
+    and to what can be brought back to zero before standstill (sqrt(2 J v0))."""
+    a = min(max(a0, -limits.decel), limits.accel)
+    return max(a, -math.sqrt(2.0 * limits.jerk * max(v0, 0.0)))
+
+
+def _direction(v0: float, a0: float, vt: np.ndarray, jerk: float):
+    """Sign of the main speed change (+1 up, -1 down) and the triangular profile's peak
+    sqrt(J |dv| + a0^2 / 2): the largest plateau that does not overshoot the target.  The
+    direction is judged against the speed reached by ramping a0 straight back to zero."""
+    v_coast = v0 + a0 * abs(a0) / (2.0 * jerk)
+    sign = np.where(vt >= v_coast, 1.0, -1.0)
+    p_tri = np.sqrt(np.maximum(jerk * sign * (vt - v0) + 0.5 * a0 ** 2, 0.0))
+    return sign, p_tri
+
+
+def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
+    """Jerk-limited profiles from (v0, a0) to each ``v_target`` with plateau |a| = ``peak``.
+
+    The acceleration ramps at the jerk limit J from a0 to the plateau p (towards the target),
+    holds it, and ramps back to 0 exactly when the target speed is reached; the speed is then
+    held.  A plateau larger than the change needs is lowered to the triangular profile's peak
+    sqrt(J dv + a0^2 / 2).  ``a0`` is used as given (see :func:`_start_accel`).
+    """
+    vt = np.atleast_1d(np.asarray(v_target, dtype=float))
+    p = np.broadcast_to(np.asarray(peak, dtype=float), vt.shape).astype(float)
+    jerk = limits.jerk
+    sign, p_tri = _direction(v0, a0, vt, jerk)
+    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
+    p = np.clip(p, 0.0, p_tri)
+    t1 = np.abs(p - sa0) / jerk
+    j1 = np.where(p >= sa0, jerk, -jerk)
+    dv1 = 0.5 * (sa0 + p) * t1
+    dv3 = p ** 2 / (2.0 * jerk)
+    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - dv3, 0.0) / np.maximum(p, _EPS), 0.0)
+    t3 = p / jerk
+    n = len(vt)
+    pt = np.column_stack([np.zeros(n), t1, t1 + t2, t1 + t2 + t3])
+    pj = np.column_stack([j1, np.zeros(n), np.full(n, -jerk), np.zeros(n)])
+    ps, pv, pa = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
+    ps[:, 0], pv[:, 0], pa[:, 0] = 0.0, sv0, sa0
+    for k in range(1, 4):
+        d = pt[:, k] - pt[:, k - 1]
+        a_prev, j_prev = pa[:, k - 1], pj[:, k - 1]
+        ps[:, k] = ps[:, k - 1] + pv[:, k - 1] * d + 0.5 * a_prev * d ** 2 + j_prev * d ** 3 / 6
+        pv[:, k] = pv[:, k - 1] + a_prev * d + 0.5 * j_prev * d ** 2
+        pa[:, k] = a_prev + j_prev * d
+    pa[:, 3] = 0.0
+    return _Profiles(sign, sv0, sa0, pt, ps, pv, pa, pj)
+
+
+def _bisect(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
+            iterations: int) -> np.ndarray:
+    """Vectorised bisection for f(x) = 0 with f increasing and f(lo) <= 0 <= f(hi)."""
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        up = f(mid) > 0
+        hi = np.where(up, mid, hi)
+        lo = np.where(up, lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _peak_range(v0: float, a0: float, vt: np.ndarray, limits: Limits,
+                config: LatticeConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Plateau range [p_min, p_max] per target: the mode's limit (or the triangular peak) at
+    the top, the mode's minimum plateau at the bottom."""
+    sign, p_tri = _direction(v0, a0, vt, limits.jerk)
+    p_max = np.minimum(np.where(sign > 0, limits.accel, limits.decel), p_tri)
+    p_min = np.minimum(max(limits.min_peak, config.min_peak_accel), p_max)
+    return p_min, p_max
+
+
+def _peak_reaching(v0, a0, vt, p_min, p_max, limits, horizon_s, iterations) -> np.ndarray:
+    """Smallest plateau in [p_min, p_max] that reaches the target within ``horizon_s`` (p_max
+    where even that is too slow).  Reach time decreases with the plateau."""
+    late = lambda p: horizon_s - profile(v0, a0, vt, p, limits).reach_time  # noqa: E731
+    ok_lo = late(p_min) >= 0
+    ok_hi = late(p_max) >= 0
+    p = _bisect(late, p_min, p_max, iterations)
+    return np.where(ok_lo, p_min, np.where(ok_hi, p, p_max))
+
+
+def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s, iterations,
+                       until_reach: bool) -> np.ndarray:
+    """Plateau in [p_lo, p_hi] whose profile covers ``target`` metres (by ``time_s``, or until
+    the target speed is reached), clipped to the reachable range.  Distance is monotone in p:
+    increasing when speeding up, decreasing when slowing down."""
+    def dist(p):
+        prof = profile(v0, a0, vt, p, limits)
+        if until_reach:
+            return _stop_distance(prof)
+        return prof.distance_at(time_s)
+
+    d_lo, d_hi = dist(p_lo), dist(p_hi)
+    rising = d_hi >= d_lo
+    goal = np.clip(target, np.minimum(d_lo, d_hi), np.maximum(d_lo, d_hi))
+    f = lambda p: np.where(rising, dist(p) - goal, goal - dist(p))  # noqa: E731
+    return _bisect(f, p_lo, p_hi, iterations)
+
+
+def _stop_distance(prof: _Profiles) -> np.ndarray:
+    """Distance covered until the profile's target speed is reached (vectorised)."""
+    return prof.sign * prof.phase_s[:, 3]
+
+
+# ----------------------------------------------------------------------------- generation
+
+@dataclass(frozen=True, eq=False)
+class LatticeResult:
+    """The trajectory samples of one manoeuvre and their feasibility (DESIGN.md 6).
+
+    ``trajectories`` (n, n_steps, 5) columns t, x, y, yaw, v (t from 0); sample 0 is the S(1)
+    prototype.  ``feasible`` (n,) bool; ``reasons[i]`` says why sample i is infeasible ("" if
+    feasible), ``codes[i]`` the violated checks (``accel``, ``decel``, ``jerk``, ``lateral``,
+    ``lane``, ``stop-point``, ``not-aggressive``) and ``severity[i]`` the largest
+    violation relative to its limit (0 if feasible), used by :func:`fallback`.
+    ``accel`` (n, n_steps) is the profile's acceleration (not part of the game's arrays).
+    """
+
+    target: ManoeuvreTarget
+    scheme: str
+    trajectories: np.ndarray
+    feasible: np.ndarray
+    reasons: tuple[str, ...]
+    codes: tuple[tuple[str, ...], ...]
+    severity: np.ndarray
+    accel: np.ndarray
+
+    @property
+    def manoeuvre(self) -> Manoeuvre:
+        return self.target.manoeuvre
+
+    @property
+    def dropped(self) -> bool:
+        """True when the prototype is infeasible: the manoeuvre leaves A_{i,1}."""
+        return not bool(self.feasible[0])
+
+    @property
+    def drop_reason(self) -> str:
+        """Why the manoeuvre was dropped ("" when kept): the prototype's reason."""
+        return self.reasons[0] if self.dropped else ""
+
+    @property
+    def drop_codes(self) -> tuple[str, ...]:
+        return self.codes[0] if self.dropped else ()
+
+    @property
+    def kept(self) -> np.ndarray:
+        """The feasible samples, prototype first; ``ValueError`` if the manoeuvre was dropped."""
+        if self.dropped:
+            raise ValueError(f"{self.manoeuvre} was dropped: {self.drop_reason}")
+        return self.trajectories[self.feasible]
+
+    @property
+    def n_feasible(self) -> int:
+        return int(self.feasible.sum())
+
+
+def fallback(results: Sequence[LatticeResult]) -> int:
+    """Index of the manoeuvre to keep when every one of an agent's manoeuvres was dropped: the
+    one whose prototype is least infeasible (smallest ``severity[0]``, ties to the earlier one).
+    The builder keeps it with its prototype only, so every agent has an action (DESIGN.md 6)."""
+    if not results:
+        raise ValueError("fallback needs at least one LatticeResult")
+    return int(np.argmin([r.severity[0] for r in results]))
+
+
+def _stop_distances(v0, a0, limits, config, horizon_s, stop_room):
+    """(D_min, D_max) of a stop [m]: the hardest stop the mode allows (largest plateau) and the
+    latest one that ends within the stop time budget and before ``stop_room`` metres.
+
+    The budget is the horizon, or the time-optimal stop's duration when even that cannot end
+    within the horizon (under the normal jerk limit 0.9 m/s^3 a stop from above ~5.5 m/s takes
+    more than 5 s): such stops are planned to standstill and the trajectory shows their first
+    ``horizon_s`` seconds.
+    """
+    zero = np.zeros(1)
+    p_min, p_max = _peak_range(v0, a0, zero, limits, config)
+    hardest = profile(v0, a0, zero, p_max, limits)
+    d_min = float(_stop_distance(hardest)[0])
+    budget = max(horizon_s, float(hardest.reach_time[0]))
+    p_reach = _peak_reaching(v0, a0, zero, p_min, p_max, limits, budget,
+                             config.bisection_iterations)
+    d_max = min(float(_stop_distance(profile(v0, a0, zero, p_reach, limits))[0]), stop_room)
+    return d_min, max(d_max, d_min)
+
+
+def _endpoint_plan(path: RoutePath, start: StartState, s0: float, d0: float,
+                   target: ManoeuvreTarget, scheme: str, limits: Limits, rng,
+                   config: LatticeConfig, horizon: HorizonConfig):
+    """Per sample: (lateral endpoint offset, target speed, profile plateau) for the scheme."""
+    v0 = start.v
+    a0 = _start_accel(v0, start.a, limits)
+    T = horizon.horizon
+    it = config.bisection_iterations
+    stop_room = math.inf if target.stop_at is None else target.stop_at - s0
+    if target.is_stop:
+        d_min, d_max = _stop_distances(v0, a0, limits, config, T, stop_room)
+        distances = [d_max]
+    nominal_speeds = [target.v_nominal]
+    offsets = [0.0]
+    if scheme == "S(1+B)":
+        speeds3 = (target.v_nominal, target.v_lower, target.v_upper)
+        dists3 = ((d_max, d_min, 0.5 * (d_min + d_max)) if target.is_stop else (None,) * 3)
+        offsets, nominal_speeds, distances_b = [], [], []
+        for side in (0.0, 1.0, -1.0):
+            for v, dist in zip(speeds3, dists3):
+                offsets.append(side)
+                nominal_speeds.append(v)
+                distances_b.append(dist)
+        if target.is_stop:
+            distances = distances_b
+    vt = np.asarray(nominal_speeds, dtype=float)
+    p_min, p_max = _peak_range(v0, a0, vt, limits, config)
+    if target.is_stop:
+        peaks = _peak_for_distance(v0, a0, vt, np.asarray(distances), p_min, p_max, limits, T,
+                                   it, until_reach=True)
+    else:
+        peaks = p_max.copy()
+    offsets = np.asarray(offsets, dtype=float)  # in units of the room (sign = side)
+    if scheme == "S(1+G)":
+        extra = _gaussian_plan(path, start, s0, d0, target, offsets, vt, peaks, limits, a0,
+                               rng, config, horizon, stop_room)
+        return extra
+    return offsets, vt, peaks, None
+
+
+def _gaussian_plan(path, start, s0, d0, target, offsets, vt, peaks, limits, a0, rng, config,
+                   horizon, stop_room):
+    """S(1+G): the prototype plus endpoints drawn around its endpoint [x, y, v] and truncated."""
+    if rng is None:
+        raise ValueError(f"{target.manoeuvre}: S(1+G) needs a seeded generator "
+                         f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
+    v0, T, it = start.v, horizon.horizon, config.bisection_iterations
+    proto = profile(v0, a0, vt[:1], peaks[:1], limits)
+    s_end = s0 + proto.distance_at(T)[0]
+    x_end, y_end, _ = path.pose(s_end, 0.0)
+    v_end = proto.at([T])[1][0, 0]
+    draws = rng.normal(size=(config.n_gaussian, 3)) * np.asarray(config.gaussian_std)
+    draws += np.array([float(x_end), float(y_end), v_end])
+    s_e, d_e = path.project(draws[:, 0], draws[:, 1])
+    if target.is_stop:
+        v_e = np.zeros(config.n_gaussian)
+    else:
+        v_e = np.clip(draws[:, 2], target.v_lower, target.v_upper)
+    p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
+    if target.is_stop:
+        d_min, d_max = _stop_distances(v0, a0, limits, config, T, stop_room)
+        goal = np.clip(s_e - s0, d_min, d_max)
+        p = _peak_for_distance(v0, a0, v_e, goal, p_min, p_max, limits, T, it, until_reach=True)
+    else:
+        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T, it)
+        p = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T, it,
+                               until_reach=False)
+    # lateral endpoint as an absolute offset, truncated to the room (narrowest on the way)
+    lateral = np.concatenate([[0.0], d_e])
+    return (offsets, np.concatenate([vt, v_e]), np.concatenate([peaks, p]), lateral)
+
+
+def _room_along(path: RoutePath, s0: float, s_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Narrowest room (left, right) between s0 and each s_end."""
+    grid = s0 + np.linspace(0.0, 1.0, 32)[None, :] * (s_end[:, None] - s0)
+    left, right = path.room_at(grid)
+    return left.min(axis=1), right.min(axis=1)
+
+
+def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
+             limits: Limits | None = None, rng: np.random.Generator | None = None, *,
+             config: LatticeConfig = DEFAULT_LATTICE,
+             horizon: HorizonConfig = HorizonConfig()) -> LatticeResult:
+    """All trajectory samples of one manoeuvre under a sampling scheme (module docstring).
+
+    ``state`` is a :class:`StartState` or anything with x, y, yaw, v, a; ``limits`` default to
+    the target mode's limits of ``config``; ``rng`` is required for ``S(1+G)`` (use
+    :func:`gaussian_rng`).  Returns every sample with its feasibility; nothing is filtered out
+    of the arrays, :attr:`LatticeResult.kept` gives the feasible ones.
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown sampling scheme {scheme!r}; known: {', '.join(SCHEMES)}")
+    start = StartState.of(state)
+    limits = config.limits(target.mode) if limits is None else limits
+    s0_arr, d0_arr = path.project([start.x], [start.y])
+    s0, d0 = float(s0_arr[0]), float(d0_arr[0])
+    offsets, vt, peaks, lateral = _endpoint_plan(path, start, s0, d0, target, scheme, limits,
+                                                 rng, config, horizon)
+    a0 = _start_accel(start.v, start.a, limits)
+    times = np.arange(horizon.n_steps) * horizon.dt
+    prof = profile(start.v, a0, vt, peaks, limits)
+    travel = prof.distance_at(horizon.horizon)
+    if target.is_stop:
+        travel = np.maximum(_stop_distance(prof), 0.0)
+    s_end = s0 + travel
+    room_l, room_r = _room_along(path, s0, s_end)
+    if lateral is None:
+        d_end = np.where(offsets > 0, room_l, np.where(offsets < 0, -room_r, 0.0))
+    else:
+        d_end = np.clip(lateral, -room_r, room_l)
+    geometry = _Spline(path, start, s0, d0, s_end, d_end, config)
+    if target.is_stop:  # stop where the sample's own path (not the route) has covered travel
+        p_min, p_max = _peak_range(start.v, a0, vt, limits, config)
+        d_min, d_max = _stop_distances(start.v, a0, limits, config, horizon.horizon, math.inf)
+        moving = geometry.moving
+        goal = np.where(moving, np.clip(geometry.length, d_min, d_max), travel)
+        peaks = np.where(moving, _peak_for_distance(
+            start.v, a0, vt, goal, p_min, p_max, limits, horizon.horizon,
+            config.bisection_iterations, until_reach=True), peaks)
+        prof = profile(start.v, a0, vt, peaks, limits)
+    dist, speed, accel = prof.at(times)
+    x, y, yaw = geometry.at(dist)
+    traj = np.stack([np.broadcast_to(times, x.shape), x, y, yaw, speed], axis=-1)
+    stop_s = None
+    if target.is_stop:  # where each sample comes to rest (may be just past the horizon)
+        sx, sy, _ = geometry.at(_stop_distance(prof)[:, None])
+        stop_s = path.project(sx[:, 0], sy[:, 0])[0]
+    feasible, reasons, codes, severity = _check(path, traj, accel, s0, d0, target, limits,
+                                                config, horizon, stop_s)
+    return LatticeResult(target, scheme, traj, feasible, reasons, codes, severity, accel)
+
+
+class _Spline:
+    """The (x, y) paths of all samples: lattice points on the Frenet offset cubic, joined by one
+    clamped CubicSpline over a common parameter u in [0, 1] (vectorised over samples)."""
+
+    def __init__(self, path: RoutePath, start: StartState, s0: float, d0: float,
+                 s_end: np.ndarray, d_end: np.ndarray, config: LatticeConfig):
+        n = len(s_end)
+        self.travel = s_end - s0
+        heading0 = float(path.heading_at(s0))
+        dev = float(geo.wrap_angle(start.yaw - heading0))
+        dev = float(np.clip(dev, -config.max_heading_deviation, config.max_heading_deviation))
+        self.yaw0 = heading0 + dev
+        self.start = np.array([start.x, start.y])
+        self.moving = self.travel > config.min_spline_travel_m
+        f = np.linspace(0.0, 1.0, config.n_knots)
+        h00, h10 = 2 * f ** 3 - 3 * f ** 2 + 1, f ** 3 - 2 * f ** 2 + f
+        h01 = -2 * f ** 3 + 3 * f ** 2
+        length = np.maximum(self.travel, config.min_spline_travel_m)
+        slope0 = math.tan(dev)
+        d = (h00[None] * d0 + h10[None] * (slope0 * length)[:, None]
+             + h01[None] * d_end[:, None])                       # (n, K)
+        s_k = s0 + f[None] * length[:, None]
+        kx, ky, _ = path.pose(s_k, d)
+        knots = np.stack([kx, ky], axis=-1)                      # (n, K, 2)
+        knots[:, 0] = self.start
+        yaw_end = path.heading_at(s0 + length)
+        d_start = length[:, None] * np.array([math.cos(self.yaw0), math.sin(self.yaw0)])
+        d_stop = length[:, None] * np.column_stack([np.cos(yaw_end), np.sin(yaw_end)])
+        self.spline = CubicSpline(f, np.moveaxis(knots, 0, 1), axis=0,
+                                  bc_type=((1, d_start), (1, d_stop)))
+        u = np.linspace(0.0, 1.0, config.arc_table_points)
+        pts = self.spline(u)                                     # (M, n, 2)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
+        self.u = u
+        self.cum = np.vstack([np.zeros((1, n)), np.cumsum(seg, axis=0)])   # (M, n)
+        self.length = self.cum[-1]
+        self.n = n
+
+    def at(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, yaw) of every sample at its own travelled arc length ``dist`` (n, T)."""
+        n, steps = dist.shape
+        x, y = np.empty((n, steps)), np.empty((n, steps))
+        yaw = np.empty((n, steps))
+        for i in range(n):
+            if not self.moving[i]:
+                x[i] = self.start[0] + dist[i] * math.cos(self.yaw0)
+                y[i] = self.start[1] + dist[i] * math.sin(self.yaw0)
+                yaw[i] = self.yaw0
+                continue
+            within = np.minimum(dist[i], self.length[i])
+            u = np.interp(within, self.cum[:, i], self.u)
+            p = self.spline(u)[:, i]
+            t = self.spline(u, 1)[:, i]
+            heading = np.arctan2(t[:, 1], t[:, 0])
+            extra = dist[i] - within   # past the endpoint: straight on
+            x[i] = p[:, 0] + extra * np.cos(heading)
+            y[i] = p[:, 1] + extra * np.sin(heading)
+            yaw[i] = heading
+        return x, y, yaw
+
+
+def trajectory_kinematics(traj: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+    """Finite-difference kinematics of trajectories (..., T, 5): acceleration diff(v)/dt,
+    jerk diff(v, 2)/dt^2 and lateral acceleration v * dyaw/dt (= v^2 kappa) at the midpoints.
+    The feasibility check uses exactly these, so anyone can re-check a game's arrays."""
+    v, yaw = traj[..., 4], traj[..., 3]
+    accel = np.diff(v, axis=-1) / dt
+    jerk = np.diff(v, n=2, axis=-1) / dt ** 2
+    v_mid = 0.5 * (v[..., 1:] + v[..., :-1])
+    lateral = v_mid * geo.wrap_angle(np.diff(yaw, axis=-1)) / dt
+    return {"accel": accel, "jerk": jerk, "lateral": lateral}
+
+
+def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, s0: float, d0: float,
+           target: ManoeuvreTarget, limits: Limits, config: LatticeConfig,
+           horizon: HorizonConfig, stop_s: np.ndarray | None):
+    """Feasibility of every sample on its own arrays (module docstring, item 5)."""
+    kin = trajectory_kinematics(traj, horizon.dt)
+    tol = config.limit_tolerance
+    n = traj.shape[0]
+    excess = {
+        "accel": (kin["accel"].max(axis=1, initial=0.0) - limits.accel) / limits.accel,
+        "decel": (-kin["accel"].min(axis=1, initial=0.0) - limits.decel) / limits.decel,
+        "jerk": (np.abs(kin["jerk"]).max(axis=1, initial=0.0) - limits.jerk) / limits.jerk,
+        "lateral": ((np.abs(kin["lateral"]).max(axis=1, initial=0.0) - limits.lateral_accel)
+                    / limits.lateral_accel),
+    }
+    detail = {
+        "accel": lambda i: f"accel {kin['accel'][i].max():.2f} > {limits.accel:g} m/s^2",
+        "decel": lambda i: f"decel {-kin['accel'][i].min():.2f} > {limits.decel:g} m/s^2",
+        "jerk": lambda i: f"jerk {np.abs(kin['jerk'][i]).max():.2f} > {limits.jerk:g} m/s^3",
+        "lateral": lambda i: (f"lateral accel {np.abs(kin['lateral'][i]).max():.2f} > "
+                              f"{limits.lateral_accel:g} m/s^2"),
+    }
+    s, d = path.project(traj[..., 1], traj[..., 2])
+    room_l, room_r = path.room_at(s)
+    l0, r0 = path.room_at(s0)
+    allow_l = room_l + max(0.0, d0 - float(l0)) + config.lane_tolerance_m
+    allow_r = room_r + max(0.0, -d0 - float(r0)) + config.lane_tolerance_m
+    out = np.maximum(d - allow_l, -d - allow_r).max(axis=1)
+    excess["lane"] = out
+    detail["lane"] = lambda i: f"leaves the lane by {out[i]:.2f} m"
+    if target.stop_at is not None:
+        over = np.maximum(stop_s, s[:, -1]) - target.stop_at
+        excess["stop-point"] = over - config.stop_tolerance_m
+        detail["stop-point"] = lambda i: f"stops {over[i]:.2f} m past the stop point"
+    if limits.aggressive:
+        peak = np.abs(accel_profile).max(axis=1)
+        need = limits.min_peak - 1e-6
+        excess["not-aggressive"] = (need - peak) / max(limits.min_peak, _EPS)
+        detail["not-aggressive"] = lambda i: (f"peak |a| {peak[i]:.2f} < {limits.min_peak:g} "
+                                              f"m/s^2 (aggressive)")
+    names = list(excess)
+    table = np.stack([excess[k] for k in names], axis=1)     # (n, checks)
+    bad = table > tol
+    feasible = ~bad.any(axis=1)
+    codes = tuple(tuple(names[j] for j in np.flatnonzero(bad[i])) for i in range(n))
+    reasons = tuple("; ".join(detail[c](i) for c in codes[i]) for i in range(n))
+    severity = np.where(feasible, 0.0, np.where(bad, table, 0.0).max(axis=1))
+    return feasible, reasons, codes, severity
