@@ -11,6 +11,7 @@ COMMANDS = (
     "hiergame_planner.commands.models",
     "hiergame_planner.commands.demo",
     "hiergame_planner.commands.mapinfo",
+    "hiergame_planner.commands.scenario",
 )
 
 
