@@ -12,6 +12,7 @@ COMMANDS = (
     "hiergame_planner.commands.demo",
     "hiergame_planner.commands.mapinfo",
     "hiergame_planner.commands.scenario",
+    "hiergame_planner.commands.evaluate",
 )
 
 

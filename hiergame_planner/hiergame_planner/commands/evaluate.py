@@ -1,0 +1,122 @@
+"""``hiergame evaluate``: the paper's experiment on a dataset, end to end.
+
+``hiergame evaluate --dataset default|interaction:DIR [--models NAME ...] [--splits 30]
+[--seed S] [--start T] [--end T] [--config FILE.yaml] [--zero-policy P] [--all-agents]
+[--ql1-method paper|em] [--confusion-by kind|manoeuvre] --out DIR``
+
+builds every game of the recording (:func:`~hiergame_planner.scene.builder.build_games`),
+solves each with the behaviour models (all 30 by default), tabulates the errors, fits lambda
+per model, scores the held-out splits, computes the confusion matrices with the rule-based and
+best-response-to-previous-step baselines and RQ3, and writes the report files of
+:mod:`hiergame_planner.report` into ``DIR``.  Progress goes to stderr; the same input and
+seed give byte-identical CSVs.  Exit status 2 with a message on bad input.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from ..config import Config
+from ..estimation.config import EstimationConfig
+from ..models import MODELS, get
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "evaluate", help="estimate and evaluate the behaviour models on a dataset (report)")
+    parser.add_argument("--dataset", required=True,
+                        help="default, interaction:DIR or interaction:DIR#REC")
+    parser.add_argument("--out", required=True, help="output directory (created)")
+    parser.add_argument("--models", nargs="+", metavar="NAME",
+                        help="behaviour model names (default: all 30)")
+    parser.add_argument("--splits", type=int, default=EstimationConfig.splits,
+                        help="random train/test splits (default 30)")
+    parser.add_argument("--seed", type=int, default=EstimationConfig.seed,
+                        help="seed of the splits and zero replacements (default 0)")
+    parser.add_argument("--start", type=float, help="first planning time [s]")
+    parser.add_argument("--end", type=float, help="last planning time [s]")
+    parser.add_argument("--config", help="YAML file of the core configuration")
+    parser.add_argument("--zero-policy", default=EstimationConfig.zero_policy,
+                        choices=("replace_uniform", "epsilon", "drop"),
+                        help="treatment of zero errors (default replace_uniform)")
+    parser.add_argument("--all-agents", action="store_true",
+                        help="estimate from every observed agent, not only the subjects")
+    parser.add_argument("--ql1-method", default=EstimationConfig.ql1_method,
+                        choices=("paper", "em"), help="Ql1 alpha estimation (default paper)")
+    parser.add_argument("--confusion-by", default="kind", choices=("kind", "manoeuvre"),
+                        help="confusion-matrix labels (default kind)")
+    parser.set_defaults(func=run)
+
+
+class Progress:
+    """One status line on stderr (rewritten in place on a terminal, every 10 games if not)."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.tty = stream, stream.isatty()
+        self.started = time.perf_counter()
+
+    def games(self, stats) -> None:
+        if self.tty or stats.games % 10 == 0:
+            rate = stats.games / max(time.perf_counter() - self.started, 1e-9)
+            self._line(f"games {stats.games} built, {stats.solved} solved "
+                       f"({rate:.2f} games/s)")
+
+    def stage(self, stage: str, k: int, n: int) -> None:
+        if self.tty or k in (0, n):
+            self._line(f"{stage}: {k}/{n}")
+
+    def _line(self, text: str) -> None:
+        if self.tty:
+            print(f"\r\033[Kevaluate: {text}", end="", file=self.stream, flush=True)
+        else:
+            print(f"evaluate: {text}", file=self.stream, flush=True)
+
+    def done(self, text: str) -> None:
+        if self.tty:
+            print(file=self.stream)
+        print(f"evaluate: {text}", file=self.stream, flush=True)
+
+
+def run(args) -> int:
+    """Run the whole pipeline; 0 on success, 2 with a message on bad input."""
+    from ..estimation.pipeline import RunStats, errors_from_recording
+    from ..estimation.results import evaluate_table
+    from ..report import write_report
+    from ..scene.builder import BuilderConfig
+    from ..scene.lanelet_map import IntersectionMap, MapConfig
+
+    progress = Progress()
+    try:
+        models = tuple(get(n) for n in args.models) if args.models else MODELS
+        core = Config.from_yaml(args.config) if args.config else Config()
+        cfg = EstimationConfig(splits=args.splits, seed=args.seed, zero_policy=args.zero_policy,
+                               subjects_only=not args.all_agents, ql1_method=args.ql1_method)
+        recording = _open(args.dataset)
+        imap = IntersectionMap.load(recording.map_path,
+                                    MapConfig(origin=tuple(recording.map_origin)))
+        builder_cfg = BuilderConfig(horizon=core.horizon, start=args.start, end=args.end)
+        stats = RunStats()
+        table = errors_from_recording(recording, imap, builder_cfg, models, cfg, core,
+                                      progress.games, stats)
+        progress.done(f"{stats.games} games built ({stats.seconds_build:.1f} s), "
+                      f"{stats.solved} solved ({stats.seconds_solve:.1f} s)")
+        started = time.perf_counter()
+        result = evaluate_table(table, cfg, args.confusion_by, progress.stage)
+        window = ("window " + f"{args.start if args.start is not None else 'start'}"
+                  f"..{args.end if args.end is not None else 'end'} s"
+                  if args.start is not None or args.end is not None else "")
+        files = write_report(result, args.out, {"dataset": recording.source, "window": window})
+    except KeyError as exc:  # unknown model name
+        print(f"hiergame evaluate: error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except (ValueError, OSError) as exc:  # DatasetError, MapError, EstimationError, ...
+        print(f"hiergame evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    progress.done(f"estimation and report {time.perf_counter() - started:.1f} s; "
+                  f"{len(files)} files in {args.out}")
+    return 0
+
+
+def _open(name: str):
+    from replay.dataset import open_dataset
+    return open_dataset(name)

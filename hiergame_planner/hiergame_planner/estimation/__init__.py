@@ -1,0 +1,31 @@
+"""Estimation and evaluation of the 30 behaviour models (paper "Estimation of game parameters"
+and "Experiment and evaluation", DESIGN.md 10).  No ROS imports.
+
+- ``config``      :class:`EstimationConfig` (zero policy, splits, seeds, subjects only, ...).
+- ``errors``      the errors table (one row per game, agent and model) from solved games,
+                  and the rule-based / best-response-to-previous-step baselines.
+- ``precision``   lambda: Gamma GLM, inverse link, scale 1, on the five state factors.
+- ``mixture``     the Ql1 mixture weight alpha by maximum likelihood.
+- ``evaluation``  per-model fits (lambda, SE, AIC), held-out log-likelihood over random
+                  splits, lambda by factor level, RQ3 with Kruskal-Wallis and Dunn's test.
+- ``accuracy``    confusion matrices and pure-strategy accuracies.
+- ``stats``       Kruskal-Wallis and Dunn's test with tie correction and Holm/Bonferroni.
+- ``pipeline``    dataset -> games -> solutions -> errors table (the builder adapter).
+"""
+from .accuracy import accuracy_table, confusion
+from .config import FACTORS, EstimationConfig, EstimationError
+from .errors import (BASELINES, ERROR_COLUMNS, PREVIOUS_BASELINE, RULE_BASELINE, ErrorTable,
+                     ErrorTableBuilder, GameRecord, errors_table, read_errors_csv)
+from .evaluation import (ModelFit, fit_model, fit_models, heldout, lambda_by_factor,
+                         lambda_table, rq3, split_games)
+from .mixture import Ql1Fit, fit_alpha, fit_ql1, mixture_loglik
+from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
+from .stats import dunn, kruskal
+
+__all__ = ["FACTORS", "EstimationConfig", "EstimationError", "BASELINES", "ERROR_COLUMNS",
+           "PREVIOUS_BASELINE", "RULE_BASELINE", "ErrorTable", "ErrorTableBuilder",
+           "GameRecord", "errors_table", "read_errors_csv", "ModelFit", "fit_model",
+           "fit_models", "heldout", "lambda_by_factor", "lambda_table", "rq3", "split_games",
+           "Ql1Fit", "fit_alpha", "fit_ql1", "mixture_loglik", "PrecisionFit",
+           "PreparedErrors", "exp_loglik", "fit_precision", "prepare_errors", "dunn",
+           "kruskal", "accuracy_table", "confusion"]

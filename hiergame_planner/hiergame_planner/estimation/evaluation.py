@@ -1,0 +1,305 @@
+"""Model fit and predictive evaluation of the behaviour models (paper RQ1-RQ3, DESIGN.md 10).
+
+* ``fit_models``: per model the lambda GLM on the full data (Ql1: lambda_0, lambda_1 and
+  alpha), giving the paper's figure ``fig:lambda_chart``(a) numbers: mean lambda with its
+  standard error, and AIC (-2 loglik + 2 k with the scale-1 likelihood; for Ql1 the mixture
+  likelihood with k = k_0 + k_1 + 1).  The model-level lambda of Ql1 is its level-1 lambda.
+* ``heldout``: ``splits`` seeded random splits of the games; fit on train, score test by
+  sum log(lambda-hat e^{-lambda-hat Delta u}) (Ql1: the mixture density), ``fig:lambda_chart``(b).
+* ``lambda_table``, ``lambda_by_factor``: the per-model table and the paper's
+  ``tab:x_l_table1/2`` (mean fitted lambda per state-factor level, each factor in isolation).
+* ``rq3``: relative change of lambda by G_2 response (MX vs MM) within each G_1
+  metamodel/response (table ``tab:rq3``) with Kruskal-Wallis over the group's models and
+  Dunn's pairwise test, on the per-game fitted lambdas.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import numpy as np
+import pandas as pd
+
+from ..models import BY_NAME, BehaviourModel
+from . import stats
+from .config import FACTORS, EstimationConfig, EstimationError
+from .errors import ErrorTable
+from .mixture import Ql1Fit, fit_ql1, paired_positions
+from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
+
+#: The G_1 metamodel/response groups of table ``tab:rq3``, in its order.
+RQ3_GROUPS = ("Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR")
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """Full-data estimation of one behaviour model.
+
+    ``prep`` is the model's error column, ``fit`` its lambda GLM (for Ql1 the level-1 GLM;
+    ``prep_l0``, ``ql1`` and ``pairing`` hold the level-0 column, the mixture fit and the rows
+    usable in both columns).
+    """
+
+    model: BehaviourModel
+    prep: PreparedErrors
+    fit: PrecisionFit
+    prep_l0: PreparedErrors | None = None
+    ql1: Ql1Fit | None = None
+    pairing: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def name(self) -> str:
+        return self.model.name
+
+    @property
+    def ok(self) -> bool:
+        return self.ql1.ok if self.ql1 is not None else self.fit.ok
+
+    @property
+    def aic(self) -> float:
+        return self.ql1.aic if self.ql1 is not None else self.fit.aic
+
+    @property
+    def loglik(self) -> float:
+        return self.ql1.loglik if self.ql1 is not None else self.fit.loglik
+
+    @property
+    def rank(self) -> int:
+        return self.ql1.rank if self.ql1 is not None else self.fit.rank
+
+    def row_lambda(self) -> pd.Series:
+        """Fitted lambda-hat per errors-table row (the model's, level-1 for Ql1)."""
+        return pd.Series(self.fit.lam, index=self.fit.index, name=self.name)
+
+    def notes(self) -> str:
+        """The fit's notes (and the level-0 fit's, for Ql1), "; "-joined."""
+        parts = list(self.fit.notes)
+        if self.ql1 is not None:
+            parts += [f"level-0: {n}" for n in self.ql1.level0.notes if n not in parts]
+        return "; ".join(dict.fromkeys(parts))
+
+
+def _model(name: str) -> BehaviourModel:
+    try:
+        return BY_NAME[name]
+    except KeyError:
+        raise EstimationError(f"errors table names an unknown model {name!r}") from None
+
+
+def fit_model(rows: pd.DataFrame, name: str, cfg: EstimationConfig = EstimationConfig()
+              ) -> ModelFit:
+    """Estimate one model from its rows of the errors table."""
+    model = _model(name)
+    prep = prepare_errors(rows, "error", cfg, name)
+    if model.metamodel != "Ql1":
+        return ModelFit(model, prep, fit_precision(prep, cfg=cfg))
+    prep0 = prepare_errors(rows, "error_l0", cfg, name)
+    pairing = paired_positions(prep0, prep)
+    ql1 = fit_ql1(prep0, prep, cfg, pairing)
+    return ModelFit(model, prep, ql1.level1, prep0, ql1, pairing)
+
+
+def fit_models(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
+               models: Iterable[str] | None = None) -> dict[str, ModelFit]:
+    """``fit_model`` for every model of the table (or the given ones), by name."""
+    names = list(models) if models is not None else list(table.models)
+    groups = dict(tuple(table.errors.groupby("model", sort=False)))
+    missing = [m for m in names if m not in groups]
+    if missing:
+        raise EstimationError(f"errors table has no rows for models {missing}")
+    return {m: fit_model(groups[m], m, cfg) for m in names}
+
+
+# --------------------------------------------------------------------------- held-out
+
+def split_games(game_ids: Iterable[str], cfg: EstimationConfig) -> list[np.ndarray]:
+    """The ``cfg.splits`` test sets (arrays of game ids); split k from default_rng([seed, k])."""
+    games = np.array(sorted(set(game_ids)), dtype=object)
+    if len(games) < 2:
+        return []
+    n_test = min(max(int(round(cfg.test_fraction * len(games))), 1), len(games) - 1)
+    return [games[np.random.default_rng([cfg.seed, k]).permutation(len(games))[:n_test]]
+            for k in range(cfg.splits)]
+
+
+def heldout(table: ErrorTable, fits: dict[str, ModelFit],
+            cfg: EstimationConfig = EstimationConfig(),
+            progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+    """Held-out log-likelihood per (split, model); no rows with fewer than two games.
+
+    Columns: split, model, loglik (sum over scored test rows), n_test (rows scored),
+    n_unseen (test rows with a factor level unseen in training: not scored), n_floor (scored
+    with ``lambda_floor`` because lambda-hat <= 0), ok (the training fit succeeded).
+    """
+    games = table.errors["game_id"]
+    tests = split_games(games, cfg)
+    universe = np.array(sorted(set(games)), dtype=object)
+    game_code = {name: pd.Index(universe).get_indexer(games.loc[mf.prep.index])
+                 for name, mf in fits.items()}
+    rows = []
+    for k, test in enumerate(tests):
+        in_test = np.isin(universe, test)
+        for name, mf in fits.items():
+            rows.append((k, name) + _score_split(mf, in_test[game_code[name]], cfg))
+        if progress is not None:
+            progress(k + 1, len(tests))
+    return pd.DataFrame(rows, columns=["split", "model", "loglik", "n_test", "n_unseen",
+                                       "n_floor", "ok"])
+
+
+def _floored(lam: np.ndarray, cfg: EstimationConfig) -> tuple[np.ndarray, int]:
+    bad = lam <= 0
+    return np.where(bad, cfg.lambda_floor, lam), int(bad.sum())
+
+
+def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
+                 ) -> tuple[float, int, int, int, bool]:
+    """(loglik, n_test, n_unseen, n_floor, ok); ``test`` flags the rows of ``mf.prep``."""
+    if mf.ql1 is None:
+        fit = fit_precision(mf.prep, np.flatnonzero(~test), cfg=cfg, start=mf.fit,
+                            solver=cfg.heldout_solver)
+        if not fit.ok:
+            return math.nan, 0, 0, 0, False
+        pos = np.flatnonzero(test)
+        lam, _, known = fit.predict_codes(mf.prep.codes[pos])
+        lam, floor = _floored(lam[known], cfg)
+        ll = exp_loglik(lam, mf.prep.y[pos][known])
+        return float(ll.sum()), int(known.sum()), int((~known).sum()), floor, True
+    p0, p1 = mf.pairing
+    pair_test = test[p1]
+    ql1 = fit_ql1(mf.prep_l0, mf.prep, cfg, mf.pairing, np.flatnonzero(~pair_test), mf.ql1,
+                  cfg.heldout_solver)
+    if not ql1.ok:
+        return math.nan, 0, 0, 0, False
+    t0, t1 = p0[pair_test], p1[pair_test]
+    lam0, _, k0 = ql1.level0.predict_codes(mf.prep_l0.codes[t0])
+    lam1, _, k1 = ql1.level1.predict_codes(mf.prep.codes[t1])
+    known = k0 & k1
+    lam0, f0 = _floored(lam0[known], cfg)
+    lam1, f1 = _floored(lam1[known], cfg)
+    ll = ql1.predict_loglik(lam0, mf.prep_l0.y[t0][known], lam1, mf.prep.y[t1][known])
+    return float(ll.sum()), int(known.sum()), int((~known).sum()), max(f0, f1), True
+
+
+# ----------------------------------------------------------------------------- tables
+
+def lambda_table(fits: dict[str, ModelFit], held: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per model: lambda, se, aic, n, zeros (the ``lambda.csv`` of a run) and more."""
+    out = []
+    for name, mf in fits.items():
+        lam, se = mf.fit.mean_lambda()
+        row = {"model": name, "lambda": lam, "se": se, "aic": mf.aic, "n": mf.fit.n,
+               "zeros": mf.prep.zeros, "loglik": mf.loglik, "k": mf.rank,
+               "lambda_median": float(np.median(mf.fit.lam)) if mf.fit.ok and mf.fit.n
+               else math.nan, "zero_cells": zero_cells(mf.fit),
+               "metamodel": mf.model.metamodel, "g1": mf.model.g1 or "",
+               "g2": mf.model.g2 or "", "sampling": mf.model.sampling,
+               "alpha": mf.ql1.alpha if mf.ql1 is not None else math.nan,
+               "lambda_l0": mf.ql1.level0.mean_lambda()[0] if mf.ql1 is not None else math.nan,
+               "zeros_l0": mf.prep_l0.zeros if mf.prep_l0 is not None else 0,
+               "no_solution": mf.prep.counts["no_solution"],
+               "nan_factor": mf.prep.counts["nan_factor"],
+               "zero_dropped": mf.prep.counts["zero_dropped"],
+               "factors": " + ".join(mf.fit.coding.factors),
+               "fallback": mf.fit.fallback, "notes": mf.notes()}
+        if held is not None:
+            mine = held.loc[(held["model"] == name) & held["ok"], "loglik"]
+            row["heldout_mean"] = float(mine.mean()) if len(mine) else math.nan
+            row["heldout_sd"] = float(mine.std(ddof=1)) if len(mine) > 1 else math.nan
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def zero_cells(fit: PrecisionFit) -> int:
+    """Design cells (factor combinations of the fitted model) whose errors are all zero: their
+    lambda is 1 / mean of the zero replacements (~1e7 with the default policy), which
+    dominates a model's mean lambda."""
+    if not fit.ok or fit.n == 0:
+        return 0
+    x, _ = fit.coding.matrix(fit.prep.codes[fit.positions])
+    _, inverse = np.unique(x, axis=0, return_inverse=True)
+    nonzero = np.bincount(inverse.reshape(-1),
+                          weights=(~fit.prep.is_zero[fit.positions]).astype(float))
+    return int(np.sum(nonzero == 0))
+
+
+def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
+    """Mean fitted lambda per state-factor level (rows) per model (columns), each factor in
+    isolation (tables ``tab:x_l_table1/2``); ``n`` counts the rows at that level (first model)."""
+    records: dict[tuple[str, str], dict] = {}
+    for name, mf in fits.items():
+        lam = pd.Series(mf.fit.lam, index=mf.fit.index)
+        frame = mf.fit.factor_frame()
+        for f in FACTORS:
+            if f not in frame.columns or not mf.fit.ok:
+                continue
+            means = lam.groupby(frame[f].to_numpy()).agg(["mean", "size"])
+            for level, (mean, size) in means.iterrows():
+                rec = records.setdefault((f, level), {"factor": f, "level": level, "n": int(size)})
+                rec[name] = float(mean)
+    order = {f: k for k, f in enumerate(FACTORS)}
+    keys = sorted(records, key=lambda fl: (order[fl[0]], fl[1]))
+    return pd.DataFrame([records[k] for k in keys],
+                        columns=["factor", "level", "n"] + list(fits))
+
+
+def rq3_group(model: BehaviourModel) -> str | None:
+    """The ``tab:rq3`` group of a model with a G_2 response (None for S(1) models)."""
+    if model.g2 is None:
+        return None
+    return f"{model.metamodel}:{model.g1}" if model.metamodel in ("Ql0", "Ql1") \
+        else model.metamodel
+
+
+def rq3(fits: dict[str, ModelFit], cfg: EstimationConfig = EstimationConfig()
+        ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(summary, pairwise) of RQ3.
+
+    summary: per group and sampling (S(1+B), S(1+G), pooled): mean lambda under MX and MM,
+    change_pct = 100 (lambda_MX - lambda_MM) / lambda_MM, Kruskal-Wallis H and p over the
+    group's four models, and Dunn's z and adjusted p of the MX-vs-MM comparison (pooled: the
+    two pooled samples).  pairwise: Dunn's test of every pair of the group's models.
+    """
+    groups: dict[str, dict[str, np.ndarray]] = {}
+    for name, mf in fits.items():
+        group = rq3_group(mf.model)
+        if group is not None and mf.fit.ok:
+            groups.setdefault(group, {})[f"{mf.model.sampling}:{mf.model.g2}"] = mf.fit.lam
+    summary, pairwise = [], []
+    for group in [g for g in RQ3_GROUPS if g in groups] + sorted(set(groups) - set(RQ3_GROUPS)):
+        samples = groups[group]
+        h, p = stats.kruskal(samples)
+        d = stats.dunn(samples, cfg.dunn_adjust)
+        pairwise.append(d.assign(group=group))
+        for sampling in ("S(1+B)", "S(1+G)", "pooled"):
+            if sampling == "pooled":
+                mx = _concat(v for k, v in samples.items() if k.endswith(":MX"))
+                mm = _concat(v for k, v in samples.items() if k.endswith(":MM"))
+                pair = stats.dunn({"MX": mx, "MM": mm}, cfg.dunn_adjust)
+            else:
+                mx = samples.get(f"{sampling}:MX", np.empty(0))
+                mm = samples.get(f"{sampling}:MM", np.empty(0))
+                pair = d[(d["a"] == f"{sampling}:MX") & (d["b"] == f"{sampling}:MM") |
+                         (d["a"] == f"{sampling}:MM") & (d["b"] == f"{sampling}:MX")]
+            if not (len(mx) and len(mm)):
+                continue
+            sign = 1.0 if pair.empty or pair["a"].iloc[0].endswith("MX") else -1.0
+            lmx, lmm = float(np.mean(mx)), float(np.mean(mm))
+            summary.append({"group": group, "sampling": sampling, "lambda_MX": lmx,
+                            "lambda_MM": lmm, "change_pct": 100.0 * (lmx - lmm) / lmm,
+                            "n_MX": len(mx), "n_MM": len(mm), "kw_H": h, "kw_p": p,
+                            "dunn_z": sign * float(pair["z"].iloc[0]) if len(pair) else math.nan,
+                            "dunn_p_adj": float(pair["p_adj"].iloc[0]) if len(pair)
+                            else math.nan})
+    pair_cols = ["group", "a", "b", "mean_rank_a", "mean_rank_b", "z", "p", "p_adj"]
+    pairs = pd.concat(pairwise, ignore_index=True)[pair_cols] if pairwise \
+        else pd.DataFrame(columns=pair_cols)
+    return pd.DataFrame(summary, columns=["group", "sampling", "lambda_MX", "lambda_MM",
+                                          "change_pct", "n_MX", "n_MM", "kw_H", "kw_p",
+                                          "dunn_z", "dunn_p_adj"]), pairs
+
+
+def _concat(arrays) -> np.ndarray:
+    arrays = list(arrays)
+    return np.concatenate(arrays) if arrays else np.empty(0)

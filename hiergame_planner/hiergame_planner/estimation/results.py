@@ -1,0 +1,64 @@
+"""All evaluation results of one errors table, computed in one call (``evaluate_table``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import pandas as pd
+
+from ..models import BY_NAME, S1_MODELS
+from .accuracy import GRANULARITIES, accuracy_table, confusion, labels_of, scored
+from .config import EstimationConfig, EstimationError
+from .errors import BASELINES, ErrorTable
+from .evaluation import (ModelFit, fit_models, heldout, lambda_by_factor, lambda_table, rq3)
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """Everything the report shows (tables as DataFrames, in model-registry order)."""
+
+    table: ErrorTable
+    cfg: EstimationConfig
+    fits: dict[str, ModelFit]
+    lambdas: pd.DataFrame
+    by_factor: pd.DataFrame
+    heldout: pd.DataFrame
+    accuracy: pd.DataFrame
+    confusions: dict[str, pd.DataFrame]
+    rq3: pd.DataFrame
+    rq3_pairs: pd.DataFrame
+    confusion_by: str = "kind"
+    info: dict = field(default_factory=dict)
+
+    @property
+    def predictors(self) -> list[str]:
+        """The confusion-matrix predictors: S(1) models present, then the baselines."""
+        return list(self.confusions)
+
+
+def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
+                   confusion_by: str = "kind",
+                   progress: Callable[[str, int, int], None] | None = None) -> EvaluationResult:
+    """Fit every model of ``table``, score the held-out splits, tabulate accuracy and RQ3."""
+    if confusion_by not in GRANULARITIES:
+        raise EstimationError(f"confusion granularity must be one of {GRANULARITIES}, "
+                              f"got {confusion_by!r}")
+    if table.errors.empty:
+        raise EstimationError("the errors table is empty: no usable game (counts: "
+                              f"{table.counts})")
+    order = {m: k for k, m in enumerate(BY_NAME)}
+    names = sorted(table.models, key=lambda m: order.get(m, len(order)))
+    if progress:
+        progress("fit", 0, len(names))
+    fits = fit_models(table, cfg, names)
+    held = heldout(table, fits, cfg,
+                   None if progress is None else lambda k, n: progress("heldout", k, n))
+    s1 = [m.name for m in S1_MODELS if m.name in fits]
+    predictors = s1 + list(BASELINES)
+    predictions = table.predictions(s1)
+    labels = labels_of(scored(predictions, confusion_by), confusion_by)
+    confusions = {p: confusion(predictions, p, confusion_by, labels) for p in predictors}
+    summary, pairs = rq3(fits, cfg)
+    return EvaluationResult(table, cfg, fits, lambda_table(fits, held), lambda_by_factor(fits),
+                            held, accuracy_table(predictions, predictors, confusion_by),
+                            confusions, summary, pairs, confusion_by)
