@@ -30,7 +30,8 @@ acceleration, and jerk constraints"):
      lane allows, from a generator seeded by :func:`seed_for` (dataset, time, agent, manoeuvre).
 5. **Feasibility.**  Every sample is checked *on its own arrays*, with the finite differences any
    consumer would use: acceleration diff(v)/dt, jerk diff(v, 2)/dt^2, lateral acceleration
-   v * dyaw/dt (= v^2 kappa), the lane bounds (the trajectory projected back on the route), the
+   v * dyaw/dt (= v^2 kappa), the lane (the trajectory projected back on the route: its centre
+   must stay between the lane's edges, or no further out than where it starts), the
    stop point and zero terminal speed of stop manoeuvres, and |a| >= 2 m/s^2 for aggressive
    manoeuvres (paper table ``tab:l1_manvs``).  Infeasible samples are dropped; a manoeuvre whose
    prototype is infeasible is dropped (:attr:`LatticeResult.dropped`, with the reason), so that
@@ -56,6 +57,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
 
 from .config import HorizonConfig
 from .spec import ManoeuvreKind, Manoeuvre, Mode
@@ -149,16 +151,14 @@ class LatticeConfig:
     #: extension [m] beyond both ends (vehicles may run past a route's last lanelet), and the
     #: length [m] over which a lane change of the route blends into the new lane.
     path_step_m: float = 0.5
-    path_smoothing_m: float = 1.0
+    path_smoothing_m: float = 2.0
     path_extension_m: float = 200.0
-    lane_change_length_m: float = 10.0
+    lane_change_length_m: float = 25.0
     #: Tolerances of the feasibility checks: on accelerations / jerk [SI units], on the lane
     #: bounds [m] and on the stop point [m].
     limit_tolerance: float = 1e-6
     lane_tolerance_m: float = 0.02
     stop_tolerance_m: float = 0.05
-    #: Bisection iterations (interval shrinks by 2^-n; 50 reaches float resolution).
-    bisection_iterations: int = 50
     #: targets_for: speed band around the nominal target: max(fraction * nominal, minimum)
     #: [m/s]; proceed-turn's nominal speed is capped by the curve speed sqrt(a_lat / kappa)
     #: at this lateral acceleration [m/s^2].
@@ -215,9 +215,10 @@ class RoutePath:
     """A smooth path along a route, parametrised by arc length s in [0, length] (DESIGN.md 6).
 
     Sampled every ``path_step_m``: ``s``, ``xy`` (n, 2), ``heading`` [rad], ``curvature``
-    [1/m, positive turning left], and the lateral room ``room_left`` / ``room_right`` [m, >= 0]
-    the vehicle's centre may deviate from the path to either side (half lane width minus half
-    the vehicle width).  Beyond its ends the path continues straight.  ``lanelet_ids`` and
+    [1/m, positive turning left], the distances ``lane_left`` / ``lane_right`` [m] from the path
+    to the lane's edges and the lateral room ``room_left`` / ``room_right`` [m, >= 0] the
+    vehicle's centre may deviate to either side with its whole footprint in the lane (half lane
+    width minus half of ``vehicle_width``).  Beyond its ends the path continues straight.  ``lanelet_ids`` and
     ``lanelet_starts`` (route arc length where each lanelet begins) are set by
     :meth:`from_lanelets`.
     """
@@ -226,13 +227,14 @@ class RoutePath:
     xy: np.ndarray
     heading: np.ndarray
     curvature: np.ndarray
-    room_left: np.ndarray
-    room_right: np.ndarray
+    lane_left: np.ndarray
+    lane_right: np.ndarray
+    vehicle_width: float = 0.0
     lanelet_ids: tuple[int, ...] = ()
     lanelet_starts: tuple[float, ...] = ()
     extension: float = DEFAULT_LATTICE.path_extension_m
     _spline: CubicSpline = field(default=None, repr=False)
-    _lines: geo.PolylineSet = field(default=None, repr=False)
+    _dense: "_DensePolyline" = field(default=None, repr=False)
 
     @property
     def length(self) -> float:
@@ -272,9 +274,9 @@ class RoutePath:
         path = cls._smooth(raw, config, lanelet_ids, lanelet_starts)
         # room measured at the corresponding raw arc length (smoothing moves s very little)
         frac = path.s / path.length * raw_s[-1]
-        left = np.interp(frac, raw_s, widths[:, 0]) - vehicle_width / 2.0
-        right = np.interp(frac, raw_s, widths[:, 1]) - vehicle_width / 2.0
-        return path._with_room(np.maximum(left, 0.0), np.maximum(right, 0.0))
+        left = np.interp(frac, raw_s, widths[:, 0])
+        right = np.interp(frac, raw_s, widths[:, 1])
+        return path._finish(left, right, vehicle_width)
 
     @classmethod
     def from_lanelets(cls, imap, lanelet_ids: Sequence[int], *, vehicle_width: float,
@@ -294,31 +296,22 @@ class RoutePath:
             if i not in imap.lanelets:
                 raise RoutePathError(f"{imap.path}: route lanelet {i} is not a vehicle lanelet "
                                      f"of the map")
-        pieces, starts = [], []
-        for k, lid in enumerate(ids):
-            line = np.asarray(imap.lanelets[lid].centerline, dtype=float)
-            if k and lid not in imap.successors(ids[k - 1]):
-                prev_end = pieces[-1][-1]
-                proj = geo.PolylineSet([line]).project(prev_end[None])
-                cum = geo.cumulative_length(line)
-                beyond = cum > float(proj.s[0, 0]) + config.lane_change_length_m
-                line = line[beyond] if beyond.any() else line[-1:]
-            starts.append(float(sum(geo.cumulative_length(p)[-1] for p in pieces))
-                          if pieces else 0.0)
-            if pieces and np.linalg.norm(line[0] - pieces[-1][-1]) < 1e-6:
-                line = line[1:]
-            if len(line):
-                pieces.append(np.vstack([pieces[-1][-1:], line]) if pieces else line)
-        raw = geo.dedupe(np.vstack([pieces[0]] + [p[1:] for p in pieces[1:]]))
+        raw, raw_starts = _route_centerline(imap, ids, config)
         if len(raw) < 2:
             raise RoutePathError(f"route {ids} has a degenerate centerline")
-        path = cls._smooth(raw, config, tuple(ids), tuple(starts))
+        raw_s = geo.cumulative_length(raw)
+        first = np.column_stack([np.interp(raw_starts, raw_s, raw[:, 0]),
+                                 np.interp(raw_starts, raw_s, raw[:, 1])])
+        rough = cls._smooth(raw, config, (), ())._finish(None, None, 0.0)
+        starts = np.maximum.accumulate(np.clip(rough.project(first[:, 0], first[:, 1])[0],
+                                               0.0, rough.length))
+        starts[0] = 0.0
+        path = cls._smooth(raw, config, tuple(ids), tuple(float(v) for v in starts))
         left = _outer_bounds(imap, ids, "left")
         right = _outer_bounds(imap, ids, "right")
-        half = vehicle_width / 2.0
-        room_left = geo.PolylineSet(left).project(path.xy).dist.min(axis=1) - half
-        room_right = geo.PolylineSet(right).project(path.xy).dist.min(axis=1) - half
-        return path._with_room(np.maximum(room_left, 0.0), np.maximum(room_right, 0.0))
+        lane_left = geo.PolylineSet(left).project(path.xy).dist.min(axis=1)
+        lane_right = geo.PolylineSet(right).project(path.xy).dist.min(axis=1)
+        return path._finish(lane_left, lane_right, vehicle_width)
 
     @classmethod
     def _smooth(cls, raw: np.ndarray, config: LatticeConfig, ids, starts) -> "RoutePath":
@@ -335,19 +328,39 @@ class RoutePath:
         heading = np.arctan2(d1[:, 1], d1[:, 0])
         curvature = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.maximum(speed, _EPS) ** 3
         zeros = np.zeros(n)
-        return cls(s, xy, heading, curvature, zeros, zeros, tuple(ids),
+        return cls(s, xy, heading, curvature, zeros, zeros, 0.0, tuple(ids),
                    tuple(float(v) for v in starts), config.path_extension_m, spline)
 
-    def _with_room(self, left: np.ndarray, right: np.ndarray) -> "RoutePath":
+    def _finish(self, left, right, vehicle_width: float) -> "RoutePath":
+        """The path with its lane edges (None: zero) and the projection structure."""
+        if not (math.isfinite(vehicle_width) and vehicle_width >= 0):
+            raise RoutePathError(f"vehicle_width must be a number >= 0, got {vehicle_width!r}")
+        left = np.zeros(len(self.s)) if left is None else np.array(left, dtype=float)
+        right = np.zeros(len(self.s)) if right is None else np.array(right, dtype=float)
         ext = self.extension
         h0, h1 = self.heading[0], self.heading[-1]
         before = self.xy[0] - ext * np.array([math.cos(h0), math.sin(h0)])
         after = self.xy[-1] + ext * np.array([math.cos(h1), math.sin(h1)])
-        lines = geo.PolylineSet([np.vstack([before, self.xy, after])])
+        n_ext = max(int(math.ceil(ext / (self.s[1] - self.s[0]))), 1)
+        ramp = np.linspace(1.0, 0.0, n_ext, endpoint=False)[:, None]
+        dense = np.vstack([self.xy[0] + ramp * (before - self.xy[0]), self.xy,
+                           self.xy[-1] + ramp[::-1] * (after - self.xy[-1])])
+        lines = _DensePolyline(dense, -ext)
         for arr in (self.s, self.xy, self.heading, self.curvature, left, right):
             arr.flags.writeable = False
         return RoutePath(self.s, self.xy, self.heading, self.curvature, left, right,
-                         self.lanelet_ids, self.lanelet_starts, ext, self._spline, lines)
+                         float(vehicle_width), self.lanelet_ids, self.lanelet_starts, ext,
+                         self._spline, lines)
+
+    @property
+    def room_left(self) -> np.ndarray:
+        """Room [m] to the left: lane edge distance minus half the vehicle width, >= 0."""
+        return np.maximum(self.lane_left - self.vehicle_width / 2.0, 0.0)
+
+    @property
+    def room_right(self) -> np.ndarray:
+        """Room [m] to the right: lane edge distance minus half the vehicle width, >= 0."""
+        return np.maximum(self.lane_right - self.vehicle_width / 2.0, 0.0)
 
     # ------------------------------------------------------------------ queries
     def pose(self, s, d=0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -377,12 +390,16 @@ class RoutePath:
         """Lateral room (left, right) [m] at ``s`` (end values on the extensions)."""
         return np.interp(s, self.s, self.room_left), np.interp(s, self.s, self.room_right)
 
+    def lane_at(self, s) -> tuple[np.ndarray, np.ndarray]:
+        """Distance (left, right) [m] from the path to the lane edges at ``s``."""
+        return np.interp(s, self.s, self.lane_left), np.interp(s, self.s, self.lane_right)
+
     def project(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
         or past ``length`` on the extensions) and signed offset, positive to the left."""
-        proj = self._lines.project(np.column_stack([np.ravel(x), np.ravel(y)]))
+        s, d = self._dense.project(np.column_stack([np.ravel(x), np.ravel(y)]))
         shape = np.shape(x)
-        return ((proj.s[:, 0] - self.extension).reshape(shape), proj.offset[:, 0].reshape(shape))
+        return s.reshape(shape), d.reshape(shape)
 
     def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
         """sqrt(lateral_accel / max |kappa|) over [s_from, s_to]: the speed at which the
@@ -390,6 +407,70 @@ class RoutePath:
         grid = np.linspace(s_from, max(s_to, s_from), 64)
         kappa = float(np.abs(self.curvature_at(grid)).max())
         return math.inf if kappa < 1e-6 else math.sqrt(lateral_accel / kappa)
+
+
+def _route_centerline(imap, ids: list[int], config: LatticeConfig):
+    """The route's centerline (resampled every ``path_step_m``) and the raw arc length at which
+    each lanelet begins.  Successors are appended at their shared joint; a lane change
+    (neighbour) bends the last ``lane_change_length_m`` of the line so far onto the new lane with
+    a smoothstep weight, then continues along the new lane from abeam that point (the new
+    lanelet "begins" where the bend does)."""
+    step = config.path_step_m
+    line = geo.resample(geo.dedupe(imap.lanelets[ids[0]].centerline), step)
+    starts = [0.0]
+    for prev, lid in zip(ids, ids[1:]):
+        nxt = geo.resample(geo.dedupe(imap.lanelets[lid].centerline), step)
+        cum = geo.cumulative_length(line)
+        if lid in imap.successors(prev):
+            starts.append(float(cum[-1]))
+            if np.linalg.norm(nxt[0] - line[-1]) < 1e-6:
+                nxt = nxt[1:]
+            line = np.vstack([line, nxt])
+            continue
+        blend = min(config.lane_change_length_m, float(cum[-1]))
+        region = cum >= cum[-1] - blend
+        nxt_cum = geo.cumulative_length(nxt)
+        s_on = geo.PolylineSet([nxt]).project(line[region]).s[:, 0]
+        abeam = np.column_stack([np.interp(s_on, nxt_cum, nxt[:, 0]),
+                                 np.interp(s_on, nxt_cum, nxt[:, 1])])
+        w = np.clip((cum[region] - (cum[-1] - blend)) / max(blend, _EPS), 0.0, 1.0)
+        w = (w * w * (3.0 - 2.0 * w))[:, None]
+        line = line.copy()
+        line[region] = (1.0 - w) * line[region] + w * abeam
+        starts.append(float(cum[-1] - blend))
+        line = np.vstack([line, nxt[nxt_cum > s_on[-1] + 1e-6]])
+    return geo.dedupe(line), np.asarray(starts)
+
+
+class _DensePolyline:
+    """Fast projection onto a finely sampled polyline: a KD-tree finds the two nearest vertices
+    of every point, and the point is projected onto the (up to four) segments touching them.
+    Exact for points closer to the path than its radius of curvature, which holds for
+    everything the lattice projects (trajectory points and endpoint draws near the route)."""
+
+    def __init__(self, points: np.ndarray, s_start: float):
+        self.points = points
+        self.vec = np.diff(points, axis=0)
+        self.seg_len = np.linalg.norm(self.vec, axis=1)
+        self.s = s_start + np.r_[0.0, np.cumsum(self.seg_len)]
+        self.tree = cKDTree(points)
+
+    def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        _, idx = self.tree.query(pts, k=2)
+        n_seg = len(self.vec)
+        cand = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, n_seg - 1)     # (N, 4)
+        start, vec, length = self.points[cand], self.vec[cand], self.seg_len[cand]
+        rel = pts[:, None, :] - start
+        t = np.clip((rel * vec).sum(-1) / length ** 2, 0.0, 1.0)
+        foot = start + t[..., None] * vec
+        d2 = ((pts[:, None, :] - foot) ** 2).sum(-1)
+        best = np.argmin(d2, axis=1)[:, None]
+        seg = np.take_along_axis(cand, best, axis=1)[:, 0]
+        tt = np.take_along_axis(t, best, axis=1)[:, 0]
+        r = np.take_along_axis(rel, best[..., None], axis=1)[:, 0]
+        cross = self.vec[seg, 0] * r[:, 1] - self.vec[seg, 1] * r[:, 0]
+        dist = np.sqrt(np.take_along_axis(d2, best, axis=1)[:, 0])
+        return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
 
 
 def _outer_bounds(imap, ids: list[int], side: str) -> list[np.ndarray]:
@@ -589,44 +670,54 @@ def gaussian_rng(dataset: str, time: float, agent_id, manoeuvre: Manoeuvre) -> n
 
 @dataclass(frozen=True)
 class _Profiles:
-    """Vectorised trapezoidal-acceleration profiles, one per row (see :func:`profile`)."""
+    """Vectorised trapezoidal-acceleration profiles of any array shape (see :func:`profile`).
 
-    sign: np.ndarray      # +1 speeding up, -1 slowing down (main change)
-    v0: np.ndarray        # signed-frame start speed
-    a0: np.ndarray        # signed-frame start acceleration
-    phase_t: np.ndarray   # (n, 4) phase start times
-    phase_s: np.ndarray   # (n, 4) signed-frame states at the phase starts
+    Phase arrays have the profiles' shape plus a last axis of the 4 phases (jerk towards the
+    plateau, plateau, jerk back to zero, hold); states are in the *signed* frame (multiplied
+    by ``sign``) in which every profile speeds up.
+    """
+
+    sign: np.ndarray
+    phase_t: np.ndarray   # phase start times
+    phase_s: np.ndarray   # distance, speed, acceleration at the phase starts
     phase_v: np.ndarray
     phase_a: np.ndarray
-    phase_j: np.ndarray   # (n, 4) jerk in each phase
+    phase_j: np.ndarray   # jerk in each phase
 
     @property
     def reach_time(self) -> np.ndarray:
         """Time at which the target speed is reached (acceleration back at 0)."""
-        return self.phase_t[:, 3]
+        return self.phase_t[..., 3]
 
-    def at(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(s, v, a) at ``times`` (T,) for every row: arrays (n, T), in the real frame."""
-        t = np.asarray(times, dtype=float)[None, :]
-        k = ((t >= self.phase_t[:, 1:2]).astype(int) + (t >= self.phase_t[:, 2:3])
-             + (t >= self.phase_t[:, 3:4]))
-        take = lambda arr: np.take_along_axis(arr, k, axis=1)  # noqa: E731
+    @property
+    def reach_distance(self) -> np.ndarray:
+        """Distance covered until the target speed is reached (a stop's stopping distance)."""
+        return self.sign * self.phase_s[..., 3]
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, v, a) at times ``t`` (broadcast against the profiles' shape), real frame."""
+        t = np.asarray(t, dtype=float)
+        shape = np.broadcast_shapes(t.shape, self.sign.shape)
+        t = np.broadcast_to(t, shape)
+        pt = np.broadcast_to(self.phase_t, shape + (4,))
+        k = ((t >= pt[..., 1]).astype(np.intp) + (t >= pt[..., 2]) + (t >= pt[..., 3]))[..., None]
+
+        def take(arr):
+            return np.take_along_axis(np.broadcast_to(arr, shape + (4,)), k, axis=-1)[..., 0]
+
         tau = t - take(self.phase_t)
-        a_k, j_k = take(self.phase_a), take(self.phase_j)
-        v = take(self.phase_v) + a_k * tau + 0.5 * j_k * tau ** 2
-        s = take(self.phase_s) + take(self.phase_v) * tau + 0.5 * a_k * tau ** 2 + j_k * tau ** 3 / 6
+        v_k, a_k, j_k = take(self.phase_v), take(self.phase_a), take(self.phase_j)
+        s = take(self.phase_s) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
+        v = v_k + tau * (a_k + 0.5 * j_k * tau)
         a = a_k + j_k * tau
-        sg = self.sign[:, None]
-        return sg * s, np.maximum(sg * v, 0.0), sg * a
-
-    def distance_at(self, time: float) -> np.ndarray:
-        """Distance covered by ``time`` for every row."""
-        return self.at([time])[0][:, 0]
+        sign = np.broadcast_to(self.sign, shape)
+        return sign * s, np.maximum(sign * v, 0.0), sign * a
 
 
 def _start_accel(v0: float, a0: float, limits: Limits) -> float:
     """The acceleration a profile starts from: the measured one, clipped to the mode's limits
-    and to what can be brought back to zero before standstill (sqrt(2 J v0))."""
+    and to what can be brought back to zero before standstill (-sqrt(2 J v0)), so that no
+    profile needs negative speeds."""
     a = min(max(a0, -limits.decel), limits.accel)
     return max(a, -math.sqrt(2.0 * limits.jerk * max(v0, 0.0)))
 
@@ -642,50 +733,62 @@ def _direction(v0: float, a0: float, vt: np.ndarray, jerk: float):
 
 
 def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
-    """Jerk-limited profiles from (v0, a0) to each ``v_target`` with plateau |a| = ``peak``.
+    """Jerk-limited profiles from (v0, a0) to ``v_target`` with plateau |a| = ``peak``
+    (arrays, broadcast together).
 
     The acceleration ramps at the jerk limit J from a0 to the plateau p (towards the target),
     holds it, and ramps back to 0 exactly when the target speed is reached; the speed is then
     held.  A plateau larger than the change needs is lowered to the triangular profile's peak
     sqrt(J dv + a0^2 / 2).  ``a0`` is used as given (see :func:`_start_accel`).
     """
-    vt = np.atleast_1d(np.asarray(v_target, dtype=float))
-    p = np.broadcast_to(np.asarray(peak, dtype=float), vt.shape).astype(float)
+    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
     jerk = limits.jerk
     sign, p_tri = _direction(v0, a0, vt, jerk)
     sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
     p = np.clip(p, 0.0, p_tri)
     t1 = np.abs(p - sa0) / jerk
-    j1 = np.where(p >= sa0, jerk, -jerk)
     dv1 = 0.5 * (sa0 + p) * t1
-    dv3 = p ** 2 / (2.0 * jerk)
-    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - dv3, 0.0) / np.maximum(p, _EPS), 0.0)
+    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
+                  / np.maximum(p, _EPS), 0.0)
     t3 = p / jerk
-    n = len(vt)
-    pt = np.column_stack([np.zeros(n), t1, t1 + t2, t1 + t2 + t3])
-    pj = np.column_stack([j1, np.zeros(n), np.full(n, -jerk), np.zeros(n)])
-    ps, pv, pa = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
-    ps[:, 0], pv[:, 0], pa[:, 0] = 0.0, sv0, sa0
-    for k in range(1, 4):
-        d = pt[:, k] - pt[:, k - 1]
-        a_prev, j_prev = pa[:, k - 1], pj[:, k - 1]
-        ps[:, k] = ps[:, k - 1] + pv[:, k - 1] * d + 0.5 * a_prev * d ** 2 + j_prev * d ** 3 / 6
-        pv[:, k] = pv[:, k - 1] + a_prev * d + 0.5 * j_prev * d ** 2
-        pa[:, k] = a_prev + j_prev * d
-    pa[:, 3] = 0.0
-    return _Profiles(sign, sv0, sa0, pt, ps, pv, pa, pj)
+    zero = np.zeros_like(p)
+    pt = np.stack([zero, t1, t1 + t2, t1 + t2 + t3], axis=-1)
+    pj = np.stack([np.where(p >= sa0, jerk, -jerk), zero, zero - jerk, zero], axis=-1)
+    # states at the phase starts, integrating each phase exactly
+    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * pj[..., 0] / 6.0))
+    v1 = sv0 + dv1
+    s2 = s1 + t2 * (v1 + 0.5 * p * t2)
+    v2 = v1 + p * t2
+    s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
+    v3 = v2 + p * t3 - 0.5 * jerk * t3 * t3
+    ps = np.stack([zero, s1, s2, s3], axis=-1)
+    pv = np.stack([sv0 + zero, v1, v2, v3], axis=-1)
+    pa = np.stack([sa0 + zero, p, p, zero], axis=-1)
+    return _Profiles(sign, pt, ps, pv, pa, pj)
 
 
-def _bisect(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
-            iterations: int) -> np.ndarray:
-    """Vectorised bisection for f(x) = 0 with f increasing and f(lo) <= 0 <= f(hi)."""
+def _solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
+                    passes: int = 4, points: int = 16) -> np.ndarray:
+    """Vectorised root of f(x) = 0 for f increasing in x on [lo, hi] per row (clipped to the
+    ends when there is no sign change).  Each pass evaluates f on a grid of ``points`` per row
+    in one call and keeps the bracketing cell; the last pass interpolates linearly, so
+    ``passes`` grid calls replace tens of bisection steps (cell width (hi - lo) / 15^passes)."""
     lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        up = f(mid) > 0
-        hi = np.where(up, mid, hi)
-        lo = np.where(up, lo, mid)
-    return 0.5 * (lo + hi)
+    frac = np.linspace(0.0, 1.0, points)
+    for k in range(passes):
+        grid = lo[..., None] + (hi - lo)[..., None] * frac
+        vals = f(grid)
+        cell = np.clip((vals <= 0).sum(axis=-1) - 1, 0, points - 2)[..., None]
+        x0 = np.take_along_axis(grid, cell, axis=-1)[..., 0]
+        x1 = np.take_along_axis(grid, cell + 1, axis=-1)[..., 0]
+        if k == passes - 1:
+            f0 = np.take_along_axis(vals, cell, axis=-1)[..., 0]
+            f1 = np.take_along_axis(vals, cell + 1, axis=-1)[..., 0]
+            w = np.where(f1 > f0, np.clip(-f0 / np.where(f1 > f0, f1 - f0, 1.0), 0.0, 1.0),
+                         np.where(f0 > 0, 0.0, 1.0))
+            return x0 + w * (x1 - x0)
+        lo, hi = x0, x1
+    return lo  # pragma: no cover - passes >= 1
 
 
 def _peak_range(v0: float, a0: float, vt: np.ndarray, limits: Limits,
@@ -698,37 +801,42 @@ def _peak_range(v0: float, a0: float, vt: np.ndarray, limits: Limits,
     return p_min, p_max
 
 
-def _peak_reaching(v0, a0, vt, p_min, p_max, limits, horizon_s, iterations) -> np.ndarray:
-    """Smallest plateau in [p_min, p_max] that reaches the target within ``horizon_s`` (p_max
-    where even that is too slow).  Reach time decreases with the plateau."""
-    late = lambda p: horizon_s - profile(v0, a0, vt, p, limits).reach_time  # noqa: E731
-    ok_lo = late(p_min) >= 0
-    ok_hi = late(p_max) >= 0
-    p = _bisect(late, p_min, p_max, iterations)
-    return np.where(ok_lo, p_min, np.where(ok_hi, p, p_max))
+def _peak_reaching(v0, a0, vt, p_min, p_max, limits, time_s) -> np.ndarray:
+    """Smallest plateau in [p_min, p_max] that reaches the target within ``time_s`` (p_max
+    where even that is too slow), in closed form.  In the signed frame the reach time is
+    (p - a0)/J + (dv + a0^2/2J)/p for p >= a0 and a0/J + (dv - a0^2/2J)/p for p < a0, both
+    decreasing in p on (0, p_tri]."""
+    jerk = limits.jerk
+    sign, _ = _direction(v0, a0, vt, jerk)
+    sa0, dv = sign * a0, sign * (vt - v0)
+    # branch p >= a0: p^2/J - (T + a0/J) p + K = 0, smaller root
+    b = time_s + sa0 / jerk
+    k = dv + sa0 * sa0 / (2.0 * jerk)
+    disc = b * b - 4.0 * k / jerk
+    p_up = 0.5 * jerk * (b - np.sqrt(np.maximum(disc, 0.0)))
+    # branch p < a0 (a0 > 0 towards the target): p = (dv - a0^2/2J) / (T - a0/J)
+    denom = time_s - sa0 / jerk
+    p_down = np.where(denom > 0, (dv - sa0 * sa0 / (2.0 * jerk)) / np.where(denom > 0, denom, 1.0),
+                      np.inf)
+    p = np.where((sa0 > 0) & (p_down < sa0), p_down, np.where(disc >= 0, p_up, np.inf))
+    return np.clip(p, p_min, p_max)
 
 
-def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s, iterations,
-                       until_reach: bool) -> np.ndarray:
+def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | None):
     """Plateau in [p_lo, p_hi] whose profile covers ``target`` metres (by ``time_s``, or until
-    the target speed is reached), clipped to the reachable range.  Distance is monotone in p:
-    increasing when speeding up, decreasing when slowing down."""
+    the target speed is reached when None), clipped to the reachable range.  The distance is
+    monotone in p: increasing when speeding up, decreasing when slowing down."""
+    vt = np.asarray(vt, dtype=float)
+
     def dist(p):
-        prof = profile(v0, a0, vt, p, limits)
-        if until_reach:
-            return _stop_distance(prof)
-        return prof.distance_at(time_s)
+        prof = profile(v0, a0, vt[..., None], p, limits)
+        return prof.reach_distance if time_s is None else prof.at(time_s)[0]
 
-    d_lo, d_hi = dist(p_lo), dist(p_hi)
-    rising = d_hi >= d_lo
-    goal = np.clip(target, np.minimum(d_lo, d_hi), np.maximum(d_lo, d_hi))
-    f = lambda p: np.where(rising, dist(p) - goal, goal - dist(p))  # noqa: E731
-    return _bisect(f, p_lo, p_hi, iterations)
-
-
-def _stop_distance(prof: _Profiles) -> np.ndarray:
-    """Distance covered until the profile's target speed is reached (vectorised)."""
-    return prof.sign * prof.phase_s[:, 3]
+    ends = dist(np.stack([p_lo, p_hi], axis=-1))
+    rising = (ends[..., 1] >= ends[..., 0])[..., None]
+    goal = np.clip(target, ends.min(axis=-1), ends.max(axis=-1))[..., None]
+    return _solve_monotone(lambda p: np.where(rising, dist(p) - goal, goal - dist(p)),
+                           p_lo, p_hi)
 
 
 # ----------------------------------------------------------------------------- generation
@@ -793,9 +901,11 @@ def fallback(results: Sequence[LatticeResult]) -> int:
     return int(np.argmin([r.severity[0] for r in results]))
 
 
-def _stop_distances(v0, a0, limits, config, horizon_s, stop_room):
+def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig, horizon_s: float,
+                stop_room: float) -> tuple[float, float]:
     """(D_min, D_max) of a stop [m]: the hardest stop the mode allows (largest plateau) and the
-    latest one that ends within the stop time budget and before ``stop_room`` metres.
+    latest one that ends within the stop time budget and within ``stop_room`` metres (never
+    below D_min: a stop point closer than the hardest stop is caught by the feasibility check).
 
     The budget is the horizon, or the time-optimal stop's duration when even that cannot end
     within the horizon (under the normal jerk limit 0.9 m/s^3 a stop from above ~5.5 m/s takes
@@ -805,88 +915,73 @@ def _stop_distances(v0, a0, limits, config, horizon_s, stop_room):
     zero = np.zeros(1)
     p_min, p_max = _peak_range(v0, a0, zero, limits, config)
     hardest = profile(v0, a0, zero, p_max, limits)
-    d_min = float(_stop_distance(hardest)[0])
+    d_min = float(hardest.reach_distance[0])
     budget = max(horizon_s, float(hardest.reach_time[0]))
-    p_reach = _peak_reaching(v0, a0, zero, p_min, p_max, limits, budget,
-                             config.bisection_iterations)
-    d_max = min(float(_stop_distance(profile(v0, a0, zero, p_reach, limits))[0]), stop_room)
+    p_late = _peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
+    d_max = min(float(profile(v0, a0, zero, p_late, limits).reach_distance[0]), stop_room)
     return d_min, max(d_max, d_min)
 
 
-def _endpoint_plan(path: RoutePath, start: StartState, s0: float, d0: float,
-                   target: ManoeuvreTarget, scheme: str, limits: Limits, rng,
-                   config: LatticeConfig, horizon: HorizonConfig):
-    """Per sample: (lateral endpoint offset, target speed, profile plateau) for the scheme."""
-    v0 = start.v
-    a0 = _start_accel(v0, start.a, limits)
+@dataclass(frozen=True)
+class _Plan:
+    """Per sample: lateral side (0 centerline, +1 left room, -1 right room) or an absolute
+    lateral endpoint offset, target speed, plateau (speed targets) or route stopping distance
+    (stop targets)."""
+
+    side: np.ndarray
+    lateral: np.ndarray | None
+    speed: np.ndarray
+    peak: np.ndarray | None
+    distance: np.ndarray | None
+
+
+def _plan(path: RoutePath, s0: float, v0: float, a0: float, target: ManoeuvreTarget,
+          scheme: str, limits: Limits, rng, config: LatticeConfig,
+          horizon: HorizonConfig) -> _Plan:
+    """The lattice endpoints of a scheme (module docstring, item 4)."""
     T = horizon.horizon
-    it = config.bisection_iterations
     stop_room = math.inf if target.stop_at is None else target.stop_at - s0
+    d_min = d_max = 0.0
     if target.is_stop:
-        d_min, d_max = _stop_distances(v0, a0, limits, config, T, stop_room)
-        distances = [d_max]
-    nominal_speeds = [target.v_nominal]
-    offsets = [0.0]
+        d_min, d_max = _stop_range(v0, a0, limits, config, T, stop_room)
     if scheme == "S(1+B)":
-        speeds3 = (target.v_nominal, target.v_lower, target.v_upper)
-        dists3 = ((d_max, d_min, 0.5 * (d_min + d_max)) if target.is_stop else (None,) * 3)
-        offsets, nominal_speeds, distances_b = [], [], []
-        for side in (0.0, 1.0, -1.0):
-            for v, dist in zip(speeds3, dists3):
-                offsets.append(side)
-                nominal_speeds.append(v)
-                distances_b.append(dist)
-        if target.is_stop:
-            distances = distances_b
-    vt = np.asarray(nominal_speeds, dtype=float)
-    p_min, p_max = _peak_range(v0, a0, vt, limits, config)
-    if target.is_stop:
-        peaks = _peak_for_distance(v0, a0, vt, np.asarray(distances), p_min, p_max, limits, T,
-                                   it, until_reach=True)
+        side = np.repeat([0.0, 1.0, -1.0], 3)
+        speed = np.tile([target.v_nominal, target.v_lower, target.v_upper], 3)
+        distance = np.tile([d_max, d_min, 0.5 * (d_min + d_max)], 3)
     else:
-        peaks = p_max.copy()
-    offsets = np.asarray(offsets, dtype=float)  # in units of the room (sign = side)
-    if scheme == "S(1+G)":
-        extra = _gaussian_plan(path, start, s0, d0, target, offsets, vt, peaks, limits, a0,
-                               rng, config, horizon, stop_room)
-        return extra
-    return offsets, vt, peaks, None
-
-
-def _gaussian_plan(path, start, s0, d0, target, offsets, vt, peaks, limits, a0, rng, config,
-                   horizon, stop_room):
-    """S(1+G): the prototype plus endpoints drawn around its endpoint [x, y, v] and truncated."""
+        side, speed, distance = np.zeros(1), np.array([target.v_nominal]), np.array([d_max])
+    peak = None if target.is_stop else _peak_range(v0, a0, speed, limits, config)[1]
+    if scheme != "S(1+G)":
+        return _Plan(side, None, speed, peak, distance if target.is_stop else None)
     if rng is None:
         raise ValueError(f"{target.manoeuvre}: S(1+G) needs a seeded generator "
                          f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
-    v0, T, it = start.v, horizon.horizon, config.bisection_iterations
-    proto = profile(v0, a0, vt[:1], peaks[:1], limits)
-    s_end = s0 + proto.distance_at(T)[0]
+    # endpoint [x, y, v] of the prototype, then draws around it, truncated
+    if target.is_stop:
+        s_end, v_end = s0 + d_max, 0.0
+    else:
+        _, p_max = _peak_range(v0, a0, speed, limits, config)
+        s_T, v_T, _ = profile(v0, a0, speed, p_max, limits).at(T)
+        s_end, v_end = s0 + float(s_T[0]), float(v_T[0])
     x_end, y_end, _ = path.pose(s_end, 0.0)
-    v_end = proto.at([T])[1][0, 0]
     draws = rng.normal(size=(config.n_gaussian, 3)) * np.asarray(config.gaussian_std)
     draws += np.array([float(x_end), float(y_end), v_end])
     s_e, d_e = path.project(draws[:, 0], draws[:, 1])
-    if target.is_stop:
-        v_e = np.zeros(config.n_gaussian)
-    else:
-        v_e = np.clip(draws[:, 2], target.v_lower, target.v_upper)
-    p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
-    if target.is_stop:
-        d_min, d_max = _stop_distances(v0, a0, limits, config, T, stop_room)
-        goal = np.clip(s_e - s0, d_min, d_max)
-        p = _peak_for_distance(v0, a0, v_e, goal, p_min, p_max, limits, T, it, until_reach=True)
-    else:
-        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T, it)
-        p = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T, it,
-                               until_reach=False)
-    # lateral endpoint as an absolute offset, truncated to the room (narrowest on the way)
     lateral = np.concatenate([[0.0], d_e])
-    return (offsets, np.concatenate([vt, v_e]), np.concatenate([peaks, p]), lateral)
+    side = np.zeros(len(lateral))
+    if target.is_stop:
+        distance = np.concatenate([distance, np.clip(s_e - s0, d_min, d_max)])
+        return _Plan(side, lateral, np.zeros(len(lateral)), None, distance)
+    v_e = np.clip(draws[:, 2], target.v_lower, target.v_upper)
+    p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
+    p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T)
+    p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T)
+    return _Plan(side, lateral, np.concatenate([speed, v_e]), np.concatenate([peak, p_e]), None)
 
 
 def _room_along(path: RoutePath, s0: float, s_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Narrowest room (left, right) between s0 and each s_end."""
+    """Narrowest room (left, right) between s0 and each s_end: an endpoint offset by it keeps
+    the monotone lateral cubic inside the lane all the way."""
     grid = s0 + np.linspace(0.0, 1.0, 32)[None, :] * (s_end[:, None] - s0)
     left, right = path.room_at(grid)
     return left.min(axis=1), right.min(axis=1)
@@ -909,40 +1004,46 @@ def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
     limits = config.limits(target.mode) if limits is None else limits
     s0_arr, d0_arr = path.project([start.x], [start.y])
     s0, d0 = float(s0_arr[0]), float(d0_arr[0])
-    offsets, vt, peaks, lateral = _endpoint_plan(path, start, s0, d0, target, scheme, limits,
-                                                 rng, config, horizon)
-    a0 = _start_accel(start.v, start.a, limits)
-    times = np.arange(horizon.n_steps) * horizon.dt
-    prof = profile(start.v, a0, vt, peaks, limits)
-    travel = prof.distance_at(horizon.horizon)
+    v0, a0, T = start.v, _start_accel(start.v, start.a, limits), horizon.horizon
+    plan = _plan(path, s0, v0, a0, target, scheme, limits, rng, config, horizon)
     if target.is_stop:
-        travel = np.maximum(_stop_distance(prof), 0.0)
+        travel = plan.distance
+    else:
+        prof = profile(v0, a0, plan.speed, plan.peak, limits)
+        travel = prof.at(T)[0]
     s_end = s0 + travel
     room_l, room_r = _room_along(path, s0, s_end)
-    if lateral is None:
-        d_end = np.where(offsets > 0, room_l, np.where(offsets < 0, -room_r, 0.0))
+    if plan.lateral is None:
+        d_end = np.where(plan.side > 0, room_l, np.where(plan.side < 0, -room_r, 0.0))
     else:
-        d_end = np.clip(lateral, -room_r, room_l)
+        d_end = np.clip(plan.lateral, -room_r, room_l)
     geometry = _Spline(path, start, s0, d0, s_end, d_end, config)
-    if target.is_stop:  # stop where the sample's own path (not the route) has covered travel
-        p_min, p_max = _peak_range(start.v, a0, vt, limits, config)
-        d_min, d_max = _stop_distances(start.v, a0, limits, config, horizon.horizon, math.inf)
-        moving = geometry.moving
-        goal = np.where(moving, np.clip(geometry.length, d_min, d_max), travel)
-        peaks = np.where(moving, _peak_for_distance(
-            start.v, a0, vt, goal, p_min, p_max, limits, horizon.horizon,
-            config.bisection_iterations, until_reach=True), peaks)
-        prof = profile(start.v, a0, vt, peaks, limits)
-    dist, speed, accel = prof.at(times)
+    if target.is_stop:
+        # come to rest where the sample's own path reaches its endpoint (on an offset path
+        # through a curve that is not the route's travel), within the mode's stop range
+        d_min, d_max = _stop_range(v0, a0, limits, config, T, math.inf)
+        own = np.where(geometry.moving, np.clip(geometry.length, d_min, d_max), travel)
+        p_min, p_max = _peak_range(v0, a0, plan.speed, limits, config)
+        peaks = _peak_for_distance(v0, a0, plan.speed, own, p_min, p_max, limits, None)
+        prof = profile(v0, a0, plan.speed, peaks, limits)
+    times = np.arange(horizon.n_steps) * horizon.dt
+    dist, speed, accel = profile_rows(prof).at(times[None, :])
     x, y, yaw = geometry.at(dist)
     traj = np.stack([np.broadcast_to(times, x.shape), x, y, yaw, speed], axis=-1)
     stop_s = None
     if target.is_stop:  # where each sample comes to rest (may be just past the horizon)
-        sx, sy, _ = geometry.at(_stop_distance(prof)[:, None])
+        sx, sy, _ = geometry.at(prof.reach_distance[:, None])
         stop_s = path.project(sx[:, 0], sy[:, 0])[0]
-    feasible, reasons, codes, severity = _check(path, traj, accel, s0, d0, target, limits,
-                                                config, horizon, stop_s)
+    feasible, reasons, codes, severity = _check(path, traj, accel, d0, target, limits,
+                                                config, horizon, s0, stop_s)
     return LatticeResult(target, scheme, traj, feasible, reasons, codes, severity, accel)
+
+
+def profile_rows(prof: _Profiles) -> _Profiles:
+    """The same profiles with a trailing unit axis, to evaluate every row at a time grid."""
+    return _Profiles(prof.sign[..., None], prof.phase_t[..., None, :], prof.phase_s[..., None, :],
+                     prof.phase_v[..., None, :], prof.phase_a[..., None, :],
+                     prof.phase_j[..., None, :])
 
 
 class _Spline:
@@ -1018,9 +1119,9 @@ def trajectory_kinematics(traj: np.ndarray, dt: float) -> dict[str, np.ndarray]:
     return {"accel": accel, "jerk": jerk, "lateral": lateral}
 
 
-def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, s0: float, d0: float,
+def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float,
            target: ManoeuvreTarget, limits: Limits, config: LatticeConfig,
-           horizon: HorizonConfig, stop_s: np.ndarray | None):
+           horizon: HorizonConfig, s0: float, stop_s: np.ndarray | None):
     """Feasibility of every sample on its own arrays (module docstring, item 5)."""
     kin = trajectory_kinematics(traj, horizon.dt)
     tol = config.limit_tolerance
@@ -1040,10 +1141,11 @@ def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, s0: flo
                               f"{limits.lateral_accel:g} m/s^2"),
     }
     s, d = path.project(traj[..., 1], traj[..., 2])
-    room_l, room_r = path.room_at(s)
-    l0, r0 = path.room_at(s0)
-    allow_l = room_l + max(0.0, d0 - float(l0)) + config.lane_tolerance_m
-    allow_r = room_r + max(0.0, -d0 - float(r0)) + config.lane_tolerance_m
+    # the centre must stay inside the lane, or no further out than it already is at the start
+    edge_l, edge_r = path.lane_at(s)
+    l0, r0 = path.lane_at(s0)
+    allow_l = edge_l + max(0.0, d0 - float(l0)) + config.lane_tolerance_m
+    allow_r = edge_r + max(0.0, -d0 - float(r0)) + config.lane_tolerance_m
     out = np.maximum(d - allow_l, -d - allow_r).max(axis=1)
     excess["lane"] = out
     detail["lane"] = lambda i: f"leaves the lane by {out[i]:.2f} m"
