@@ -397,15 +397,28 @@ class RoutePath:
     def project(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
         or past ``length`` on the extensions) and signed offset, positive to the left."""
-        s, d = self._dense.project(np.column_stack([np.ravel(x), np.ravel(y)]))
+        pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        s, d = self._dense.project(pts)
+        inside = (s > 0.0) & (s < self.length)
+        for _ in range(2):  # Newton steps from the chord projection onto the spline itself
+            c, tan = self._spline(s[inside]), self._spline(s[inside], 1)
+            tan /= np.linalg.norm(tan, axis=1)[:, None]
+            rel = pts[inside] - c
+            along = (rel * tan).sum(axis=1)
+            across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
+            kappa = np.interp(s[inside], self.s, self.curvature)
+            s[inside] += along / np.maximum(1.0 - kappa * across, 0.1)
+            d[inside] = across
         shape = np.shape(x)
         return s.reshape(shape), d.reshape(shape)
 
     def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
         """sqrt(lateral_accel / max |kappa|) over [s_from, s_to]: the speed at which the
         sharpest curve of that stretch gives ``lateral_accel`` (inf on a straight)."""
-        grid = np.linspace(s_from, max(s_to, s_from), 64)
-        kappa = float(np.abs(self.curvature_at(grid)).max())
+        s_to = max(s_to, s_from)
+        inner = (self.s >= s_from) & (self.s <= s_to)
+        ends = self.curvature_at(np.array([s_from, s_to]))
+        kappa = float(np.abs(np.concatenate([self.curvature[inner], ends])).max())
         return math.inf if kappa < 1e-6 else math.sqrt(lateral_accel / kappa)
 
 
@@ -850,7 +863,9 @@ class LatticeResult:
     feasible), ``codes[i]`` the violated checks (``accel``, ``decel``, ``jerk``, ``lateral``,
     ``lane``, ``stop-point``, ``not-aggressive``) and ``severity[i]`` the largest
     violation relative to its limit (0 if feasible), used by :func:`fallback`.
-    ``accel`` (n, n_steps) is the profile's acceleration (not part of the game's arrays).
+    ``accel`` (n, n_steps) is the profile's acceleration (not part of the game's arrays);
+    ``rest_s`` (n,) for stop manoeuvres the route arc length where each sample comes to rest
+    (possibly just after the horizon), None otherwise.
     """
 
     target: ManoeuvreTarget
@@ -861,6 +876,7 @@ class LatticeResult:
     codes: tuple[tuple[str, ...], ...]
     severity: np.ndarray
     accel: np.ndarray
+    rest_s: np.ndarray | None = None
 
     @property
     def manoeuvre(self) -> Manoeuvre:
@@ -1036,7 +1052,9 @@ def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
         stop_s = path.project(sx[:, 0], sy[:, 0])[0]
     feasible, reasons, codes, severity = _check(path, traj, accel, d0, target, limits,
                                                 config, horizon, s0, stop_s)
-    return LatticeResult(target, scheme, traj, feasible, reasons, codes, severity, accel)
+    for arr in (traj, feasible, severity, accel) + (() if stop_s is None else (stop_s,)):
+        arr.flags.writeable = False
+    return LatticeResult(target, scheme, traj, feasible, reasons, codes, severity, accel, stop_s)
 
 
 def profile_rows(prof: _Profiles) -> _Profiles:
