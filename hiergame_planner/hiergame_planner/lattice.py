@@ -6,15 +6,17 @@ a temporal lattice ... connected with a smooth cubic spline that adhere to the v
 acceleration, and jerk constraints"):
 
 1. **Route.**  :class:`RoutePath` is a smooth path along the vehicle's route (concatenated lanelet
-   centerlines, Gaussian-smoothed, cubic spline in arc length s) with heading, curvature and the
-   lateral room left / right of it (half lane width minus half the vehicle width) per s.  The
-   vehicle's position is projected on it to Frenet coordinates (s0, d0).
+   centerlines, Gaussian-smoothed, cubic spline in arc length s) with heading, curvature, the
+   distance to the lane edges and the lateral room left / right of it (half lane width minus
+   half the vehicle width) per s.  The vehicle's position is projected on it to Frenet
+   coordinates (s0, d0).
 2. **Velocity profile in time.**  A jerk-limited profile from the current (v0, a0): the
    acceleration ramps at the mode's jerk limit to a plateau ("peak") |a| = p, holds it, and ramps
    back to zero exactly when the target speed is reached, then the speed is held (a trapezoidal
    acceleration profile: the paper's piecewise-constant acceleration model with jerk-limited
    switches).  ``p`` is the mode's acceleration / deceleration limit for the prototype; a smaller
-   p is found by bisection where a sample must end at a given distance (stops, S(1+G) endpoints).
+   p is solved for (closed form or a vectorised monotone root search) where a sample must end at
+   a given distance (stops, S(1+G) endpoints).  The measured a0 is clipped to the mode's limits.
 3. **Endpoint and path in space.**  The lattice endpoint lies at the distance the profile covers
    in the horizon, at lateral offset d_end.  The offset moves from d0 to d_end along a cubic
    (Hermite) in arc length that leaves with the vehicle's heading and arrives parallel to the
@@ -31,8 +33,8 @@ acceleration, and jerk constraints"):
 5. **Feasibility.**  Every sample is checked *on its own arrays*, with the finite differences any
    consumer would use: acceleration diff(v)/dt, jerk diff(v, 2)/dt^2, lateral acceleration
    v * dyaw/dt (= v^2 kappa), the lane (the trajectory projected back on the route: its centre
-   must stay between the lane's edges, or no further out than where it starts), the
-   stop point and zero terminal speed of stop manoeuvres, and |a| >= 2 m/s^2 for aggressive
+   must stay between the lane's edges, or no further out than where it starts), the stop point
+   of stop manoeuvres (where they come to rest), and |a| >= 2 m/s^2 for aggressive
    manoeuvres (paper table ``tab:l1_manvs``).  Infeasible samples are dropped; a manoeuvre whose
    prototype is infeasible is dropped (:attr:`LatticeResult.dropped`, with the reason), so that
    sample 0 of every kept manoeuvre is its S(1) prototype in all three schemes (the ``AgentSpec``
@@ -40,10 +42,13 @@ acceleration, and jerk constraints"):
    least-infeasible prototype for an agent whose every manoeuvre was dropped.
 
 Stop manoeuvres (the waits and decelerate-to-stop; "generates a trajectory with terminal velocity
-of zero") stop within the horizon at or before ``ManoeuvreTarget.stop_at``; their three
-"velocity profiles" in S(1+B) are three stopping distances: the latest stop allowed (the
-prototype: at the stop point, or the gentlest stop that ends within the horizon), the hardest stop
-the mode allows, and the one half way between.
+of zero") come to rest at or before ``ManoeuvreTarget.stop_at``, within the horizon whenever the
+mode's limits allow it; otherwise (normal jerk 0.9 m/s^3: from above ~5.5 m/s) the time-optimal
+stop is planned to standstill and the trajectory shows its first 5 s
+(:attr:`LatticeResult.rest_s` says where each sample comes to rest).  Their three "velocity
+profiles" in S(1+B) are three stopping distances: the latest stop allowed (the prototype: at the
+stop point, or the gentlest stop that ends within the horizon), the hardest stop the mode allows,
+and the one half way between.  S(1+G) stops keep terminal speed 0 and draw the stopping point.
 
 Everything is deterministic: no global random state, S(1+G) draws come from the caller's
 generator (use :func:`gaussian_rng`).
@@ -132,7 +137,7 @@ class LatticeConfig:
     lateral_accel_aggressive: float = 5.6
     aggressive_min_accel: float = 2.0
     #: Smallest acceleration plateau [m/s^2] of a normal profile that must end at a given
-    #: distance (lower end of the bisection; below it a profile creeps for ever).
+    #: distance (lower end of the root search; below it a profile creeps for ever).
     min_peak_accel: float = 0.05
     #: S(1+G): number of Gaussian endpoints besides the prototype, and the standard deviations
     #: of the endpoint draw in x [m], y [m], v [m/s] (the paper's unit covariance).
@@ -425,9 +430,9 @@ class RoutePath:
 def _route_centerline(imap, ids: list[int], config: LatticeConfig):
     """The route's centerline (resampled every ``path_step_m``) and the raw arc length at which
     each lanelet begins.  Successors are appended at their shared joint; a lane change
-    (neighbour) bends the last ``lane_change_length_m`` of the line so far onto the new lane with
-    a smoothstep weight, then continues along the new lane from abeam that point (the new
-    lanelet "begins" where the bend does)."""
+    (neighbour) shifts the last ``lane_change_length_m`` of the line so far across to the new
+    lane (by the offset between the lanes abeam its end, with a smoothstep weight), then continues
+    along the new lane (the new lanelet "begins" where the shift does)."""
     step = config.path_step_m
     line = geo.resample(geo.dedupe(imap.lanelets[ids[0]].centerline), step)
     starts = [0.0]
@@ -443,15 +448,13 @@ def _route_centerline(imap, ids: list[int], config: LatticeConfig):
         blend = min(config.lane_change_length_m, float(cum[-1]))
         region = cum >= cum[-1] - blend
         nxt_cum = geo.cumulative_length(nxt)
-        s_on = geo.PolylineSet([nxt]).project(line[region]).s[:, 0]
-        abeam = np.column_stack([np.interp(s_on, nxt_cum, nxt[:, 0]),
-                                 np.interp(s_on, nxt_cum, nxt[:, 1])])
+        s_on = float(geo.PolylineSet([nxt]).project(line[-1:]).s[0, 0])
+        shift = geo.point_at(nxt, s_on) - line[-1]     # from the old lane to abeam on the new
         w = np.clip((cum[region] - (cum[-1] - blend)) / max(blend, _EPS), 0.0, 1.0)
-        w = (w * w * (3.0 - 2.0 * w))[:, None]
         line = line.copy()
-        line[region] = (1.0 - w) * line[region] + w * abeam
+        line[region] += (w * w * (3.0 - 2.0 * w))[:, None] * shift
         starts.append(float(cum[-1] - blend))
-        line = np.vstack([line, nxt[nxt_cum > s_on[-1] + 1e-6]])
+        line = np.vstack([line, nxt[nxt_cum > s_on + 1e-6]])
     return geo.dedupe(line), np.asarray(starts)
 
 
