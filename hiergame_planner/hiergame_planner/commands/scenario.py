@@ -1,7 +1,7 @@
 """``hiergame generate-scenario`` and ``hiergame plot-scenario``: the embedded default scenario.
 
-``hiergame generate-scenario --out DIR [--seed N] [--duration S]`` simulates the signalized
-four-way intersection of :mod:`replay.scenario` and writes an INTERACTION-format recording
+``hiergame generate-scenario --out DIR [--seed N] [--duration S] [--warmup S]`` simulates the
+signalized four-way intersection of :mod:`replay.scenario` and writes an INTERACTION recording
 (``DIR`` is then readable as ``interaction:DIR``); it prints the summary statistics.  The
 default scenario (seed 0, 600 s) is what the dataset name ``default`` opens.
 
@@ -31,6 +31,9 @@ def add_parser(subparsers) -> None:
     gen.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     gen.add_argument("--duration", type=float, default=None,
                      help="seconds of recorded traffic (default 600)")
+    gen.add_argument("--warmup", type=float, default=None,
+                     help="seconds simulated before t = 0 so the recording starts with traffic "
+                          "(default 150)")
     gen.add_argument("--json", action="store_true", help="print the statistics as JSON")
     gen.set_defaults(func=run_generate)
     plot = subparsers.add_parser(
@@ -49,8 +52,8 @@ def run_generate(args) -> int:
     from replay.scenario import ScenarioError, ScenarioParams, simulate_scenario, write_scenario
 
     try:
-        overrides = {k: v for k, v in (("seed", args.seed), ("duration", args.duration))
-                     if v is not None}
+        overrides = {k: v for k, v in (("seed", args.seed), ("duration", args.duration),
+                                       ("warmup", args.warmup)) if v is not None}
         params = ScenarioParams(**overrides)
         started = time.perf_counter()
         scenario = simulate_scenario(params)

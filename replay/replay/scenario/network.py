@@ -28,6 +28,8 @@ __all__ = ["NetworkParams", "Network", "build_network", "MOVE_LEFT", "MOVE_THROU
            "MOVE_RIGHT"]
 
 MOVE_LEFT, MOVE_THROUGH, MOVE_RIGHT = 0, 1, 2
+#: Grids of the quantised tables (:func:`_quantise`): 0.1 mm for lengths, 1 micro-rad for angles.
+_METRE_DECIMALS, _ANGLE_DECIMALS = 4, 6
 _MOVE_CODE = {"left": MOVE_LEFT, "through": MOVE_THROUGH, "right": MOVE_RIGHT}
 
 
@@ -74,6 +76,7 @@ class Network:
     proj_s: np.ndarray       # (R, R, M)
     proj_lat: np.ndarray
     proj_dh: np.ndarray
+    proj_cos: np.ndarray     # cos(proj_dh)
     zone_in: np.ndarray      # (R, R)
     zone_out: np.ndarray
     zone_merge: np.ndarray   # (R, R) bool
@@ -165,15 +168,31 @@ def build_network(layout: Layout, params: NetworkParams | None = None) -> Networ
     outer_entry = {layout.lanelet_by_name[f"{arm}.in.T2.0"] for arm in ARMS}
     lane_group = np.array([r.approach * 2 + int(r.lanelets[0] in outer_entry) for r in routes])
     arc = [(r.arc if r.arc is not None else (np.inf, np.inf, np.inf)) for r in routes]
-    return Network(
-        layout=layout, step=step, samples=np.array([len(r.s) for r in routes]), x=x, y=y, psi=psi,
-        length=np.array([r.length for r in routes]), stop_s=np.array([r.stop_s for r in routes]),
-        exit_s=np.array([r.exit_s for r in routes]),
-        approach=np.array([r.approach for r in routes]), phase=phase, movement=movement,
+    metres = {name: _quantise(value, _METRE_DECIMALS) for name, value in dict(
+        x=x, y=y, length=np.array([r.length for r in routes]),
+        stop_s=np.array([r.stop_s for r in routes]), exit_s=np.array([r.exit_s for r in routes]),
         arc0=np.array([a[0] for a in arc]), arc1=np.array([a[1] for a in arc]),
-        radius=np.array([a[2] for a in arc]), lane_group=lane_group, shares_lane=shares,
-        proj_s=proj_s, proj_lat=proj_lat, proj_dh=proj_dh, zone_in=zone_in, zone_out=zone_out,
-        zone_merge=zone_merge, left_clear_s=left_clear, **cw)
+        radius=np.array([a[2] for a in arc]), proj_s=proj_s, proj_lat=proj_lat,
+        zone_in=zone_in, zone_out=zone_out, left_clear_s=left_clear,
+        **{k: v for k, v in cw.items() if k != "cw_index"}).items()}
+    proj_dh = _quantise(proj_dh, _ANGLE_DECIMALS)
+    return Network(
+        layout=layout, step=step, samples=np.array([len(r.s) for r in routes]),
+        psi=_quantise(psi, _ANGLE_DECIMALS), approach=np.array([r.approach for r in routes]),
+        phase=phase, movement=movement, lane_group=lane_group, shares_lane=shares,
+        proj_dh=proj_dh, proj_cos=_quantise(np.cos(proj_dh), _ANGLE_DECIMALS + 1),
+        zone_merge=zone_merge, cw_index=cw["cw_index"], **metres)
+
+
+def _quantise(values: np.ndarray, decimals: int) -> np.ndarray:
+    """Round a table to a fixed grid (no -0.0; inf and NaN kept).
+
+    The tables come from transcendental functions whose last bit may differ between CPUs and
+    maths libraries; the simulation loop itself uses only +, -, *, / and sqrt (exactly rounded
+    by IEEE 754).  Rounding the tables to a grid far coarser than that last bit makes the
+    inputs, and therefore the generated files, identical on every machine.
+    """
+    return np.round(np.asarray(values, dtype=float), decimals) + 0.0
 
 
 def _crosswalk_tables(layout: Layout, p: NetworkParams) -> dict[str, np.ndarray]:

@@ -188,6 +188,17 @@ class VehicleRecord:
     movement: np.ndarray  # per vehicle index
 
 
+def _power(x: np.ndarray, exponent: float) -> np.ndarray:
+    """``x ** exponent`` by repeated multiplication for small integer exponents (bit-exact on
+    every machine, unlike ``pow``), else ``numpy.power``."""
+    if float(exponent).is_integer() and 1 <= exponent <= 8:
+        out = x
+        for _ in range(int(exponent) - 1):
+            out = out * x
+        return out
+    return np.power(x, exponent)
+
+
 def _arrival_time(d: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Time to cover ``d`` from speed ``v`` at constant acceleration ``a > 0`` (0 if d <= 0)."""
     d = np.maximum(d, 0.0)
@@ -322,7 +333,7 @@ class TrafficSimulation:
         front, rear = s + L / 2.0, s - L / 2.0
         v0 = self._desired_speed(idx, r, s, front)
         amax = self.amax[idx]
-        free = amax * (1.0 - (v / v0) ** p.idm_delta)
+        free = amax * (1.0 - _power(v / v0, p.idm_delta))
         a_exp = np.maximum(free, p.expected_acceleration_floor)
         gap_l, v_l = self._leaders(r, s, v, L, W)
         passed = front > net.stop_s[r]
@@ -334,7 +345,7 @@ class TrafficSimulation:
                           self._pedestrian_yield(r, front, rear, v, a_exp, view)])
         root = 2.0 * np.sqrt(amax * self.b[idx])
         T = self.T[idx]
-        base = 1.0 - (v / v0) ** p.idm_delta
+        base = 1.0 - _power(v / v0, p.idm_delta)
         dv = np.where(np.isfinite(v_l), v - v_l, 0.0)
         s_lead = self.s0[idx] + np.maximum(0.0, v * T + v * dv / root)
         z_lead = np.where(np.isfinite(gap_l), s_lead / np.maximum(gap_l, 0.01), 0.0)
@@ -395,7 +406,7 @@ class TrafficSimulation:
         j = np.argmin(gap, axis=1)
         rows = np.arange(n)
         g = gap[rows, j]
-        v_l = np.where(np.isfinite(g), v[j] * np.cos(dh[rows, j]), np.inf)
+        v_l = np.where(np.isfinite(g), v[j] * net.proj_cos[r, r[j], k[j]], np.inf)
         return g, v_l
 
     def _signal_stop(self, idx: np.ndarray, r: np.ndarray, front: np.ndarray, v: np.ndarray,
