@@ -71,7 +71,7 @@ from .scene import geometry as geo
 __all__ = [
     "LatticeConfig", "Limits", "RoutePath", "RoutePathError", "StartState", "ManoeuvreTarget",
     "TargetContext", "LatticeResult", "SCHEMES", "STOP_KINDS", "generate", "targets_for",
-    "seed_for", "gaussian_rng", "fallback", "profile", "trajectory_kinematics",
+    "seed_for", "gaussian_rng", "fallback", "profile", "profile_rows", "trajectory_kinematics",
 ]
 
 #: The sampling schemes of the paper, in the names used by the model registry.
@@ -784,7 +784,7 @@ def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
 
 
 def _solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
-                    passes: int = 4, points: int = 16) -> np.ndarray:
+                    passes: int = 3, points: int = 16) -> np.ndarray:
     """Vectorised root of f(x) = 0 for f increasing in x on [lo, hi] per row (clipped to the
     ends when there is no sign change).  Each pass evaluates f on a grid of ``points`` per row
     in one call and keeps the bracketing cell; the last pass interpolates linearly, so
@@ -920,11 +920,10 @@ def fallback(results: Sequence[LatticeResult]) -> int:
     return int(np.argmin([r.severity[0] for r in results]))
 
 
-def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig, horizon_s: float,
-                stop_room: float) -> tuple[float, float]:
+def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
+                horizon_s: float) -> tuple[float, float]:
     """(D_min, D_max) of a stop [m]: the hardest stop the mode allows (largest plateau) and the
-    latest one that ends within the stop time budget and within ``stop_room`` metres (never
-    below D_min: a stop point closer than the hardest stop is caught by the feasibility check).
+    latest one that ends within the stop time budget.
 
     The budget is the horizon, or the time-optimal stop's duration when even that cannot end
     within the horizon (under the normal jerk limit 0.9 m/s^3 a stop from above ~5.5 m/s takes
@@ -937,7 +936,7 @@ def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig, hor
     d_min = float(hardest.reach_distance[0])
     budget = max(horizon_s, float(hardest.reach_time[0]))
     p_late = _peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
-    d_max = min(float(profile(v0, a0, zero, p_late, limits).reach_distance[0]), stop_room)
+    d_max = float(profile(v0, a0, zero, p_late, limits).reach_distance[0])
     return d_min, max(d_max, d_min)
 
 
@@ -955,14 +954,15 @@ class _Plan:
 
 
 def _plan(path: RoutePath, s0: float, v0: float, a0: float, target: ManoeuvreTarget,
-          scheme: str, limits: Limits, rng, config: LatticeConfig,
-          horizon: HorizonConfig) -> _Plan:
-    """The lattice endpoints of a scheme (module docstring, item 4)."""
+          scheme: str, limits: Limits, rng, config: LatticeConfig, horizon: HorizonConfig,
+          stop_range: tuple[float, float]) -> _Plan:
+    """The lattice endpoints of a scheme (module docstring, item 4).  A stop's latest stop is
+    also bounded by its stop point (never below the hardest stop: a stop point closer than that
+    is caught by the feasibility check)."""
     T = horizon.horizon
-    stop_room = math.inf if target.stop_at is None else target.stop_at - s0
-    d_min = d_max = 0.0
-    if target.is_stop:
-        d_min, d_max = _stop_range(v0, a0, limits, config, T, stop_room)
+    d_min, d_max = stop_range
+    if target.stop_at is not None:
+        d_max = max(min(d_max, target.stop_at - s0), d_min)
     if scheme == "S(1+B)":
         side = np.repeat([0.0, 1.0, -1.0], 3)
         speed = np.tile([target.v_nominal, target.v_lower, target.v_upper], 3)
@@ -1024,7 +1024,8 @@ def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
     s0_arr, d0_arr = path.project([start.x], [start.y])
     s0, d0 = float(s0_arr[0]), float(d0_arr[0])
     v0, a0, T = start.v, _start_accel(start.v, start.a, limits), horizon.horizon
-    plan = _plan(path, s0, v0, a0, target, scheme, limits, rng, config, horizon)
+    stop_range = _stop_range(v0, a0, limits, config, T) if target.is_stop else (0.0, 0.0)
+    plan = _plan(path, s0, v0, a0, target, scheme, limits, rng, config, horizon, stop_range)
     if target.is_stop:
         travel = plan.distance
     else:
@@ -1040,7 +1041,7 @@ def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
     if target.is_stop:
         # come to rest where the sample's own path reaches its endpoint (on an offset path
         # through a curve that is not the route's travel), within the mode's stop range
-        d_min, d_max = _stop_range(v0, a0, limits, config, T, math.inf)
+        d_min, d_max = stop_range
         own = np.where(geometry.moving, np.clip(geometry.length, d_min, d_max), travel)
         p_min, p_max = _peak_range(v0, a0, plan.speed, limits, config)
         peaks = _peak_for_distance(v0, a0, plan.speed, own, p_min, p_max, limits, None)
