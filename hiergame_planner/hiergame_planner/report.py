@@ -112,7 +112,7 @@ def plot_errors(result: EvaluationResult, path: Path) -> Path:
     means = errors.groupby("model", sort=False)["error"].mean().sort_values()
     data = [errors.loc[errors["model"] == m, "error"].to_numpy() for m in means.index]
     fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(data) + 1.5))
-    ax.boxplot(data, vert=False, showmeans=True, flierprops={"markersize": 2})
+    ax.boxplot(data, orientation="horizontal", showmeans=True, flierprops={"markersize": 2})
     ax.set_yticks(np.arange(1, len(data) + 1), list(means.index), fontsize=7)
     ax.set_xlabel("error Delta u = U(a*) - U(a_obs) (sorted by mean; triangle = mean)")
     ax.grid(axis="x", alpha=0.3)
@@ -131,7 +131,7 @@ def plot_heldout(result: EvaluationResult, path: Path) -> Path:
     else:
         medians = held.groupby("model", sort=False)["loglik"].median().sort_values()
         data = [held.loc[held["model"] == m, "loglik"].to_numpy() for m in medians.index]
-        ax.boxplot(data, vert=False, flierprops={"markersize": 2})
+        ax.boxplot(data, orientation="horizontal", flierprops={"markersize": 2})
         ax.set_yticks(np.arange(1, len(data) + 1), list(medians.index), fontsize=7)
         values = held["loglik"].to_numpy()
         if np.nanmin(values) < 0 and np.nanmax(np.abs(values)) > 1e3:

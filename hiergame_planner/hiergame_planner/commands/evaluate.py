@@ -51,8 +51,9 @@ def add_parser(subparsers) -> None:
 class Progress:
     """One status line on stderr (rewritten in place on a terminal, every 10 games if not)."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream, self.tty = stream, stream.isatty()
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
         self.started = time.perf_counter()
 
     def games(self, stats) -> None:

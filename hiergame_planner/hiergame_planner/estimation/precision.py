@@ -84,8 +84,8 @@ class PreparedErrors:
 
     @property
     def zeros(self) -> int:
-        """Zero errors among the usable rows (before the zero policy replaced them)."""
-        return int(self.is_zero.sum())
+        """Zero errors in the column (before the zero policy; ``drop`` removed them)."""
+        return self.counts["zeros"]
 
     def encode(self, frame: pd.DataFrame) -> np.ndarray:
         """Codes of new rows (-1 for a level these rows never had)."""
@@ -162,30 +162,32 @@ def prepare_errors(rows: pd.DataFrame, column: str, cfg: EstimationConfig,
 class Coding:
     """Treatment coding of the kept factors (what ``C(F)`` builds in the formula API).
 
-    ``kept[k]`` is the factor position (in ``PreparedErrors.factors``) of the k-th kept
-    factor and ``present[k]`` the sorted codes of its levels seen in the fitted rows; the
-    first is the reference and gets no column.
+    ``seen[f]`` are the sorted codes of factor f's levels in the fitted rows (every factor,
+    kept or not); ``kept`` are the factors with at least two of them.  The first level of a
+    kept factor is the reference and gets no column.  A row is *known* when each of its
+    levels was seen: a dropped (single-level) factor still only knows its one level.
     """
 
     names: tuple[str, ...]
     levels: tuple[tuple[str, ...], ...]
+    seen: tuple[tuple[int, ...], ...] = ()
     kept: tuple[int, ...] = ()
-    present: tuple[tuple[int, ...], ...] = ()
 
     @classmethod
     def from_codes(cls, prep: PreparedErrors, codes: np.ndarray) -> tuple["Coding", dict]:
         """Coding of rows with ``codes``; returns it with ``{factor: reason}`` for dropped
         factors (single level)."""
-        kept, present, dropped = [], [], {}
-        for f, name in enumerate(prep.factors):
-            seen = tuple(int(c) for c in np.unique(codes[:, f]))
-            if len(seen) < 2:
-                dropped[name] = (f"single level {prep.levels[f][seen[0]]!r}" if seen
-                                 else "no data")
-                continue
-            kept.append(f)
-            present.append(seen)
-        return cls(prep.factors, prep.levels, tuple(kept), tuple(present)), dropped
+        seen = tuple(tuple(int(c) for c in np.unique(codes[:, f]))
+                     for f in range(len(prep.factors)))
+        dropped = {name: (f"single level {prep.levels[f][seen[f][0]]!r}" if seen[f]
+                          else "no data")
+                   for f, name in enumerate(prep.factors) if len(seen[f]) < 2}
+        kept = tuple(f for f in range(len(prep.factors)) if len(seen[f]) >= 2)
+        return cls(prep.factors, prep.levels, seen, kept), dropped
+
+    def intercept_only(self) -> "Coding":
+        """The same seen levels without any factor column (the fallback model)."""
+        return Coding(self.names, self.levels, self.seen, ())
 
     @property
     def factors(self) -> tuple[str, ...]:
@@ -196,8 +198,7 @@ class Coding:
     def columns(self) -> tuple[str, ...]:
         """Column names as the formula API spells them."""
         return ("Intercept",) + tuple(f"C({self.names[f]})[T.{self.levels[f][c]}]"
-                                      for f, seen in zip(self.kept, self.present)
-                                      for c in seen[1:])
+                                      for f in self.kept for c in self.seen[f][1:])
 
     def formula(self, column: str = "error") -> str:
         """The equivalent ``statsmodels.formula.api.glm`` formula."""
@@ -205,15 +206,15 @@ class Coding:
         return f"{column} ~ {terms}"
 
     def matrix(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(design matrix, known) for rows with ``codes``; ``known`` is False where a kept
-        factor has a level this coding has not seen (such rows get zero dummies)."""
+        """(design matrix, known) for rows with ``codes``; ``known`` is False where a factor
+        has a level this coding has not seen (such rows get zero dummies)."""
         n = len(codes)
-        blocks = [np.ones((n, 1))]
         known = np.ones(n, dtype=bool)
-        for f, seen in zip(self.kept, self.present):
-            col = codes[:, f]
-            known &= np.isin(col, seen)
-            blocks.append((col[:, None] == np.asarray(seen[1:])[None, :]).astype(float))
+        for f, seen in enumerate(self.seen):
+            known &= np.isin(codes[:, f], seen)
+        blocks = [np.ones((n, 1))] + [
+            (codes[:, f][:, None] == np.asarray(self.seen[f][1:])[None, :]).astype(float)
+            for f in self.kept]
         return np.hstack(blocks), known
 
 
@@ -351,7 +352,7 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
     if isinstance(fitted, str):
         fallback = fitted
         notes.append(f"GLM failed ({fitted}); intercept-only fallback, lambda = 1/mean(eps)")
-        coding = Coding(prep.factors, prep.levels)
+        coding = coding.intercept_only()
         x = np.ones((len(y), 1))
         fitted = _intercept_only(y, w) + ("closed form", ())
     params, cov, rank, used, solver_notes = fitted

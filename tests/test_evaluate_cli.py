@@ -1,0 +1,89 @@
+"""``hiergame evaluate`` on a small real window of the shared INTERACTION sample (EP0).
+
+Runs the whole pipeline (map, builder, solver, errors, estimation, report) in-process and
+checks the written files: non-empty PNGs, CSVs that parse with one row per model (30, or the
+``--models`` chosen), byte-identical CSVs for the same input and seed, and clear errors.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from hiergame_planner import cli
+from hiergame_planner.models import MODELS, S1_MODELS
+from hiergame_planner.report import safe_name
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+EP0 = DATA / "interaction" / "DR_USA_Intersection_EP0"
+WINDOW = ["--start", "10", "--end", "13"]
+PNG = b"\x89PNG\r\n\x1a\n"
+SUBSET = ["QlkR:MX_S(1)", "Ql1:MX_S(1)", "PNE-QE:MX_S(1+B)"]
+
+pytestmark = pytest.mark.skipif(
+    not (EP0 / "vehicle_tracks_000.csv").is_file(),
+    reason=f"shared INTERACTION sample not found at {EP0} (research-only data, not in the repo)")
+
+
+def evaluate(out: Path, *extra: str) -> int:
+    return cli.main(["evaluate", "--dataset", f"interaction:{EP0}", *WINDOW, "--out", str(out),
+                     *extra])
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluate_all")
+    code = evaluate(out, "--splits", "4")
+    return code, out
+
+
+def test_all_models_write_every_file(full_run):
+    code, out = full_run
+    assert code == 0
+    for png in ("lambda.png", "errors_box.png", "heldout_box.png", "confusion.png"):
+        data = (out / png).read_bytes()
+        assert data.startswith(PNG) and len(data) > 5000, png
+    lam = pd.read_csv(out / "lambda.csv")
+    assert len(lam) == 30 and set(lam["model"]) == {m.name for m in MODELS}
+    assert lam["n"].min() > 0 and (lam["zeros"] >= 0).all() and lam["lambda"].notna().all()
+    held = pd.read_csv(out / "loglik_splits.csv")
+    assert len(held) == 4 * 30 and held["split"].nunique() == 4
+    by_factor = pd.read_csv(out / "lambda_by_factor.csv", keep_default_na=False)
+    assert {"factor", "level", "n"} <= set(by_factor.columns)
+    assert set(by_factor.columns) - {"factor", "level", "n"} == {m.name for m in MODELS}
+    for predictor in [m.name for m in S1_MODELS] + ["R(X)", "BR-prev"]:
+        matrix = pd.read_csv(out / f"confusion_{safe_name(predictor)}.csv", index_col=0)
+        assert matrix.shape[0] == matrix.shape[1] and matrix.to_numpy().sum() > 0
+    rq3 = pd.read_csv(out / "rq3.csv")
+    assert set(rq3["group"]) <= {"Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR"}
+    errors = pd.read_csv(out / "errors.csv")
+    assert len(errors) == 30 * errors["game_id"].nunique()
+    report = (out / "report.md").read_text()
+    for section in ("## Data", "## Fit and prediction per model", "## Pure-strategy accuracy",
+                    "## RQ3", "## Best model by criterion"):
+        assert section in report
+
+
+def test_model_subset_is_byte_identical_between_runs(tmp_path, capsys):
+    outs = [tmp_path / "a", tmp_path / "b"]
+    for out in outs:
+        assert evaluate(out, "--models", *SUBSET, "--splits", "3", "--seed", "7") == 0
+    assert "evaluate: " in capsys.readouterr().err
+    lam = pd.read_csv(outs[0] / "lambda.csv")
+    assert list(lam["model"]) == ["PNE-QE:MX_S(1+B)", "Ql1:MX_S(1)", "QlkR:MX_S(1)"]
+    csvs = sorted(p.name for p in outs[0].glob("*.csv"))
+    assert "confusion_QlkR-MX_S1.csv" in csvs and "confusion_Ql0-MX_S1.csv" not in csvs
+    for name in csvs + ["report.md"]:
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+
+
+def test_bad_input_exits_with_a_message(tmp_path, capsys):
+    assert evaluate(tmp_path / "x", "--models", "QlkR:NOPE_S(1)") == 2
+    assert "unknown behaviour model 'QlkR:NOPE_S(1)'" in capsys.readouterr().err
+    code = cli.main(["evaluate", "--dataset", f"interaction:{tmp_path}/missing",
+                     "--out", str(tmp_path / "y")])
+    assert code == 2 and "hiergame evaluate: error:" in capsys.readouterr().err
+    code = cli.main(["evaluate", "--dataset", f"interaction:{EP0}", "--start", "500",
+                     "--out", str(tmp_path / "z")])
+    assert code == 2 and "no usable game" in capsys.readouterr().err
