@@ -11,6 +11,8 @@ COMMANDS = (
     "hiergame_planner.commands.models",
     "hiergame_planner.commands.demo",
     "hiergame_planner.commands.mapinfo",
+    "hiergame_planner.commands.games",
+    "hiergame_planner.commands.plotgame",
     "hiergame_planner.commands.scenario",
     "hiergame_planner.commands.evaluate",
 )

@@ -1,0 +1,188 @@
+"""``hiergame games``: build every game of a recording and summarise them.
+
+``hiergame games --dataset interaction:DIR|default [--json] [--out FILE] [--start T] [--end T]``
+runs :func:`hiergame_planner.scene.builder.build_games` (all three sampling schemes) and prints
+the number of games and subject vehicles, the histogram of players per game, the subjects'
+tasks and state factors, how often each manoeuvre is available / the rule manoeuvre / observed
+(kind and mode), the dropped manoeuvres and why, games capped at ``max_players`` (vehicles left out), the map fit of the tracks
+(:func:`~hiergame_planner.scene.matching.map_fit_report`) and the build time.  ``--json``
+prints one JSON object instead of text; ``--out FILE`` writes one JSON line per game
+(:meth:`GameMeta.summary` plus the game's shape per scheme), byte-identical between runs and
+for any ``--workers``.  Games are counted as they are built, not kept in memory.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from ..scene.builder import BuilderConfig, BuiltGame, GameBuilder
+from ..scene.lanelet_map import IntersectionMap, MapConfig
+from ..scene.matching import map_fit_report
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "games", help="build the hierarchical games of a recording and summarise them")
+    parser.add_argument("--dataset", required=True,
+                        help="interaction:DIR, interaction:DIR#REC or default")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--out", help="write one JSON line per game to this file")
+    parser.add_argument("--start", type=float, help="first planning time [s]")
+    parser.add_argument("--end", type=float, help="last planning time [s]")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes building planning steps in parallel (same games)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    try:
+        if args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        recording = _open(args.dataset)
+        imap = IntersectionMap.load(recording.map_path,
+                                    MapConfig(origin=tuple(recording.map_origin)))
+        started = time.perf_counter()
+        builder = GameBuilder(recording, imap, BuilderConfig(start=args.start, end=args.end))
+        acc = GameSummary()
+        out_file = None
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            out_file = open(args.out, "w", encoding="utf-8", newline="\n")
+        try:
+            for game in builder.games(workers=args.workers):
+                acc.add(game)
+                if out_file is not None:
+                    out_file.write(game_line(game))
+        finally:
+            if out_file is not None:
+                out_file.close()
+        seconds = time.perf_counter() - started
+        fit = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()})
+    except (ValueError, KeyError, OSError) as exc:  # DatasetError, MapError, ... are ValueErrors
+        print(f"hiergame games: error: {exc}", file=sys.stderr)
+        return 2
+    out = acc.result(fit, seconds)
+    out["work"] = dict(builder.stats)
+    out["dataset"] = recording.source
+    print(json.dumps(out, indent=1) if args.json else format_text(out), end="" if not args.json
+          else "\n")
+    return 0
+
+
+def _open(name: str):
+    from replay.dataset import open_dataset
+    return open_dataset(name)
+
+
+def _sorted(counter: Counter) -> dict:
+    return {str(k): v for k, v in sorted(counter.items(), key=lambda kv: (str(kv[0])))}
+
+
+class GameSummary:
+    """Counts over built games, accumulated one game at a time (games are not kept)."""
+
+    def __init__(self) -> None:
+        self.games = 0
+        self.subjects: set[int] = set()
+        self.counters = {k: Counter() for k in (
+            "players_hist", "tasks", "available_manoeuvres", "rule_manoeuvres",
+            "observed_manoeuvres", "observed_kinds", "dropped", "dropped_reasons")}
+        self.totals = Counter()
+        self.factors: dict[str, Counter] = {}
+
+    def add(self, game: BuiltGame) -> None:
+        """Count one game."""
+        m, c = game.meta, self.counters
+        self.games += 1
+        self.subjects.add(m.subject_id)
+        c["players_hist"][len(m.agent_ids)] += 1
+        c["tasks"][m.tasks[0].value] += 1
+        for name, level in m.factors[0].as_dict().items():
+            self.factors.setdefault(name, Counter())[level] += 1
+        self.totals.update(horizon_past_data=int(m.horizon_past_data),
+                           fallbacks=len(m.fallbacks), games_capped=int(bool(m.left_out)),
+                           left_out_vehicles=len(m.left_out))
+        for avail, rule, obs, rem in zip(m.available, m.rules, m.observed_manoeuvres,
+                                         m.observed_remapped):
+            c["available_manoeuvres"].update(str(a) for a in avail)
+            c["rule_manoeuvres"][str(rule)] += 1
+            if obs is not None:
+                c["observed_manoeuvres"][str(obs)] += 1
+                c["observed_kinds"][obs.kind.value] += 1
+                self.totals["observed_remapped"] += int(rem)
+        for d in m.dropped:
+            c["dropped"][str(d.manoeuvre)] += 1
+            c["dropped_reasons"]["+".join(d.codes) or "unknown"] += 1
+
+    def result(self, fit: dict, seconds: float) -> dict:
+        """The summary dict (the keys of ``--json``)."""
+        c, t = self.counters, self.totals
+        return {
+            "games": self.games,
+            "subjects": len(self.subjects),
+            "players_hist": {str(k): v for k, v in sorted(c["players_hist"].items())},
+            "subject_factors": {k: _sorted(v) for k, v in self.factors.items()},
+            **{k: _sorted(c[k]) for k in ("tasks", "available_manoeuvres",
+                                          "rule_manoeuvres", "observed_manoeuvres",
+                                          "observed_kinds")},
+            "observed_remapped": t["observed_remapped"],
+            "horizon_past_data": t["horizon_past_data"],
+            "dropped": _sorted(c["dropped"]),
+            "dropped_reasons": _sorted(c["dropped_reasons"]),
+            "fallbacks": t["fallbacks"],
+            "games_capped": t["games_capped"],
+            "left_out_vehicles": t["left_out_vehicles"],
+            "map_fit_inside_fraction": fit["fraction_inside"],
+            "map_fit_footprint_overlap": fit["fraction_footprint_overlap"],
+            "illegal_route_transitions": fit["illegal_route_transitions"],
+            "seconds": round(seconds, 3),
+        }
+
+
+def summarise(games, fit: dict, seconds: float) -> dict:
+    """The summary of an iterable of games (see :class:`GameSummary`)."""
+    acc = GameSummary()
+    for g in games:
+        acc.add(g)
+    return acc.result(fit, seconds)
+
+
+def game_line(game: BuiltGame) -> str:
+    """One JSON line: the game's meta summary and its level-1 shape and samples per scheme."""
+    row = game.meta.summary()
+    row["shape"] = {s: list(spec.shape) for s, spec in game.specs.items()}
+    row["samples"] = {s: [[len(t) for t in a.trajectories] for a in spec.agents]
+                      for s, spec in game.specs.items()}
+    return json.dumps(row, sort_keys=True, separators=(",", ":")) + "\n"
+
+
+def write_games(games, path: Path) -> None:
+    """Write :func:`game_line` of every game to ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
+        for g in games:
+            fh.write(game_line(g))
+
+
+def format_text(out: dict) -> str:
+    """Plain-text rendering of the summary (nested counts indented one level)."""
+    lines = [f"{'dataset':<28} {out.get('dataset', '')}"]
+
+    def flat(value: dict) -> str:
+        return ", ".join(f"{k} {v}" for k, v in value.items()) or "-"
+
+    for key, value in out.items():
+        if key == "dataset":
+            continue
+        name = key.replace("_", " ")
+        if isinstance(value, dict) and any(isinstance(v, dict) for v in value.values()):
+            lines.append(name)
+            lines += [f"  {k:<26} {flat(v)}" for k, v in value.items()]
+        elif isinstance(value, dict):
+            lines.append(f"{name:<28} {flat(value)}")
+        else:
+            lines.append(f"{name:<28} {value}")
+    return "\n".join(lines) + "\n"

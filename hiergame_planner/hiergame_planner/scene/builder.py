@@ -1,0 +1,501 @@
+"""The game builder: a recording in, one hierarchical game per subject and planning step out.
+
+DESIGN.md 1 (behaviour-model study), 4-6 and 9; paper, section "Game Structure".  Every
+planning period (Delta t_p = 1 s) of the recording, for every subject vehicle (left/right turn
+task in a prep/exec segment), :func:`build_games` yields a :class:`BuiltGame`: one
+:class:`~hiergame_planner.spec.GameSpec` per sampling scheme (S(1), S(1+B), S(1+G); agent 0 is
+the subject) and a :class:`GameMeta` (state factors of every agent, observed manoeuvres and
+trajectories, dropped manoeuvres with their reasons, ...).
+
+Per agent and planning step (cached: an agent shared by several games is built once):
+
+1. its :class:`~.relevance.AgentView` (lead, conflicts, right of way, pedestrians, predicates);
+2. A_{i,1} = f_{i,1}(X_i) from the rule table (:mod:`.rules`);
+3. per manoeuvre a :class:`~hiergame_planner.lattice.ManoeuvreTarget` (speed limit, lead
+   speed, stop point: stop line, junction entry, conflict point, crosswalk, lead's rear) and
+   its samples from :func:`hiergame_planner.lattice.generate` under S(1+B) and S(1+G); the
+   S(1) game is the prototypes (sample 0), exactly as the solver derives it.  A manoeuvre
+   whose prototype is infeasible is dropped and recorded; if all are, the lattice's
+   :func:`~hiergame_planner.lattice.fallback` keeps one (prototype only);
+4. R_i(X_i): the first rule candidate that survived;
+5. the pedestrian-conflict flag of every trajectory (:func:`~.relevance.pedestrian_conflicts`);
+6. the observed action from the real track (:func:`hiergame_planner.observed.observe`).
+
+Map matching runs once per track (:class:`~.state.TrackScene`); route paths are cached per
+remaining route.  Everything is deterministic: S(1+G) draws are seeded from (dataset tag,
+time, agent, manoeuvre) with a dataset tag independent of where the data lives.
+"""
+from __future__ import annotations
+
+import math
+import multiprocessing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Iterator, Mapping
+
+import numpy as np
+
+from .. import lattice as lat
+from ..config import HorizonConfig
+from ..observed import LabelContext, ObservedAction, ObservedConfig, observe
+from ..spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind as K
+from . import geometry as geo
+from .lanelet_map import IntersectionMap
+from .matching import MatchConfig
+from .relevance import (AgentView, FrameScene, RelevanceConfig, crosswalk_geometry,
+                        pedestrian_conflicts)
+from .rules import Pred, available_manoeuvres, rule_candidates
+from .state import Situation, StateConfig, StateFactors, TrackScene, speed_limits
+from .tasks import Task
+
+if TYPE_CHECKING:
+    from replay.dataset import Recording
+
+__all__ = ["BuilderConfig", "DroppedManoeuvre", "GameMeta", "BuiltGame", "GameBuilder",
+           "build_games", "dataset_tag", "SCHEMES"]
+
+SCHEMES = lat.SCHEMES
+#: FRAME_RATE of the replay package (10 Hz), kept here to avoid importing replay at load time.
+_FRAME_RATE = 10
+
+
+@dataclass(frozen=True)
+class BuilderConfig:
+    """Everything the builder uses, one section per concern (documented defaults).
+
+    stop_margin_m: a vehicle's front stops this far before a stop line, junction entry or
+        crosswalk (the centre stops half a length further back).
+    conflict_clearance_m: in the junction, the front stops this far before a conflict point.
+    lead_gap_m: standstill gap between the front and the lead's rear.
+    schemes: the sampling schemes to build (S(1) is always derived from the prototypes).
+    start / end: optional time window [s] of planning steps (inclusive).
+    """
+
+    state: StateConfig = field(default_factory=StateConfig)
+    relevance: RelevanceConfig = field(default_factory=RelevanceConfig)
+    lattice: lat.LatticeConfig = field(default_factory=lat.LatticeConfig)
+    horizon: HorizonConfig = field(default_factory=HorizonConfig)
+    observed: ObservedConfig = field(default_factory=ObservedConfig)
+    match: MatchConfig = field(default_factory=MatchConfig)
+    stop_margin_m: float = 0.5
+    conflict_clearance_m: float = 2.0
+    lead_gap_m: float = 2.0
+    schemes: tuple[str, ...] = SCHEMES
+    start: float | None = None
+    end: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "schemes", tuple(self.schemes))
+        unknown = [s for s in self.schemes if s not in SCHEMES]
+        if unknown or not self.schemes:
+            raise ValueError(f"BuilderConfig.schemes: unknown {unknown}; known {SCHEMES}")
+        for name in ("stop_margin_m", "conflict_clearance_m", "lead_gap_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"BuilderConfig.{name} must be >= 0")
+        if abs(self.relevance.horizon_s - self.horizon.horizon) > 1e-9 or \
+                abs(self.relevance.dt - self.horizon.dt) > 1e-9:
+            raise ValueError("BuilderConfig: relevance horizon/dt must equal the game horizon")
+
+
+@dataclass(frozen=True)
+class DroppedManoeuvre:
+    """A manoeuvre of f_{i,1} that left A_{i,1}: no feasible prototype trajectory."""
+
+    agent_id: int
+    manoeuvre: Manoeuvre
+    reason: str
+    codes: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class GameMeta:
+    """What the estimation and the reports need besides the GameSpecs.
+
+    Per-agent tuples follow the GameSpec's agent order (index 0 = the subject).
+    ``observed[i]`` is the index of the observed manoeuvre in agent i's A_{i,1} (None when the
+    planning period runs past its data); ``observed_trajectories[i]`` the real 5 s track (None
+    past the data) and ``past_data[i]`` whether agent i's horizon runs past its data.
+    ``horizon_past_data`` is the subject's flag: the game's horizon, from the subject's
+    perspective, runs past the data, and the game is excluded from estimation (DESIGN.md 9).
+    Other agents whose data ends early keep their observed manoeuvre when the 1 s planning
+    period is covered (their ``observed`` is None otherwise).
+    """
+
+    game_id: str
+    dataset: str
+    time: float
+    frame_id: int
+    subject_id: int
+    agent_ids: tuple[int, ...]
+    tasks: tuple[Task, ...]
+    factors: tuple[StateFactors, ...]
+    predicates: tuple[frozenset, ...]
+    available: tuple[tuple[Manoeuvre, ...], ...]
+    rules: tuple[Manoeuvre, ...]
+    observed: tuple[int | None, ...]
+    observed_manoeuvres: tuple[Manoeuvre | None, ...]
+    observed_remapped: tuple[bool, ...]
+    observed_trajectories: tuple[np.ndarray | None, ...]
+    horizon_past_data: bool
+    past_data: tuple[bool, ...]
+    dropped: tuple[DroppedManoeuvre, ...]
+    collision: Mapping[tuple[int, int], CollisionType]
+    #: agents whose every manoeuvre was infeasible: the one kept anyway (prototype only)
+    fallbacks: tuple[DroppedManoeuvre, ...] = ()
+    #: relevant vehicles beyond ``RelevanceConfig.max_players``, not in the game
+    left_out: tuple[int, ...] = ()
+
+    @property
+    def subject_factors(self) -> StateFactors:
+        """X of the subject, the regressors of the lambda GLM."""
+        return self.factors[0]
+
+    def summary(self) -> dict:
+        """A JSON-friendly digest (ids, factors, rule and observed manoeuvres, drops)."""
+        return {
+            "game_id": self.game_id, "time": self.time, "subject": self.subject_id,
+            "agents": list(self.agent_ids), "tasks": [t.value for t in self.tasks],
+            "factors": [f.as_dict() for f in self.factors],
+            "rules": [str(m) for m in self.rules],
+            "observed": [None if m is None else str(m) for m in self.observed_manoeuvres],
+            "horizon_past_data": self.horizon_past_data, "left_out": list(self.left_out),
+            "dropped": [{"agent": d.agent_id, "manoeuvre": str(d.manoeuvre),
+                         "reason": d.reason} for d in self.dropped],
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class BuiltGame:
+    """One game: a GameSpec per sampling scheme (keys of ``specs``) and its :class:`GameMeta`."""
+
+    meta: GameMeta
+    specs: Mapping[str, GameSpec]
+
+
+@dataclass(frozen=True, eq=False)
+class _AgentBuild:
+    """One agent at one planning step: A_{i,1}, trajectories per scheme, rule, drops, label."""
+
+    view: AgentView
+    manoeuvres: tuple[Manoeuvre, ...]
+    trajectories: Mapping[str, tuple[np.ndarray, ...]]
+    ped_flags: Mapping[str, tuple[np.ndarray, ...]]
+    rule: Manoeuvre
+    dropped: tuple[DroppedManoeuvre, ...]
+    fallback: tuple[DroppedManoeuvre, ...]
+    observed: ObservedAction
+
+
+def dataset_tag(recording: "Recording") -> str:
+    """A location-independent name of a recording (map file stem and recording id), used to
+    seed S(1+G) so that the same data gives the same games wherever it is stored."""
+    rec = getattr(recording, "recording_id", "") or ""
+    return f"{Path(recording.map_path).stem}#{rec}" if rec else Path(recording.map_path).stem
+
+
+class GameBuilder:
+    """The planning loop over one recording (see the module docstring)."""
+
+    def __init__(self, recording: "Recording", imap: IntersectionMap,
+                 config: BuilderConfig = BuilderConfig()):
+        self.recording, self.imap, self.cfg = recording, imap, config
+        self.tag = dataset_tag(recording)
+        self.limits = speed_limits(imap, config.state.default_speed_limit_mps)
+        self.scenes: dict[str, TrackScene] = {
+            t.agent_id: TrackScene(imap, t, self.limits, config.state, config.match)
+            for t in recording.vehicles()}
+        self.pedestrian_tracks = recording.pedestrians()
+        self.crosswalks = crosswalk_geometry(imap)
+        self._paths: dict[tuple, lat.RoutePath] = {}
+        #: work counters (agent builds, lattice calls, route paths built) for reports
+        self.stats = {"agent_builds": 0, "lattice_calls": 0, "route_paths": 0}
+
+    # ------------------------------------------------------------------ planning steps
+    def planning_frames(self) -> list[int]:
+        """Frame ids of the planning steps: multiples of the planning period in the window."""
+        step = int(round(self.cfg.horizon.planning_period * _FRAME_RATE))
+        frames = np.asarray(self.recording.frame_ids)
+        if not len(frames):
+            return []
+        lo = frames[0] if self.cfg.start is None else int(math.ceil(self.cfg.start * _FRAME_RATE
+                                                                    - 1e-6))
+        hi = frames[-1] if self.cfg.end is None else int(math.floor(self.cfg.end * _FRAME_RATE
+                                                                    + 1e-6))
+        first = -(-max(lo, frames[0]) // step) * step
+        return list(range(int(first), int(min(hi, frames[-1])) + 1, step))
+
+    def frame_scene(self, frame_id: int) -> FrameScene:
+        """Situations of every vehicle present at the frame, and the pedestrians there."""
+        sits: dict[str, Situation] = {}
+        for vid, scene in self.scenes.items():
+            i = scene.index_at(frame_id)
+            if i is not None:
+                sits[vid] = scene.situation(i, self.recording.signals)
+        peds = [p.state(j) for p in self.pedestrian_tracks
+                if (j := p.index_of(frame_id)) is not None]
+        return FrameScene(self.imap, sits, peds, self.cfg.relevance, self.cfg.state,
+                          self.crosswalks)
+
+    def games(self, workers: int = 1) -> Iterator[BuiltGame]:
+        """Every game of the recording, in time then subject-id order.
+
+        ``workers > 1`` builds the planning steps in forked worker processes (each inherits
+        this builder, matching included) and yields the same games in the same order.
+        """
+        frames = self.planning_frames()
+        if workers <= 1 or len(frames) < 2:
+            for frame_id in frames:
+                yield from self.games_at(frame_id)
+            return
+        yield from self._games_parallel(frames, workers)
+
+    def _games_parallel(self, frames: list[int], workers: int) -> Iterator[BuiltGame]:
+        """Planning steps in contiguous chunks (route-path cache locality), results in order."""
+        global _WORKER_BUILDER
+        _WORKER_BUILDER = self
+        chunk = max(1, min(_PARALLEL_CHUNK, len(frames) // (2 * workers) or 1))
+        context = multiprocessing.get_context("fork")
+        try:
+            with context.Pool(workers) as pool:
+                for games, stats in pool.imap(_build_frame, frames, chunksize=chunk):
+                    for key, value in stats.items():
+                        self.stats[key] += value
+                    yield from games
+        finally:
+            _WORKER_BUILDER = None
+
+    def games_at(self, frame_id: int, subjects=None) -> list[BuiltGame]:
+        """The games of one planning step (optionally only for the given subject ids)."""
+        scene = self.frame_scene(frame_id)
+        cache: dict[str, _AgentBuild] = {}
+        out = []
+        for sid in scene.subjects:
+            if subjects is not None and sid not in {str(s) for s in subjects}:
+                continue
+            others, left_out = scene.players_of(sid)
+            ids = (sid,) + others
+            for vid in ids:
+                if vid not in cache:
+                    cache[vid] = self._agent(scene, vid, frame_id)
+            out.append(self._game(scene, frame_id, ids, cache, left_out))
+        return out
+
+    # ------------------------------------------------------------------ one game
+    def _game(self, scene: FrameScene, frame_id: int, ids: tuple[str, ...],
+              cache: Mapping[str, _AgentBuild], left_out: tuple[str, ...] = ()) -> BuiltGame:
+        t = frame_id / _FRAME_RATE
+        builds = [cache[v] for v in ids]
+        game_id = f"{self.tag}/t={t:.1f}/subject={ids[0]}"
+        collision = {(i, j): scene.collision(ids[i], ids[j])
+                     for i in range(len(ids)) for j in range(i + 1, len(ids))}
+        specs = {}
+        for scheme in self._scheme_order():
+            agents = tuple(AgentSpec(int(v), b.manoeuvres, b.trajectories[scheme],
+                                     b.view.situation.length, b.view.situation.width, b.rule,
+                                     b.ped_flags[scheme]) for v, b in zip(ids, builds))
+            specs[scheme] = GameSpec(agents, collision, scheme, f"{game_id}/{scheme}")
+        specs = {s: specs[s] for s in SCHEMES if s in specs}
+        observed = [b.observed for b in builds]
+        meta = GameMeta(
+            game_id=game_id, dataset=self.tag, time=t, frame_id=frame_id,
+            subject_id=int(ids[0]), agent_ids=tuple(int(v) for v in ids),
+            tasks=tuple(b.view.situation.task for b in builds),
+            factors=tuple(b.view.factors for b in builds),
+            predicates=tuple(b.view.predicates for b in builds),
+            available=tuple(b.manoeuvres for b in builds),
+            rules=tuple(b.rule for b in builds),
+            observed=tuple(None if o.manoeuvre is None else b.manoeuvres.index(o.manoeuvre)
+                           for o, b in zip(observed, builds)),
+            observed_manoeuvres=tuple(o.manoeuvre for o in observed),
+            observed_remapped=tuple(o.remapped for o in observed),
+            observed_trajectories=tuple(o.trajectory for o in observed),
+            horizon_past_data=observed[0].past_data,
+            past_data=tuple(o.past_data for o in observed),
+            dropped=tuple(d for b in builds for d in b.dropped),
+            collision=collision, fallbacks=tuple(d for b in builds for d in b.fallback),
+            left_out=tuple(int(v) for v in left_out))
+        return BuiltGame(meta, specs)
+
+    def _scheme_order(self) -> tuple[str, ...]:
+        """Schemes to build; S(1) is the prototypes of whichever scheme is generated."""
+        return self.cfg.schemes
+
+    # ------------------------------------------------------------------ one agent
+    def _agent(self, scene: FrameScene, vid: str, frame_id: int) -> _AgentBuild:
+        view = scene.view(vid)
+        sit = view.situation
+        wanted = available_manoeuvres(view.predicates)
+        self.stats["agent_builds"] += 1
+        path = self._path(sit)
+        s0 = float(path.project([sit.x], [sit.y])[0][0])
+        lead = scene.situations[view.lead] if view.lead else None
+        generated = [s for s in self.cfg.schemes if s != "S(1)"] or ["S(1)"]
+        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {}
+        for man in wanted:
+            target = self._target(scene, view, path, s0, lead, man)
+            results[man] = {s: lat.generate(
+                path, sit, target, s, rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
+                if s == "S(1+G)" else None, config=self.cfg.lattice, horizon=self.cfg.horizon)
+                for s in generated}
+            self.stats["lattice_calls"] += len(generated)
+        kept = [m for m in wanted if not any(r.dropped for r in results[m].values())]
+        dropped = tuple(DroppedManoeuvre(sit.vehicle_id, m, _reason(results[m]),
+                                         _codes(results[m])) for m in wanted if m not in kept)
+        prototype_only, fallback = False, ()
+        if not kept:  # every manoeuvre infeasible: keep the least infeasible, prototype only
+            keep = wanted[lat.fallback([results[m][generated[0]] for m in wanted])]
+            kept, prototype_only = [keep], True
+            fallback = tuple(d for d in dropped if d.manoeuvre == keep)
+            dropped = tuple(d for d in dropped if d.manoeuvre != keep)
+        trajs = {}
+        for scheme in self.cfg.schemes:
+            source = scheme if scheme in generated else generated[0]
+            trajs[scheme] = tuple(
+                results[m][source].trajectories[:1] if prototype_only or scheme == "S(1)"
+                else results[m][source].kept for m in kept)
+        flags = {s: tuple(pedestrian_conflicts(t, view.pedestrians, self.crosswalks,
+                                               sit.length / 2.0) for t in trajs[s])
+                 for s in self.cfg.schemes}
+        rule = next((m for m in rule_candidates(view.predicates) if m in kept), kept[0])
+        manoeuvres = tuple(kept)
+        observed = self._observe(vid, sit, view, manoeuvres)
+        return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, observed)
+
+    def _path(self, sit: Situation) -> lat.RoutePath:
+        """Route path along the remaining route (cached: it changes only lanelet by lanelet)."""
+        key = (sit.route, round(sit.width, 6))
+        if key not in self._paths:
+            self.stats["route_paths"] += 1
+            self._paths[key] = lat.RoutePath.from_lanelets(
+                self.imap, sit.route, vehicle_width=sit.width, config=self.cfg.lattice)
+        return self._paths[key]
+
+    def _observe(self, vid: str, sit: Situation, view: AgentView,
+                 manoeuvres: tuple[Manoeuvre, ...]) -> ObservedAction:
+        preds = view.predicates
+        context = LabelContext(
+            task=sit.task if sit.segment.turning else Task.STRAIGHT,
+            has_lead=Pred.HAS_LEAD in preds, pedestrian_relevant=Pred.PEDESTRIAN in preds,
+            at_red=sit.signal_colour in ("red", "amber") and Pred.STOP_LINE_AHEAD in preds,
+            on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres)
+        return observe(self.scenes[vid].track, sit.t, context, self.cfg.horizon,
+                       self.cfg.observed)
+
+    # ------------------------------------------------------------------ targets
+    def _target(self, scene: FrameScene, view: AgentView, path: lat.RoutePath, s0: float,
+                lead: Situation | None, man: Manoeuvre) -> lat.ManoeuvreTarget:
+        """The lattice target of a manoeuvre: speed limit, lead speed and stop point."""
+        sit = view.situation
+        stop_at = self._stop_point(scene, view, path, s0, lead, man.kind) \
+            if man.kind in lat.STOP_KINDS else None
+        ctx = lat.TargetContext.along(
+            path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
+            stop_at=stop_at, config=self.cfg.lattice, horizon=self.cfg.horizon)
+        return lat.targets_for(man.kind, man.mode, ctx, self.cfg.lattice)
+
+    def _stop_point(self, scene: FrameScene, view: AgentView, path: lat.RoutePath, s0: float,
+                    lead: Situation | None, kind: K) -> float | None:
+        """Route arc length where the centre must stop for a stop manoeuvre (None: anywhere).
+
+        decelerate-to-stop / wait-on-red: the stop line, else the junction entry;
+        wait-for-oncoming: the stop line / junction entry before the junction, inside it the
+        nearest conflict point of a vehicle with right of way (of any conflicting vehicle
+        without one); wait-for-lead-to-cross: the stop line / junction entry (behind the lead);
+        wait-for-pedestrian: the nearest relevant pedestrian's crosswalk (anywhere once the
+        front is on it).  Every stop point is
+        capped by where the lead's rear would come to rest braking comfortably from now.  Strict points (stop line, crosswalk) may be unreachable,
+        which drops the manoeuvre; a soft point already behind a moving vehicle means "stop
+        anywhere"; a stationary vehicle may always stay where it is.
+        """
+        sit, cfg = view.situation, self.cfg
+        half = sit.length / 2.0
+        entry = self._entry_point(path, sit)
+        point, strict = None, True
+        if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED):
+            point = entry
+        elif kind in (K.WAIT_FOR_ONCOMING, K.WAIT_FOR_LEAD_TO_CROSS):
+            strict = False
+            point = entry
+            if point is None and kind is K.WAIT_FOR_ONCOMING:
+                point = self._conflict_point(path, view)
+        elif kind is K.WAIT_FOR_PEDESTRIAN:
+            point = self._crosswalk_point(path, view)
+            if point is not None and point - half - cfg.stop_margin_m <= s0:
+                point = None  # the front is already on the crosswalk: stop where it can
+        if lead is not None:  # where the lead's rear would stop braking comfortably now
+            rear = float(path.project([lead.x], [lead.y])[0][0]) - lead.length / 2.0 \
+                + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel) - cfg.lead_gap_m \
+                + cfg.stop_margin_m
+            point = rear if point is None else min(point, rear)
+        if point is None:
+            return None
+        stop_at = point - half - cfg.stop_margin_m
+        if sit.v <= cfg.state.stopped_speed_mps:
+            return max(stop_at, s0)
+        if not strict and stop_at <= s0:
+            return None
+        return stop_at
+
+    def _entry_point(self, path: lat.RoutePath, sit: Situation) -> float | None:
+        """Path arc length of the junction entry (= end of the approach / its stop line)."""
+        if sit.in_junction or not sit.passage or not math.isfinite(sit.entry_distance):
+            return None
+        start = self.imap.lanelets[sit.passage[0]].centerline[0]
+        return float(path.project([start[0]], [start[1]])[0][0])
+
+    def _conflict_point(self, path: lat.RoutePath, view: AgentView) -> float | None:
+        """Path arc length of the nearest conflict point ahead (right-of-way vehicles first)."""
+        links = [view.conflicts[o] for o in view.right_of_way] or list(view.conflicts.values())
+        links = [l for l in links if l.distance > 0]
+        if not links:
+            return None
+        x, y = min(links, key=lambda l: l.distance).conflict.point
+        return float(path.project([x], [y])[0][0]) - self.cfg.conflict_clearance_m \
+            + self.cfg.stop_margin_m
+
+    def _crosswalk_point(self, path: lat.RoutePath, view: AgentView) -> float | None:
+        """Path arc length where the nearest relevant pedestrian's crosswalk begins."""
+        sit = view.situation
+        best = None
+        wanted = {p.crosswalk_id for p in view.pedestrians}
+        for k, lid in enumerate(sit.ahead):
+            for cw in self.imap.crosswalks_of(lid):
+                if cw.id not in wanted:
+                    continue
+                s_in = cw.crossings[lid][0]
+                if sit.ahead_offset[k] + cw.crossings[lid][1] < -sit.length / 2.0:
+                    continue  # already passed
+                xy = geo.point_at(self.imap.lanelets[lid].centerline, s_in)
+                s = float(path.project([xy[0]], [xy[1]])[0][0])
+                best = s if best is None else min(best, s)
+        return best
+
+
+#: Planning steps per task sent to a worker process at most.
+_PARALLEL_CHUNK = 8
+#: The builder a forked worker inherits (set only while a pool runs).
+_WORKER_BUILDER: GameBuilder | None = None
+
+
+def _build_frame(frame_id: int) -> tuple[list[BuiltGame], dict[str, int]]:
+    """Worker task: the games of one planning step and the work counters it added."""
+    builder = _WORKER_BUILDER
+    before = dict(builder.stats)
+    games = builder.games_at(frame_id)
+    return games, {k: builder.stats[k] - before[k] for k in before}
+
+
+def _reason(results: Mapping[str, lat.LatticeResult]) -> str:
+    return "; ".join(dict.fromkeys(r.drop_reason for r in results.values() if r.dropped))
+
+
+def _codes(results: Mapping[str, lat.LatticeResult]) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(c for r in results.values() for c in r.drop_codes))
+
+
+def build_games(recording: "Recording", imap: IntersectionMap,
+                config: BuilderConfig = BuilderConfig(), workers: int = 1
+                ) -> Iterator[BuiltGame]:
+    """All games of a recording (see the module docstring); deterministic, and the same for
+    any number of ``workers``."""
+    yield from GameBuilder(recording, imap, config).games(workers)
