@@ -5,10 +5,22 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-stamp
 PKGS := hiergame_planner hiergame_msgs_py replay
+# ROS 2 workspace (DESIGN.md 3): the build-only wheels, then `colcon build` of hiergame_msgs
+# (generating only the C type supports rclpy needs) and of the three Python packages, then a
+# .pth in the venv so its Python imports hiergame_msgs without sourcing install/setup.bash.
+# Rebuilt when a .msg file, a package manifest or setup.py changes.
+ROS_WS := ros2_ws
+ROS_TOOLS := $(VENV)/.ros-build-tools-stamp
+ROS_STAMP := $(ROS_WS)/install/.hiergame-build-stamp
+ROS_SOURCES := $(wildcard $(ROS_WS)/src/hiergame_msgs/msg/*.msg) \
+	$(ROS_WS)/src/hiergame_msgs/CMakeLists.txt $(ROS_WS)/src/hiergame_msgs/package.xml \
+	$(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+VENV_ABS = $(abspath $(VENV))
+JOBS := $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: setup demo test bench clean
 
-setup: $(STAMP)
+setup: $(STAMP) $(ROS_STAMP)
 
 $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -16,6 +28,19 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py)
 	$(BIN)/python -m pip install -q -r requirements.txt
 	$(BIN)/python -m pip install -q $(foreach p,$(PKGS),-e $(p))
 	touch $(STAMP)
+
+$(ROS_TOOLS): requirements-ros-build.txt $(STAMP)
+	$(BIN)/python -m pip install -q -r requirements-ros-build.txt
+	touch $(ROS_TOOLS)
+
+$(ROS_STAMP): $(ROS_TOOLS) $(ROS_SOURCES)
+	cd $(ROS_WS) && env -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH VIRTUAL_ENV=$(VENV_ABS) \
+	  PATH=$(VENV_ABS)/bin:$$PATH AMENT_PREFIX_PATH=$(VENV_ABS) MAKEFLAGS=-j$(JOBS) \
+	  $(VENV_ABS)/bin/colcon build --symlink-install \
+	  --cmake-args -DHIERGAME_MSGS_PYTHON_ONLY=ON -DBUILD_TESTING=OFF \
+	  -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python
+	$(BIN)/python -m hiergame_msgs_py.workspace write-pth
+	touch $(ROS_STAMP)
 
 demo: setup
 	$(BIN)/hiergame demo

@@ -1,0 +1,18 @@
+# One player of a hierarchical game: footprint, available manoeuvres, rule manoeuvre, X_i.
+
+# The player's id (hiergame_planner.spec.AgentSpec.agent_id): the vehicle's AgentState.id as an
+# integer.
+int64 agent_id
+# Task through the intersection: "left-turn", "right-turn", "straight", or "" when unknown.
+string task
+# Footprint length and width [m], both > 0.
+float64 length
+float64 width
+# Available manoeuvres A_{i,1} (at least one, no duplicates), each with its trajectory samples.
+ManoeuvreOption[] options
+# Index into options of the rule-following manoeuvre R_i(X_i) (level-0 of QlkR).
+uint32 rule
+# True when factors is set (the game builder always sets it; a hand-made game may not).
+bool has_factors
+# State factors X_i of this player.
+StateFactors factors

@@ -1,0 +1,13 @@
+# The study's summary: one ModelSummary per behaviour model.
+
+# stamp: data time the summary covers up to; frame_id: "map".
+std_msgs/Header header
+# Dataset name as on the command line ("default", "interaction:DIR").
+string dataset
+# Number of labelled games used for estimation.
+uint32 games
+# Number of random 75:25 held-out splits and their seed.
+uint32 splits
+uint64 seed
+# One entry per model, in the registry's order.
+ModelSummary[] models
