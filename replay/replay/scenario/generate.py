@@ -122,10 +122,10 @@ class ScenarioParams:
         """Hash of the parameters, the generator version and the generator's source code.
 
         It names the cache directory of :func:`default_scenario_dir`; hashing the source of
-        the modules that shape the output (this package and the writers it uses) means an
-        edited generator never serves a stale cached scenario.
+        the modules that shape the output (this package and the writers it uses, as loaded)
+        means an edited generator never serves a stale cached scenario.
         """
-        text = json.dumps({"version": GENERATOR_VERSION, "source": _source_digest(),
+        text = json.dumps({"version": GENERATOR_VERSION, "source": _SOURCE_DIGEST,
                            "params": self.to_dict()}, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -154,6 +154,11 @@ def _source_digest() -> str:
     for path in files:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
+
+
+#: Digest of the generator code as loaded by this process (computed at import, so that a
+#: long-running process whose files are edited meanwhile keeps using its own code's key).
+_SOURCE_DIGEST = _source_digest()
 
 
 def _rng(seed: int, stream: str) -> np.random.Generator:

@@ -40,8 +40,8 @@ class SignalPlanParams:
         ~17 m/s still clears the stop line before red).
     all_red: all-red clearance between the phases.
     walk, ped_clearance: pedestrian walk and flashing don't-walk intervals; walk + clearance
-        must fit in the phase's green + amber.  Clearance 20 s lets a 1.2 m/s pedestrian who
-        starts at the end of walk cross the 24.5 m road.
+        must fit in the phase's green + amber.  18 s of clearance plus the amber and all-red
+        let a 1.2 m/s pedestrian who starts at the end of walk cross the 24.5 m road.
     offset: cycle position at t = 0.
     """
 

@@ -416,17 +416,15 @@ class TrafficSimulation:
         colour = colours[net.approach[r]]
         choice = self.choice[idx]
         dist = net.stop_s[r] - front - p.fixed_jam_gap
-        need = v * v / (2.0 * np.maximum(dist, 0.01))
+        need = v * v / (2.0 * self._stopping_room(net.stop_s[r] - front))
         choice = np.where(colour == GREEN, _UNDECIDED, choice)
         first_amber = (colour == AMBER) & (choice == _UNDECIDED) & ~passed
-        choice = np.where(first_amber, np.where((need <= self.b_amber[idx]) & (dist > 0), _STOP,
-                                                _GO), choice)
+        choice = np.where(first_amber, np.where(need <= self.b_amber[idx], _STOP, _GO), choice)
         first_red = (colour == RED) & (choice == _UNDECIDED) & ~passed
         choice = np.where(first_red, _STOP, choice)
-        room_need = v * v / (2.0 * self._stopping_room(net.stop_s[r] - front))
         revert = ((colour == RED) & (choice == _GO) & ~passed
                   & ((dist > v * p.red_revert_time) | (v < p.red_revert_speed))
-                  & (room_need <= p.red_revert_deceleration))
+                  & (need <= p.red_revert_deceleration))
         choice = np.where(revert, _STOP, choice)
         self.choice[idx] = choice
         return ~passed & (colour != GREEN) & (choice == _STOP)
