@@ -280,6 +280,10 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
                      f"{_fmt(r['dunn_p_adj'], 2)} |")
     lines += ["", "## Best model by criterion, compared with the paper", ""]
     lines += comparison(result)
+    if cfg.ql1_method == "paper":
+        lines.append("- Ql1 alpha by the paper's two steps (lambda_0, lambda_1 from GLMs on all "
+                     "rows, then alpha): each GLM also fits the other component's games, which "
+                     "can bias alpha; `--ql1-method em` gives the joint maximum likelihood.")
     lines += ["", f"Baselines: `{RULE_BASELINE}` predicts the rule manoeuvre R_i(X_i); "
               f"`{PREVIOUS_BASELINE}` best responds to the others' manoeuvres observed at the "
               "previous planning step (rows without such an observation have no prediction).",

@@ -226,7 +226,8 @@ def zero_cells(fit: PrecisionFit) -> int:
 
 def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
     """Mean fitted lambda per state-factor level (rows) per model (columns), each factor in
-    isolation (tables ``tab:x_l_table1/2``); ``n`` counts the rows at that level (first model)."""
+    isolation (tables ``tab:x_l_table1/2``); ``n`` counts the fitted rows at that level (the
+    largest count over the models: models without a solution in some games fit fewer)."""
     records: dict[tuple[str, str], dict] = {}
     for name, mf in fits.items():
         lam = pd.Series(mf.fit.lam, index=mf.fit.index)
@@ -236,7 +237,8 @@ def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
                 continue
             means = lam.groupby(frame[f].to_numpy()).agg(["mean", "size"])
             for level, (mean, size) in means.iterrows():
-                rec = records.setdefault((f, level), {"factor": f, "level": level, "n": int(size)})
+                rec = records.setdefault((f, level), {"factor": f, "level": level, "n": 0})
+                rec["n"] = max(rec["n"], int(size))
                 rec[name] = float(mean)
     order = {f: k for k, f in enumerate(FACTORS)}
     keys = sorted(records, key=lambda fl: (order[fl[0]], fl[1]))

@@ -51,6 +51,8 @@ def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig()
     if progress:
         progress("fit", 0, len(names))
     fits = fit_models(table, cfg, names)
+    if progress:
+        progress("fit", len(names), len(names))
     held = heldout(table, fits, cfg,
                    None if progress is None else lambda k, n: progress("heldout", k, n))
     s1 = [m.name for m in S1_MODELS if m.name in fits]
