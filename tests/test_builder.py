@@ -237,3 +237,19 @@ def test_dataset_tag_does_not_depend_on_the_location(ep0):
     recording, _ = ep0
     assert dataset_tag(recording) == "DR_USA_Intersection_EP0#000"
     assert dataset_tag(replace(recording, source="elsewhere")) == dataset_tag(recording)
+
+
+def test_plot_game_cli_writes_a_png(tmp_path, capsys, ep0):
+    name = "interaction:" + str(EP0)
+    out = tmp_path / "game.png"
+    assert cli_main(["plot-game", "--dataset", name, "--time", "29", "--subject", "9",
+                     "--out", str(out)]) == 0
+    assert "subject=9" in capsys.readouterr().out
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert cli_main(["plot-game", "--dataset", name, "--time", "29", "--subject", "1",
+                     "--out", str(out)]) == 2
+    assert "not a subject vehicle" in capsys.readouterr().err
+    assert cli_main(["plot-game", "--dataset", name, "--time", "29.5", "--subject", "9",
+                     "--out", str(out)]) == 2
+    assert "not a planning step" in capsys.readouterr().err

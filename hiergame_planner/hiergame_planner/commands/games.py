@@ -1,6 +1,7 @@
 """``hiergame games``: build every game of a recording and summarise them.
 
-``hiergame games --dataset interaction:DIR|default [--json] [--out FILE] [--start T] [--end T]``
+``hiergame games --dataset interaction:DIR|default [--json] [--out FILE] [--start T] [--end T]
+[--workers N]``
 runs :func:`hiergame_planner.scene.builder.build_games` (all three sampling schemes) and prints
 the number of games and subject vehicles, the histogram of players per game, the subjects'
 tasks and state factors, how often each manoeuvre is available / the rule manoeuvre / observed
@@ -13,6 +14,7 @@ for any ``--workers``.  Games are counted as they are built, not kept in memory.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from collections import Counter
@@ -32,8 +34,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", help="write one JSON line per game to this file")
     parser.add_argument("--start", type=float, help="first planning time [s]")
     parser.add_argument("--end", type=float, help="last planning time [s]")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="processes building planning steps in parallel (same games)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="processes building planning steps in parallel; the games are "
+                             "identical for any value (default: one per CPU)")
     parser.set_defaults(func=run)
 
 

@@ -5,7 +5,8 @@ builds the games of the planning step at ``T`` (:class:`~hiergame_planner.scene.
 GameBuilder`), picks the one of subject ``ID`` and draws: the lanelets (junction lanelets
 darker), crosswalks and stop lines; every agent as an oriented rectangle at game time with an
 arrow along its heading (the subject outlined in red, labels give id and rule manoeuvre); every sampled trajectory of the chosen scheme coloured by manoeuvre
-kind (dashed = aggressive); each agent's observed 5 s track in black.  matplotlib Agg backend.
+kind (dashed = aggressive); each agent's observed 5 s track in black; pedestrians as dots, the subject's relevant ones with
+their constant-velocity prediction.  matplotlib Agg backend.
 """
 from __future__ import annotations
 
@@ -57,7 +58,8 @@ def run(args) -> int:
             raise ValueError(f"--subject {args.subject}: not a subject vehicle at "
                              f"t={args.time} s; subjects then: {', '.join(scene.subjects) or 'none'}")
         (game,) = builder.games_at(frame, subjects=[args.subject])
-        plot_game(imap, game, args.scheme, Path(args.out))
+        plot_game(imap, game, args.scheme, Path(args.out), scene.pedestrians,
+                  scene.view(str(args.subject)).pedestrians)
     except (ValueError, KeyError, OSError) as exc:
         print(f"hiergame plot-game: error: {exc}", file=sys.stderr)
         return 2
@@ -73,8 +75,13 @@ def _rectangle(x: float, y: float, yaw: float, length: float, width: float) -> n
     return local @ np.array([[c, s], [-s, c]]) + [x, y]
 
 
-def plot_game(imap, game, scheme: str, out: Path) -> None:
-    """Draw ``game`` (a BuiltGame) over ``imap`` into ``out`` (PNG)."""
+def plot_game(imap, game, scheme: str, out: Path, pedestrians=(), relevant=()) -> None:
+    """Draw ``game`` (a BuiltGame) over ``imap`` into ``out`` (PNG).
+
+    ``pedestrians`` (AgentStates at game time) are drawn as dots; the subject's ``relevant``
+    pedestrians (:class:`~hiergame_planner.scene.relevance.RelevantPedestrian`) also with
+    their constant-velocity prediction over the horizon.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -113,10 +120,20 @@ def plot_game(imap, game, scheme: str, out: Path) -> None:
         ax.annotate("", xy=(first[1] + nose[0], first[2] + nose[1]), xytext=(first[1], first[2]),
                     arrowprops=dict(arrowstyle="->", color=edge, lw=1.5), zorder=6)
         label = f"{agent.agent_id}{' (subject)' if k == 0 else ''}\n{meta.rules[k].kind.value}"
-        ax.annotate(label, (first[1], first[2]), xytext=(6, 6), textcoords="offset points",
+        right = k % 2 == 0  # alternate sides so that neighbours' labels do not overlap
+        ax.annotate(label, (first[1], first[2]), xytext=(8 if right else -8, 6),
+                    textcoords="offset points", ha="left" if right else "right",
                     fontsize=8, zorder=6,
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
         pts.append(box)
+    for ped in relevant:
+        ax.plot(ped.positions[:, 0], ped.positions[:, 1], ":", color="magenta", lw=1.5,
+                zorder=4)
+        pts.append(ped.positions[:1])
+    if pedestrians:
+        xy = np.array([[p.x, p.y] for p in pedestrians])
+        ax.scatter(xy[:, 0], xy[:, 1], s=14, color="magenta", edgecolors="k", linewidths=0.4,
+                   zorder=6)
     allpts = np.vstack(pts)
     lo, hi = allpts.min(axis=0) - 10.0, allpts.max(axis=0) + 10.0
     ax.set_xlim(lo[0], hi[0])
@@ -133,7 +150,9 @@ def plot_game(imap, game, scheme: str, out: Path) -> None:
     used = sorted({m.kind for a in spec.agents for m in a.manoeuvres}, key=list(ManoeuvreKind).index)
     handles = [Line2D([], [], color=KIND_COLOURS[k], lw=2, label=k.value) for k in used]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1, label="aggressive mode"),
-                Line2D([], [], color="k", lw=2, label="observed track (5 s)")]
+                Line2D([], [], color="k", lw=2, label="observed track (5 s)"),
+                Line2D([], [], color="magenta", marker="o", ls=":", lw=1.5,
+                       label="pedestrian (relevant: predicted 5 s)")]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
               framealpha=0.9, borderaxespad=0.0)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -144,6 +144,8 @@ class GameMeta:
     fallbacks: tuple[DroppedManoeuvre, ...] = ()
     #: relevant vehicles beyond ``RelevanceConfig.max_players``, not in the game
     left_out: tuple[int, ...] = ()
+    #: per agent, the ids of its relevant pedestrians (u_p_inh, DESIGN.md 7)
+    pedestrians: tuple[tuple[str, ...], ...] = ()
 
     @property
     def subject_factors(self) -> StateFactors:
@@ -159,6 +161,7 @@ class GameMeta:
             "rules": [str(m) for m in self.rules],
             "observed": [None if m is None else str(m) for m in self.observed_manoeuvres],
             "horizon_past_data": self.horizon_past_data, "left_out": list(self.left_out),
+            "pedestrians": [list(p) for p in self.pedestrians],
             "dropped": [{"agent": d.agent_id, "manoeuvre": str(d.manoeuvre),
                          "reason": d.reason} for d in self.dropped],
         }
@@ -313,7 +316,9 @@ class GameBuilder:
             past_data=tuple(o.past_data for o in observed),
             dropped=tuple(d for b in builds for d in b.dropped),
             collision=collision, fallbacks=tuple(d for b in builds for d in b.fallback),
-            left_out=tuple(int(v) for v in left_out))
+            left_out=tuple(int(v) for v in left_out),
+            pedestrians=tuple(tuple(dict.fromkeys(p.pedestrian_id for p in b.view.pedestrians))
+                              for b in builds))
         return BuiltGame(meta, specs)
 
     def _scheme_order(self) -> tuple[str, ...]:
@@ -386,7 +391,7 @@ class GameBuilder:
                 lead: Situation | None, man: Manoeuvre) -> lat.ManoeuvreTarget:
         """The lattice target of a manoeuvre: speed limit, lead speed and stop point."""
         sit = view.situation
-        stop_at = self._stop_point(scene, view, path, s0, lead, man.kind) \
+        stop_at = self._stop_point(scene, view, path, s0, lead, man) \
             if man.kind in lat.STOP_KINDS else None
         ctx = lat.TargetContext.along(
             path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
@@ -394,47 +399,57 @@ class GameBuilder:
         return lat.targets_for(man.kind, man.mode, ctx, self.cfg.lattice)
 
     def _stop_point(self, scene: FrameScene, view: AgentView, path: lat.RoutePath, s0: float,
-                    lead: Situation | None, kind: K) -> float | None:
+                    lead: Situation | None, man: Manoeuvre) -> float | None:
         """Route arc length where the centre must stop for a stop manoeuvre (None: anywhere).
 
-        decelerate-to-stop / wait-on-red: the stop line, else the junction entry;
-        wait-for-oncoming: the stop line / junction entry before the junction, inside it the
-        nearest conflict point of a vehicle with right of way (of any conflicting vehicle
-        without one); wait-for-lead-to-cross: the stop line / junction entry (behind the lead);
-        wait-for-pedestrian: the nearest relevant pedestrian's crosswalk (anywhere once the
-        front is on it).  Every stop point is
-        capped by where the lead's rear would come to rest braking comfortably from now.  Strict points (stop line, crosswalk) may be unreachable,
-        which drops the manoeuvre; a soft point already behind a moving vehicle means "stop
-        anywhere"; a stationary vehicle may always stay where it is.
+        Candidate points (the front stops ``stop_margin_m`` before them):
+
+        * decelerate-to-stop, wait-on-red: the junction entry = the stop line (strict);
+        * wait-for-pedestrian: the relevant pedestrian's crosswalk (strict; anywhere once the
+          front is on it);
+        * wait-for-oncoming: the junction entry, else the nearest conflict point of a vehicle
+          with right of way (of any conflicting vehicle without one); wait-for-lead-to-cross:
+          the junction entry (soft: the first candidate the mode can still stop at, else
+          anywhere -- a driver who cannot stop at the line waits inside, before the conflict).
+
+        Every candidate is capped by where the lead's rear would come to rest braking
+        comfortably from now.  An unreachable strict point drops the manoeuvre (the lattice
+        reports it); a stationary vehicle may always stay where it is.
         """
-        sit, cfg = view.situation, self.cfg
+        sit, cfg, kind = view.situation, self.cfg, man.kind
         half = sit.length / 2.0
         entry = self._entry_point(path, sit)
-        point, strict = None, True
-        if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED):
-            point = entry
-        elif kind in (K.WAIT_FOR_ONCOMING, K.WAIT_FOR_LEAD_TO_CROSS):
-            strict = False
-            point = entry
-            if point is None and kind is K.WAIT_FOR_ONCOMING:
-                point = self._conflict_point(path, view)
-        elif kind is K.WAIT_FOR_PEDESTRIAN:
-            point = self._crosswalk_point(path, view)
-            if point is not None and point - half - cfg.stop_margin_m <= s0:
-                point = None  # the front is already on the crosswalk: stop where it can
+        strict = kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_PEDESTRIAN)
+        if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_LEAD_TO_CROSS):
+            candidates = [entry]
+        elif kind is K.WAIT_FOR_ONCOMING:
+            candidates = [entry, self._conflict_point(path, view)]
+        else:  # wait-for-pedestrian
+            candidates = [self._crosswalk_point(path, view)]
+            if candidates[0] is not None and candidates[0] - half - cfg.stop_margin_m <= s0:
+                candidates, strict = [], False  # the front is on the crosswalk already
+        points = [p - half - cfg.stop_margin_m for p in candidates if p is not None]
         if lead is not None:  # where the lead's rear would stop braking comfortably now
-            rear = float(path.project([lead.x], [lead.y])[0][0]) - lead.length / 2.0 \
-                + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel) - cfg.lead_gap_m \
-                + cfg.stop_margin_m
-            point = rear if point is None else min(point, rear)
-        if point is None:
+            rest = float(path.project([lead.x], [lead.y])[0][0]) - lead.length / 2.0 \
+                + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel) - cfg.lead_gap_m - half
+            points = [min(p, rest) for p in points] or [rest]
+        if not points:
             return None
-        stop_at = point - half - cfg.stop_margin_m
         if sit.v <= cfg.state.stopped_speed_mps:
-            return max(stop_at, s0)
-        if not strict and stop_at <= s0:
-            return None
-        return stop_at
+            return max(points[0], s0)
+        if strict:
+            return points[0]
+        reach = s0 + self._shortest_stop(sit, man) - cfg.lattice.stop_tolerance_m
+        return next((p for p in points if p >= reach), None)
+
+    def _shortest_stop(self, sit: Situation, man: Manoeuvre) -> float:
+        """Distance of the hardest stop the manoeuvre's mode allows from the current (v, a):
+        the lattice's jerk-limited profile at the mode's deceleration limit, starting from the
+        measured acceleration clipped to the limits and to what jerk can undo before rest."""
+        limits = self.cfg.lattice.limits(man.mode)
+        v = max(sit.v, 0.0)
+        a0 = max(min(max(sit.a, -limits.decel), limits.accel), -math.sqrt(2 * limits.jerk * v))
+        return float(np.ravel(lat.profile(v, a0, 0.0, limits.decel, limits).reach_distance)[0])
 
     def _entry_point(self, path: lat.RoutePath, sit: Situation) -> float | None:
         """Path arc length of the junction entry (= end of the approach / its stop line)."""
