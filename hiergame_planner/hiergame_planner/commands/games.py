@@ -5,8 +5,9 @@
 runs :func:`hiergame_planner.scene.builder.build_games` (all three sampling schemes) and prints
 the number of games and subject vehicles, the histogram of players per game, the subjects'
 tasks and state factors, how often each manoeuvre is available / the rule manoeuvre / observed
-(kind and mode), the dropped manoeuvres and why, games capped at ``max_players`` (vehicles left out), the map fit of the tracks
-(:func:`~hiergame_planner.scene.matching.map_fit_report`) and the build time.  ``--json``
+(kind and mode), the dropped manoeuvres and why, games capped at ``max_players`` (vehicles
+left out), the map fit of the tracks (:func:`~hiergame_planner.scene.matching.map_fit_report`),
+the build time and the work done (agent builds, lattice calls).  ``--json``
 prints one JSON object instead of text; ``--out FILE`` writes one JSON line per game
 (:meth:`GameMeta.summary` plus the game's shape per scheme), byte-identical between runs and
 for any ``--workers``.  Games are counted as they are built, not kept in memory.

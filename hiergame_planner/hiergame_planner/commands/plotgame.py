@@ -4,9 +4,10 @@
 builds the games of the planning step at ``T`` (:class:`~hiergame_planner.scene.builder.
 GameBuilder`), picks the one of subject ``ID`` and draws: the lanelets (junction lanelets
 darker), crosswalks and stop lines; every agent as an oriented rectangle at game time with an
-arrow along its heading (the subject outlined in red, labels give id and rule manoeuvre); every sampled trajectory of the chosen scheme coloured by manoeuvre
-kind (dashed = aggressive); each agent's observed 5 s track in black; pedestrians as dots, the subject's relevant ones with
-their constant-velocity prediction.  matplotlib Agg backend.
+arrow along its heading (the subject outlined in red, labels give id and rule manoeuvre);
+every sampled trajectory of the chosen scheme coloured by manoeuvre kind (dashed =
+aggressive); each agent's observed 5 s track in black; pedestrians as dots, the subject's
+relevant ones with their constant-velocity prediction.  matplotlib Agg backend.
 """
 from __future__ import annotations
 
@@ -55,8 +56,9 @@ def run(args) -> int:
                              f"{frames[-1] / 10 if frames else '-'} s)")
         scene = builder.frame_scene(frame)
         if str(args.subject) not in scene.subjects:
+            subjects = ", ".join(scene.subjects) or "none"
             raise ValueError(f"--subject {args.subject}: not a subject vehicle at "
-                             f"t={args.time} s; subjects then: {', '.join(scene.subjects) or 'none'}")
+                             f"t={args.time} s; subjects then: {subjects}")
         (game,) = builder.games_at(frame, subjects=[args.subject])
         plot_game(imap, game, args.scheme, Path(args.out), scene.pedestrians,
                   scene.view(str(args.subject)).pedestrians)
@@ -147,7 +149,8 @@ def plot_game(imap, game, scheme: str, out: Path, pedestrians=(), relevant=()) -
     f = meta.factors[0].as_dict()
     ax.set_title(f"{meta.game_id}  {scheme}  shape {spec.shape}\n"
                  + ",  ".join(f"{k}: {v}" for k, v in f.items()), fontsize=9)
-    used = sorted({m.kind for a in spec.agents for m in a.manoeuvres}, key=list(ManoeuvreKind).index)
+    used = sorted({m.kind for a in spec.agents for m in a.manoeuvres},
+                  key=list(ManoeuvreKind).index)
     handles = [Line2D([], [], color=KIND_COLOURS[k], lw=2, label=k.value) for k in used]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1, label="aggressive mode"),
                 Line2D([], [], color="k", lw=2, label="observed track (5 s)"),

@@ -279,7 +279,7 @@ class GameBuilder:
             ids = (sid,) + others
             for vid in ids:
                 if vid not in cache:
-                    cache[vid] = self._agent(scene, vid, frame_id)
+                    cache[vid] = self._agent(scene, vid)
             out.append(self._game(scene, frame_id, ids, cache, left_out))
         return out
 
@@ -292,7 +292,7 @@ class GameBuilder:
         collision = {(i, j): scene.collision(ids[i], ids[j])
                      for i in range(len(ids)) for j in range(i + 1, len(ids))}
         specs = {}
-        for scheme in self._scheme_order():
+        for scheme in self.cfg.schemes:
             agents = tuple(AgentSpec(int(v), b.manoeuvres, b.trajectories[scheme],
                                      b.view.situation.length, b.view.situation.width, b.rule,
                                      b.ped_flags[scheme]) for v, b in zip(ids, builds))
@@ -321,28 +321,15 @@ class GameBuilder:
                               for b in builds))
         return BuiltGame(meta, specs)
 
-    def _scheme_order(self) -> tuple[str, ...]:
-        """Schemes to build; S(1) is the prototypes of whichever scheme is generated."""
-        return self.cfg.schemes
-
     # ------------------------------------------------------------------ one agent
-    def _agent(self, scene: FrameScene, vid: str, frame_id: int) -> _AgentBuild:
+    def _agent(self, scene: FrameScene, vid: str) -> _AgentBuild:
+        """A_{i,1}, trajectories, pedestrian flags, R_i and the observed action of one agent."""
         view = scene.view(vid)
         sit = view.situation
         wanted = available_manoeuvres(view.predicates)
         self.stats["agent_builds"] += 1
-        path = self._path(sit)
-        s0 = float(path.project([sit.x], [sit.y])[0][0])
-        lead = scene.situations[view.lead] if view.lead else None
         generated = [s for s in self.cfg.schemes if s != "S(1)"] or ["S(1)"]
-        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {}
-        for man in wanted:
-            target = self._target(scene, view, path, s0, lead, man)
-            results[man] = {s: lat.generate(
-                path, sit, target, s, rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
-                if s == "S(1+G)" else None, config=self.cfg.lattice, horizon=self.cfg.horizon)
-                for s in generated}
-            self.stats["lattice_calls"] += len(generated)
+        results = self._lattice(scene, view, wanted, generated)
         kept = [m for m in wanted if not any(r.dropped for r in results[m].values())]
         dropped = tuple(DroppedManoeuvre(sit.vehicle_id, m, _reason(results[m]),
                                          _codes(results[m])) for m in wanted if m not in kept)
@@ -353,7 +340,7 @@ class GameBuilder:
             fallback = tuple(d for d in dropped if d.manoeuvre == keep)
             dropped = tuple(d for d in dropped if d.manoeuvre != keep)
         trajs = {}
-        for scheme in self.cfg.schemes:
+        for scheme in self.cfg.schemes:  # S(1): the prototypes of the generated scheme
             source = scheme if scheme in generated else generated[0]
             trajs[scheme] = tuple(
                 results[m][source].trajectories[:1] if prototype_only or scheme == "S(1)"
@@ -365,6 +352,24 @@ class GameBuilder:
         manoeuvres = tuple(kept)
         observed = self._observe(vid, sit, view, manoeuvres)
         return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, observed)
+
+    def _lattice(self, scene: FrameScene, view: AgentView, wanted: tuple[Manoeuvre, ...],
+                 schemes: list[str]) -> dict[Manoeuvre, dict[str, lat.LatticeResult]]:
+        """Lattice samples of every wanted manoeuvre under every generated scheme; S(1+G)
+        draws are seeded from (dataset tag, time, agent, manoeuvre)."""
+        sit = view.situation
+        path = self._path(sit)
+        s0 = float(path.project([sit.x], [sit.y])[0][0])
+        lead = scene.situations[view.lead] if view.lead else None
+        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {}
+        for man in wanted:
+            target = self._target(view, path, s0, lead, man)
+            results[man] = {scheme: lat.generate(
+                path, sit, target, scheme, config=self.cfg.lattice, horizon=self.cfg.horizon,
+                rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
+                if scheme == "S(1+G)" else None) for scheme in schemes}
+            self.stats["lattice_calls"] += len(schemes)
+        return results
 
     def _path(self, sit: Situation) -> lat.RoutePath:
         """Route path along the remaining route (cached: it changes only lanelet by lanelet)."""
@@ -387,18 +392,18 @@ class GameBuilder:
                        self.cfg.observed)
 
     # ------------------------------------------------------------------ targets
-    def _target(self, scene: FrameScene, view: AgentView, path: lat.RoutePath, s0: float,
+    def _target(self, view: AgentView, path: lat.RoutePath, s0: float,
                 lead: Situation | None, man: Manoeuvre) -> lat.ManoeuvreTarget:
         """The lattice target of a manoeuvre: speed limit, lead speed and stop point."""
         sit = view.situation
-        stop_at = self._stop_point(scene, view, path, s0, lead, man) \
+        stop_at = self._stop_point(view, path, s0, lead, man) \
             if man.kind in lat.STOP_KINDS else None
         ctx = lat.TargetContext.along(
             path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
             stop_at=stop_at, config=self.cfg.lattice, horizon=self.cfg.horizon)
         return lat.targets_for(man.kind, man.mode, ctx, self.cfg.lattice)
 
-    def _stop_point(self, scene: FrameScene, view: AgentView, path: lat.RoutePath, s0: float,
+    def _stop_point(self, view: AgentView, path: lat.RoutePath, s0: float,
                     lead: Situation | None, man: Manoeuvre) -> float | None:
         """Route arc length where the centre must stop for a stop manoeuvre (None: anywhere).
 

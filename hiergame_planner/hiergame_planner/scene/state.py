@@ -386,7 +386,8 @@ class TrackScene:
         tr, cfg, imap = self.track, self.cfg, self.imap
         k_cur = int(self.route_index[i])
         rel = self.route_offset - self.pos[i]
-        ahead_k = [k for k in range(k_cur, len(self.route)) if k == k_cur or rel[k] <= cfg.lookahead_m]
+        ahead_k = [k for k in range(k_cur, len(self.route))
+                   if k == k_cur or rel[k] <= cfg.lookahead_m]
         p_k = int(self.passage_index[i])
         passage = self.match.passages[p_k] if p_k >= 0 else None
         entry = exit_ = math.nan
