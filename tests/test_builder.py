@@ -253,3 +253,44 @@ def test_plot_game_cli_writes_a_png(tmp_path, capsys, ep0):
     assert cli_main(["plot-game", "--dataset", name, "--time", "29.5", "--subject", "9",
                      "--out", str(out)]) == 2
     assert "not a planning step" in capsys.readouterr().err
+
+
+def test_signalized_scenario_games_follow_the_signals(tmp_path_factory):
+    """A short generated signalized scenario (replay.scenario, 30 s): signal states, NEXT_CHANGE
+    and the red-light rules of every agent agree with the recording's signal timeline."""
+    from replay.dataset import open_dataset
+    from replay.scenario import ScenarioParams, generate_scenario
+    from hiergame_planner.scene.rules import Pred
+    from hiergame_planner.scene.state import next_change_level
+    from hiergame_planner.spec import Manoeuvre, ManoeuvreKind, Mode
+    directory = generate_scenario(tmp_path_factory.mktemp("signalized"),
+                                  ScenarioParams(seed=3, duration=30.0, warmup=20.0))
+    recording = open_dataset("interaction:" + str(directory))
+    imap = IntersectionMap.load(recording.map_path, MapConfig(origin=tuple(recording.map_origin)))
+    builder = GameBuilder(recording, imap, BuilderConfig(start=10.0, end=14.0))
+    colours, waits = set(), 0
+    wait_on_red = Manoeuvre(ManoeuvreKind.WAIT_ON_RED, Mode.NORMAL)
+    for frame in builder.planning_frames():
+        scene = builder.frame_scene(frame)
+        for game in builder.games_at(frame):
+            m = game.meta
+            assert m.tasks[0] in (Task.LEFT_TURN, Task.RIGHT_TURN)
+            for k, agent_id in enumerate(m.agent_ids):
+                sit = scene.situations[str(agent_id)]
+                preds, level = m.predicates[k], m.factors[k].next_change
+                if sit.signal_id is None:
+                    assert level.value == "NA" and not preds & {
+                        Pred.SIGNAL_RED, Pred.SIGNAL_AMBER, Pred.SIGNAL_GREEN}
+                    continue
+                colour = recording.signals.state_at(m.time)[sit.signal_id]
+                colours.add(colour)
+                assert sit.signal_colour == colour
+                signal_preds = {Pred.SIGNAL_RED, Pred.SIGNAL_AMBER, Pred.SIGNAL_GREEN}
+                assert preds & signal_preds == {Pred("signal_" + colour)}
+                assert level == next_change_level(
+                    colour, recording.signals.next_change(sit.signal_id, m.time))
+                if {Pred.SIGNAL_RED, Pred.STOP_LINE_AHEAD, Pred.STOPPED} <= preds:
+                    assert wait_on_red in m.available[k]  # standing still is always feasible
+                    assert m.rules[k] == wait_on_red
+                    waits += 1
+    assert {"red", "green"} <= colours and waits > 0
