@@ -7,7 +7,6 @@ before t - flush_period must be recoverable (the data-clock chunking rule), what
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -311,4 +310,3 @@ def test_raw_writing_and_recovery_need_no_rclpy(tmp_path):
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          check=True, timeout=120).stdout
     assert out.split() == ["1", "True", "1"]
-    shutil.rmtree(tmp_path / "raw")

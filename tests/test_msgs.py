@@ -398,9 +398,10 @@ MALFORMED = [
     (agent_array_msg, cv.frame_from_msg, "agents[0].type", "tram", "unknown value 'tram'"),
     (agent_array_msg, cv.frame_from_msg, "agents[0].task", "u-turn", "unknown value"),
     (agent_array_msg, cv.frame_from_msg, "header.frame_id", "odom", "must be 'map'"),
-    (game_msg, lambda m: cv.game_from_msg(m), "agents[0].options[1].manoeuvre.kind", 42,
+    (game_msg, cv.game_from_msg, "agents[0].options[1].manoeuvre.kind", 42,
      "unknown manoeuvre kind 42"),
-    (game_msg, cv.game_from_msg, "agents[1].options[0].manoeuvre.mode", 7, "unknown manoeuvre mode"),
+    (game_msg, cv.game_from_msg, "agents[1].options[0].manoeuvre.mode", 7,
+     "unknown manoeuvre mode"),
     (game_msg, cv.game_from_msg, "agents[1].width", 0.0, "must be > 0"),
     (game_msg, cv.game_from_msg, "agents[0].rule", 9, "index 9 out of range"),
     (game_msg, cv.game_from_msg, "agents[0].options[0].trajectories[2].yaw[3]", math.inf,
@@ -418,18 +419,17 @@ def test_malformed_messages_name_type_and_field(make, convert, path, value, word
     set_path(msg, path, value)
     with pytest.raises(cv.MessageError, match=re.escape(words)) as info:
         convert(wire(msg))
-    field = re.sub(r"\[\d+\]$", "", path) if path.endswith("]") else path
-    assert info.value.msg_type == cv._type(msg)
-    assert info.value.field.startswith(field.rsplit("[", 1)[0] if path.endswith("]") else field)
-    assert isinstance(info.value, ValueError) and cv._type(msg) in str(info.value)
+    assert (info.value.msg_type, info.value.field) == (cv._type(msg), path)
+    assert isinstance(info.value, ValueError)
+    assert str(info.value).startswith(f"{cv._type(msg)}.{path}: ")
 
 
 def test_malformed_array_lengths_and_indices():
     msg = game_msg()
     traj = msg.agents[0].options[0].trajectories[1]
     traj.x = traj.x[:-1]
-    with pytest.raises(cv.MessageError, match=r"trajectories\[1\]\.x: 4 values, t has 5|"
-                                              r"trajectories\[1\]\.x: \d+ values, t has \d+"):
+    with pytest.raises(cv.MessageError, match=r"options\[0\]\.trajectories\[1\]\.x: "
+                                              r"(\d+) values, t has \d+"):
         cv.game_from_msg(msg)
     msg = game_msg()
     msg.agents[1].options[0].pedestrian_conflict = [True]

@@ -21,9 +21,10 @@ no ``metadata.yaml``; :func:`recover` copies every complete chunk into a new val
 Command line: ``python -m hiergame_msgs_py.mcap_io recover TORN_BAG NEW_BAG`` and
 ``python -m hiergame_msgs_py.mcap_io info BAG``.
 
-Writing raw CDR bytes needs neither rclpy nor the generated messages; :meth:`BagWriter.write_message`
-and :meth:`BagMessage.decode` use ``rclpy.serialization``.  The ``rosidl_runtime_py`` wheel does
-not exist on PyPI, so :func:`message_class` does what its ``utilities.get_message`` does.
+Writing raw CDR bytes needs neither rclpy nor the generated messages;
+:meth:`BagWriter.write_message` and :meth:`BagMessage.decode` use ``rclpy.serialization``.
+The ``rosidl_runtime_py`` wheel does not exist on PyPI, so :func:`message_class` does what its
+``utilities.get_message`` does.
 """
 from __future__ import annotations
 
