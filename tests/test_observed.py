@@ -72,8 +72,11 @@ def test_thresholds_are_strict_as_documented():
     assert classify(1.0, 1.5 + 1e-9, LEFT, cfg)[0].kind is K.PROCEED_TURN
     assert classify(3.0, 1.0, LEFT, cfg)[0].mode is A
     assert classify(3.0, 1.0 + 1e-9, LEFT, cfg)[0].mode is N
-    # cruising at constant speed is "waiting" under DESIGN.md's rule; the optional cruise clause
-    assert classify(8.0, 8.0, LEFT, cfg)[0].kind is K.WAIT_FOR_ONCOMING
+    # cruising at constant speed is "waiting" under DESIGN.md's literal rule (cruise clause
+    # off); the default cruise clause (3 m/s) counts it as proceeding
+    assert classify(8.0, 8.0, LEFT, ObservedConfig(cruise_speed=math.inf))[0].kind is \
+        K.WAIT_FOR_ONCOMING
+    assert classify(8.0, 8.0, LEFT, cfg)[0].kind is K.PROCEED_TURN
     cruise = ObservedConfig(cruise_speed=3.0)
     assert classify(8.0, 7.6, LEFT, cruise)[0] == Manoeuvre(K.PROCEED_TURN, N)
     assert classify(8.0, 7.4, LEFT, cruise)[0].kind is K.WAIT_FOR_ONCOMING

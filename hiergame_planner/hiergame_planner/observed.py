@@ -22,10 +22,12 @@ For a game at time t0 and one of its vehicles:
   listed for it, nearest first, each in the observed mode before the other) and flagged
   ``remapped``.
 
-Note on the proceed rule: read literally, a vehicle cruising at constant speed is "waiting".
-That is DESIGN.md's rule and the default; ``ObservedConfig.cruise_speed`` (off by default) also
-counts a vehicle as proceeding when it stays at or above that speed without slowing by more than
-``proceed_rise``.
+Note on the proceed rule: read literally, DESIGN.md 9 labels a vehicle cruising at constant
+speed through the junction as "waiting" (its speed does not rise), which remapped most
+straight-through labels on EP0 to manoeuvres they do not have.  So by default the cruise clause
+is on: a vehicle that stays at or above ``ObservedConfig.cruise_speed`` (3 m/s, a brisk walk
+is ~1.4 m/s) at both ends of the period without slowing by more than ``proceed_rise`` is
+proceeding.  ``cruise_speed=inf`` restores DESIGN.md's literal rule.
 """
 from __future__ import annotations
 
@@ -60,8 +62,8 @@ class ObservedConfig:
     proceed_min_speed: float = 0.5
     #: |dv| over the period [m/s] from which the manoeuvre is aggressive.
     aggressive_dv: float = 2.0
-    #: Optional cruise clause (see module docstring); inf disables it (DESIGN.md's rule).
-    cruise_speed: float = math.inf
+    #: Cruise clause [m/s] (see module docstring); inf disables it (DESIGN.md's literal rule).
+    cruise_speed: float = 3.0
     #: Largest gap [s] between two track samples that is interpolated over; a longer gap
     #: inside the window makes the observation incomplete.
     max_gap_s: float = 0.5
