@@ -42,8 +42,13 @@ $(ROS_STAMP): $(ROS_TOOLS) $(ROS_SOURCES)
 	$(BIN)/python -m hiergame_msgs_py.workspace write-pth
 	touch $(ROS_STAMP)
 
+# The main job: the paper's study on a one-minute window of the embedded default scenario
+# (generated and cached on first use): games, all 30 models, estimation, report.
+DEMO_OUT := out/demo
 demo: setup
-	$(BIN)/hiergame demo
+	$(BIN)/hiergame evaluate --dataset default --start 120 --end 180 --out $(DEMO_OUT)
+	@head -n 45 $(DEMO_OUT)/report.md
+	@echo "... full report: $(DEMO_OUT)/report.md (CSV tables and PNG figures beside it)"
 
 test: setup
 	$(BIN)/python -m pytest -q tests
