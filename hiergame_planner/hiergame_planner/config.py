@@ -8,6 +8,9 @@ nodes declare them as parameters.
 from __future__ import annotations
 
 import dataclasses
+import enum
+import functools
+import importlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -80,26 +83,70 @@ class HorizonConfig:
         return int(round(self.horizon / self.dt)) + 1
 
 
+#: Every section of the configuration: the dataclass that owns it, by import path.  Sections
+#: of modules with heavy imports (lanelet2, statsmodels) load only when first used.
+SECTIONS = {
+    "utility": "hiergame_planner.config:UtilityConfig",
+    "solver": "hiergame_planner.config:SolverConfig",
+    "horizon": "hiergame_planner.config:HorizonConfig",
+    "builder": "hiergame_planner.scene.builder:BuilderConfig",
+    "map": "hiergame_planner.scene.lanelet_map:MapConfig",
+    "reader": "replay.interaction:ReaderConfig",
+    "estimation": "hiergame_planner.estimation.config:EstimationConfig",
+    "scenario": "replay.scenario.generate:ScenarioParams",
+}
+
+
+def section_class(name: str) -> type:
+    """The dataclass of a configuration section."""
+    module, _, cls = SECTIONS[name].partition(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def _section(name: str):
+    return field(default_factory=lambda: section_class(name)())
+
+
 @dataclass(frozen=True)
 class Config:
-    """The whole configuration; sections map onto ROS parameter namespaces."""
+    """The whole configuration, one section per concern (``SECTIONS``).
+
+    Each section is its module's own frozen dataclass with documented defaults, so the
+    defaults live next to the code that uses them and this class is the one place that
+    assembles, loads (YAML) and flattens them (dotted names = ROS parameter names).  The
+    planning horizon is set once, in ``horizon``; the builder's copies follow it.
+    """
 
     utility: UtilityConfig = field(default_factory=UtilityConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
     horizon: HorizonConfig = field(default_factory=HorizonConfig)
+    builder: Any = _section("builder")
+    map: Any = _section("map")
+    reader: Any = _section("reader")
+    estimation: Any = _section("estimation")
+    scenario: Any = _section("scenario")
+
+    def __post_init__(self) -> None:
+        b, h = self.builder, self.horizon
+        if b.horizon != h or (b.relevance.horizon_s, b.relevance.dt) != (h.horizon, h.dt):
+            relevance = dataclasses.replace(b.relevance, horizon_s=h.horizon, dt=h.dt)
+            object.__setattr__(self, "builder",
+                               dataclasses.replace(b, horizon=h, relevance=relevance))
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str = "<mapping>") -> "Config":
         """Build from nested dicts; unknown sections or keys are errors naming ``source``."""
         data = dict(data or {})
-        kwargs = {}
-        for f in fields(cls):
-            section = data.pop(f.name, None) or {}
-            kwargs[f.name] = _build_section(_SECTIONS[f.name], section, f"{source}: {f.name}")
-        if data:
-            raise ValueError(f"{source}: unknown config sections {sorted(data)}; "
-                             f"known: {sorted(_SECTIONS)}")
-        return cls(**kwargs)
+        unknown = set(data) - set(SECTIONS)
+        if unknown:
+            raise ValueError(f"{source}: unknown config sections {sorted(unknown)}; "
+                             f"known: {sorted(SECTIONS)}")
+        builder = data.get("builder") or {}
+        if "horizon" in builder or {"horizon_s", "dt"} & set(builder.get("relevance") or {}):
+            raise ValueError(f"{source}: builder: set the horizon once, in the top-level "
+                             f"'horizon' section")
+        return cls(**{name: _build(section_class(name), data[name] or {}, f"{source}: {name}")
+                      for name in data})
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Config":
@@ -113,50 +160,95 @@ class Config:
             raise ValueError(f"{path}: top level must be a mapping of sections")
         return cls.from_mapping(data, str(path))
 
-    def to_dict(self) -> dict[str, dict[str, Any]]:
-        """Nested plain dict (YAML-ready)."""
-        return {f.name: _plain(dataclasses.asdict(getattr(self, f.name))) for f in fields(self)}
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (YAML-ready; ``yaml.safe_dump`` writes it)."""
+        body = {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+        body["builder"].pop("horizon")
+        for key in ("horizon_s", "dt"):
+            body["builder"]["relevance"].pop(key)
+        return body
 
     def flat(self) -> dict[str, Any]:
         """Dotted-name view, e.g. ``{"utility.sigma": 1.0, ...}`` (the ROS parameter names)."""
-        return {f"{sec}.{key}": val for sec, body in self.to_dict().items()
-                for key, val in body.items()}
+        out: dict[str, Any] = {}
+
+        def walk(prefix: str, value: Any) -> None:
+            if isinstance(value, dict):
+                for key, sub in value.items():
+                    walk(f"{prefix}.{key}" if prefix else key, sub)
+            else:
+                out[prefix] = value
+        walk("", self.to_dict())
+        return out
 
     @classmethod
     def from_flat(cls, flat: Mapping[str, Any]) -> "Config":
         """Inverse of ``flat()``."""
-        nested: dict[str, dict[str, Any]] = {}
+        nested: dict[str, Any] = {}
         for name, value in flat.items():
-            sec, _, key = name.partition(".")
-            nested.setdefault(sec, {})[key] = value
+            *path, key = name.split(".")
+            node = nested
+            for part in path:
+                node = node.setdefault(part, {})
+            node[key] = value
         return cls.from_mapping(nested, "<flat parameters>")
 
 
-_SECTIONS = {"utility": UtilityConfig, "solver": SolverConfig, "horizon": HorizonConfig}
+@functools.cache
+def default() -> Config:
+    """The all-defaults configuration (built once)."""
+    return Config()
 
 
-def _build_section(kind: type, values: Mapping[str, Any], where: str):
-    known = {f.name: f for f in fields(kind)}
-    unknown = set(values) - set(known)
+def _build(kind: type, values: Mapping[str, Any], where: str):
+    """A section dataclass from a mapping, converting each value to its default's type."""
+    if not isinstance(values, Mapping):
+        raise ValueError(f"{where}: expected a mapping of keys, got {values!r}")
+    defaults = kind()
+    known = {f.name for f in fields(kind)}
+    unknown = set(values) - known
     if unknown:
         raise ValueError(f"{where}: unknown keys {sorted(unknown)}; known: {sorted(known)}")
-    converted = {}
-    for key, value in values.items():
-        default = getattr(kind(), key)
-        try:
-            converted[key] = (tuple(float(v) for v in value) if isinstance(default, tuple)
-                              else type(default)(value))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where}.{key}: expected {type(default).__name__}, "
-                             f"got {value!r}") from exc
+    converted = {key: _convert(getattr(defaults, key), value, f"{where}.{key}")
+                 for key, value in values.items()}
     try:
-        return kind(**converted)
-    except ValueError as exc:
+        return dataclasses.replace(defaults, **converted)
+    except (TypeError, ValueError) as exc:
         raise ValueError(f"{where}: {exc}") from exc
 
 
-def _plain(body: dict[str, Any]) -> dict[str, Any]:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in body.items()}
+def _convert(default: Any, value: Any, where: str) -> Any:
+    if dataclasses.is_dataclass(default):
+        return _build(type(default), value, where)
+    if default is None or value is None:
+        return value
+    try:
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if isinstance(default, tuple):
+            items = list(value) if not isinstance(value, (str, bytes)) else None
+            if items is None:
+                raise TypeError
+            return tuple(_convert(default[0], v, where) if default else v for v in items)
+        if isinstance(default, int) and not isinstance(value, bool):
+            if float(value) != int(float(value)):
+                raise ValueError
+            return int(value)
+        if isinstance(default, (float, str)) and not isinstance(value, bool):
+            return type(default)(value)
+        return type(default)(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: expected {type(default).__name__}, got {value!r}") from exc
 
 
-DEFAULT = Config()
+def _plain(value: Any) -> Any:
+    """Dataclasses to dicts and tuples to lists, recursively."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in fields(value)}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if isinstance(value, enum.Enum):
+        return value.value
+    return value

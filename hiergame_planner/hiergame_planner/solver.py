@@ -13,7 +13,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from . import solution_concepts as sc
-from .config import Config
+from .config import Config, default
 from .game import IntersectionGame, Level1Game
 from .models import MODELS, BehaviourModel
 from .spec import GameSpec
@@ -50,8 +50,9 @@ class ModelSolution:
         return self.agents[i].mixed(precision)
 
 
-def sampling_games(specs: Mapping[str, GameSpec], cfg: Config = Config()) -> dict[str, IntersectionGame]:
+def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> dict[str, IntersectionGame]:
     """One ``IntersectionGame`` per sampling scheme; S(1) is derived from sample 0 if absent."""
+    cfg = cfg or default()
     games = {}
     for sampling, spec in specs.items():
         games[sampling] = IntersectionGame(spec, GameUtilities.from_spec(spec, cfg.utility))
@@ -63,15 +64,16 @@ def sampling_games(specs: Mapping[str, GameSpec], cfg: Config = Config()) -> dic
 
 
 def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel] = MODELS,
-                 cfg: Config = Config()) -> dict[str, ModelSolution]:
+                 cfg: Config | None = None) -> dict[str, ModelSolution]:
     """Solve the game (given per sampling scheme) with every requested model, by name."""
     games = sampling_games(specs, cfg)
     return solve_prepared(games, models, cfg)
 
 
 def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[BehaviourModel] = MODELS,
-                   cfg: Config = Config()) -> dict[str, ModelSolution]:
+                   cfg: Config | None = None) -> dict[str, ModelSolution]:
     """``solve_models`` on games whose utilities are already computed."""
+    cfg = cfg or default()
     cache: dict[tuple, object] = {}
     out = {}
     for model in models:

@@ -13,6 +13,7 @@ seed give byte-identical CSVs.  Exit status 2 with a message on bad input.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
@@ -83,19 +84,19 @@ def run(args) -> int:
     from ..estimation.pipeline import RunStats, errors_from_recording
     from ..estimation.results import evaluate_table
     from ..report import write_report
-    from ..scene.builder import BuilderConfig
-    from ..scene.lanelet_map import IntersectionMap, MapConfig
+    from ..scene.lanelet_map import IntersectionMap
 
     progress = Progress()
     try:
         models = tuple(get(n) for n in args.models) if args.models else MODELS
         core = Config.from_yaml(args.config) if args.config else Config()
-        cfg = EstimationConfig(splits=args.splits, seed=args.seed, zero_policy=args.zero_policy,
-                               subjects_only=not args.all_agents, ql1_method=args.ql1_method)
+        cfg = dataclasses.replace(core.estimation, splits=args.splits, seed=args.seed,
+                                  zero_policy=args.zero_policy,
+                                  subjects_only=not args.all_agents, ql1_method=args.ql1_method)
         recording = _open(args.dataset)
-        imap = IntersectionMap.load(recording.map_path,
-                                    MapConfig(origin=tuple(recording.map_origin)))
-        builder_cfg = BuilderConfig(horizon=core.horizon, start=args.start, end=args.end)
+        imap = IntersectionMap.load(recording.map_path, dataclasses.replace(
+            core.map, origin=tuple(recording.map_origin)))
+        builder_cfg = dataclasses.replace(core.builder, start=args.start, end=args.end)
         stats = RunStats()
         table = errors_from_recording(recording, imap, builder_cfg, models, cfg, core,
                                       progress.games, stats)

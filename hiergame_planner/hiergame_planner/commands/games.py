@@ -14,6 +14,7 @@ for any ``--workers``.  Games are counted as they are built, not kept in memory.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -21,8 +22,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ..scene.builder import BuilderConfig, BuiltGame, GameBuilder
-from ..scene.lanelet_map import IntersectionMap, MapConfig
+from ..config import Config
+from ..scene.builder import BuiltGame, GameBuilder
+from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
 
 
@@ -35,6 +37,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", help="write one JSON line per game to this file")
     parser.add_argument("--start", type=float, help="first planning time [s]")
     parser.add_argument("--end", type=float, help="last planning time [s]")
+    parser.add_argument("--config", help="YAML configuration file (hiergame_planner.config)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="processes building planning steps in parallel; the games are "
                              "identical for any value (default: one per CPU)")
@@ -45,11 +48,14 @@ def run(args) -> int:
     try:
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        core = Config.from_yaml(args.config) if args.config else Config()
         recording = _open(args.dataset)
         imap = IntersectionMap.load(recording.map_path,
-                                    MapConfig(origin=tuple(recording.map_origin)))
+                                    dataclasses.replace(core.map,
+                                                        origin=tuple(recording.map_origin)))
         started = time.perf_counter()
-        builder = GameBuilder(recording, imap, BuilderConfig(start=args.start, end=args.end))
+        builder = GameBuilder(recording, imap, dataclasses.replace(
+            core.builder, start=args.start, end=args.end))
         acc = GameSummary()
         out_file = None
         if args.out:

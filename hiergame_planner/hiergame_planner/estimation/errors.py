@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 
 from .. import solution_concepts as sc
-from ..config import Config
+from ..config import Config, default
 from ..game import IntersectionGame
 from ..solver import ModelSolution
 from ..spec import GameSpec, Manoeuvre, Mode
@@ -145,8 +145,8 @@ class ErrorTableBuilder:
     the S(1) game when no S(1) model was solved).
     """
 
-    def __init__(self, cfg: EstimationConfig = EstimationConfig(), core: Config = Config()):
-        self.cfg, self.core = cfg, core
+    def __init__(self, cfg: EstimationConfig = EstimationConfig(), core: Config | None = None):
+        self.cfg, self.core = cfg, core or default()
         self._rows: list[tuple] = []
         self._baselines: list[tuple] = []
         self._seen: dict[tuple[str, int], Manoeuvre] = {}
@@ -267,7 +267,7 @@ def map_by_kind(manoeuvre: Manoeuvre, available: Sequence[Manoeuvre]) -> int | N
 
 
 def errors_table(records: Iterable[GameRecord], cfg: EstimationConfig = EstimationConfig(),
-                 core: Config = Config()) -> ErrorTable:
+                 core: Config | None = None) -> ErrorTable:
     """The errors table of solved games (see the module docstring for the columns)."""
     builder = ErrorTableBuilder(cfg, core)
     for record in records:

@@ -49,7 +49,7 @@ class RunStats:
 
 
 def errors_from_games(games: Iterable["BuiltGame"], models: Sequence[BehaviourModel] = MODELS,
-                      cfg: EstimationConfig = EstimationConfig(), core: Config = Config(),
+                      cfg: EstimationConfig = EstimationConfig(), core: Config | None = None,
                       progress: Callable[[RunStats], None] | None = None,
                       stats: RunStats | None = None) -> ErrorTable:
     """Solve every built game with ``models`` and accumulate the errors table."""
@@ -82,7 +82,7 @@ def errors_from_games(games: Iterable["BuiltGame"], models: Sequence[BehaviourMo
 def errors_from_recording(recording: "Recording", imap: "IntersectionMap",
                           builder_cfg: "BuilderConfig | None" = None,
                           models: Sequence[BehaviourModel] = MODELS,
-                          cfg: EstimationConfig = EstimationConfig(), core: Config = Config(),
+                          cfg: EstimationConfig = EstimationConfig(), core: Config | None = None,
                           progress: Callable[[RunStats], None] | None = None,
                           stats: RunStats | None = None) -> ErrorTable:
     """Build every game of a recording (``build_games``), solve, tabulate the errors."""
