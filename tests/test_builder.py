@@ -21,7 +21,7 @@ from hiergame_planner.scene.builder import BuilderConfig, GameBuilder, dataset_t
 from hiergame_planner.scene.rules import available_manoeuvres
 from hiergame_planner.solver import solve_models
 from hiergame_planner.spec import CollisionType
-from test_lanelet_map import EP0
+from shared_data import EP0
 
 #: Planning steps built once for the module (frame ids, 10 Hz): 60 s has four subjects at the
 #: all-way stop, 29 s two right turners with pedestrians on their crosswalk.
@@ -31,14 +31,8 @@ JSON_KEYS = {"games", "subjects", "players_hist", "observed_manoeuvres", "availa
 
 
 @pytest.fixture(scope="module")
-def ep0():
-    if not EP0.is_dir():
-        pytest.skip(f"shared INTERACTION sample not found at {EP0} (read-only test data that "
-                    f"lives outside the repository)")
-    from replay.dataset import open_dataset
-    recording = open_dataset("interaction:" + str(EP0))
-    imap = IntersectionMap.load(recording.map_path, MapConfig(origin=tuple(recording.map_origin)))
-    return recording, imap
+def ep0(ep0_scene):
+    return ep0_scene
 
 
 @pytest.fixture(scope="module")

@@ -83,7 +83,7 @@ def with_line(lines: list[str], index: int, new: str | None) -> list[str]:
 # ------------------------------------------------------------------ the real INTERACTION sample
 @pytest.fixture(scope="module")
 def sample() -> Recording:
-    from conftest import EP0
+    from shared_data import EP0
     if not EP0.is_dir():
         pytest.skip(f"shared INTERACTION sample not found at {EP0} (read-only test data "
                     "that lives outside the repository)")

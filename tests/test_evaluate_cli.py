@@ -15,15 +15,14 @@ from hiergame_planner import cli
 from hiergame_planner.models import MODELS, S1_MODELS
 from hiergame_planner.report import safe_name
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-EP0 = DATA / "interaction" / "DR_USA_Intersection_EP0"
+from shared_data import EP0, MISSING  # noqa: E402
 WINDOW = ["--start", "10", "--end", "13"]
 PNG = b"\x89PNG\r\n\x1a\n"
 SUBSET = ["QlkR:MX_S(1)", "Ql1:MX_S(1)", "PNE-QE:MX_S(1+B)"]
 
 pytestmark = pytest.mark.skipif(
     not (EP0 / "vehicle_tracks_000.csv").is_file(),
-    reason=f"shared INTERACTION sample not found at {EP0} (research-only data, not in the repo)")
+    reason=MISSING)
 
 
 def evaluate(out: Path, *extra: str) -> int:

@@ -16,9 +16,7 @@ from hiergame_planner.scene import (ConflictKind, IntersectionMap, MapConfig, Ma
 from hiergame_planner.scene import geometry as geo
 from hiergame_planner.spec import CollisionType
 
-EP0 = (Path(__file__).resolve().parents[2] / "shared" / "data" / "interaction"
-       / "DR_USA_Intersection_EP0")
-EP0_MAP = EP0 / "DR_USA_Intersection_EP0.osm"
+from shared_data import EP0, EP0_MAP  # noqa: E402  (re-exported for the matching tests)
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,6 @@ from hiergame_planner.lattice import (DEFAULT_LATTICE, LatticeConfig, ManoeuvreT
                                       gaussian_rng, generate, profile, seed_for, targets_for)
 from hiergame_planner.spec import Manoeuvre, ManoeuvreKind as K, Mode
 from hiergame_planner.trajectories import Path
-from conftest import EP0
 
 DT = HorizonConfig().dt
 STEPS = HorizonConfig().n_steps
@@ -356,14 +355,8 @@ def test_stationary_vehicle_waits_in_place(curve):
 # ------------------------------------------------------------------------------ real data
 
 @pytest.fixture(scope="module")
-def ep0():
-    if not EP0.is_dir():
-        pytest.skip(f"shared INTERACTION sample not found at {EP0} (read-only test data that "
-                    f"lives outside the repository)")
-    from replay.dataset import open_dataset
-    from hiergame_planner.scene import IntersectionMap
-    recording = open_dataset("interaction:" + str(EP0))
-    return recording, IntersectionMap.load(recording.map_path)
+def ep0(ep0_scene):
+    return ep0_scene
 
 
 def test_real_routes_and_turning_vehicle(ep0):

@@ -19,13 +19,8 @@ from test_lanelet_map import EP0, _Builder, build_cross_map
 
 
 @pytest.fixture(scope="module")
-def ep0_recording():
-    if not EP0.is_dir():
-        pytest.skip(f"shared INTERACTION sample not found at {EP0} (read-only test data that "
-                    f"lives outside the repository)")
-    from replay.dataset import open_dataset
-    recording = open_dataset("interaction:" + str(EP0))
-    return recording, IntersectionMap.load(recording.map_path)
+def ep0_recording(ep0_scene):
+    return ep0_scene
 
 
 @pytest.fixture(scope="module")

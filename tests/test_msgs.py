@@ -249,7 +249,7 @@ def test_random_games_round_trip(spec):
 @pytest.fixture(scope="module")
 def real_games():
     """Games the builder makes on the shared sample at 60 s and 29 s (skip if absent)."""
-    from conftest import EP0
+    from shared_data import EP0
     if not EP0.is_dir():
         pytest.skip(f"shared INTERACTION sample not found at {EP0}")
     from hiergame_planner.scene import IntersectionMap, MapConfig

@@ -14,7 +14,7 @@ from hiergame_planner.observed import (NEIGHBOURS, LabelContext, ObservedConfig,
                                        observed_trajectory)
 from hiergame_planner.scene import Task
 from hiergame_planner.spec import Manoeuvre, ManoeuvreKind as K, Mode
-from conftest import EP0
+from shared_data import EP0
 
 N, A = Mode.NORMAL, Mode.AGGRESSIVE
 
