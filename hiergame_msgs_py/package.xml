@@ -6,7 +6,10 @@
   <description>Conversions between hiergame core dataclasses and hiergame_msgs ROS messages; message texts for MCAP.</description>
   <maintainer email="maintainers@hiergame.invalid">hiergame maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>hiergame_msgs</exec_depend>
   <exec_depend>hiergame_planner</exec_depend>
+  <exec_depend>replay</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
