@@ -21,15 +21,13 @@ import itertools
 import json
 import math
 import os
-import statistics
 import time
 
 import numpy as np
 
 from hiergame_planner import reference as ref
-from hiergame_planner.game import IntersectionGame
 from hiergame_planner.models import MODELS
-from hiergame_planner.solver import solve_prepared
+from hiergame_planner.solver import sampling_games, solve_prepared
 from hiergame_planner.spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind, Mode
 from hiergame_planner.trajectories import ManoeuvreEnvelope, Path, sample_trajectories
 from hiergame_planner.utilities import GameUtilities
@@ -71,9 +69,7 @@ def scene(n_agents: int, seed: int) -> dict[str, GameSpec]:
 def fast_once(specs: dict[str, GameSpec]) -> tuple[float, float]:
     """(utilities seconds, solve seconds) for all 30 models."""
     t0 = time.perf_counter()
-    games = {s: IntersectionGame(spec, GameUtilities.from_spec(spec)) for s, spec in specs.items()}
-    b = games["S(1+B)"]
-    games["S(1)"] = IntersectionGame(b.spec.select([0]), b.utilities.restrict([0]))
+    games = sampling_games(specs)
     t1 = time.perf_counter()
     solve_prepared(games, MODELS)
     return t1 - t0, time.perf_counter() - t1
@@ -87,8 +83,7 @@ def reference_once(specs: dict[str, GameSpec], budget: float) -> tuple[float, fl
     keep the utility evaluations per sweep within ``budget``; the time is scaled up linearly
     (every profile has the same number of joint trajectory profiles).
     """
-    utils = {s: GameUtilities.from_spec(spec) for s, spec in specs.items()}
-    utils["S(1)"] = utils["S(1+B)"].restrict([0])
+    utils = {s: game.utilities for s, game in sampling_games(specs).items()}
     rules = specs["S(1+B)"].rule_profile()
     shape = utils["S(1)"].shape
     every = list(itertools.product(*(range(m) for m in shape)))

@@ -100,6 +100,11 @@ def factors_from_levels(levels: Mapping[str, str] | None) -> StateFactors | None
                         RelevVehicle(levels["RELEV_VEHICLE"]))
 
 
+def same_float(x: float | None, y: float | None) -> bool:
+    """Equal, or both NaN (records carry NaN for "no solution"; NaN != NaN otherwise)."""
+    return x == y or (x is not None and y is not None and math.isnan(x) and math.isnan(y))
+
+
 def same_solution(a: sc.AgentSolution | None, b: sc.AgentSolution | None) -> bool:
     """Equality of two ``AgentSolution`` (their dataclass ``==`` cannot compare arrays)."""
     if a is None or b is None:
@@ -108,8 +113,7 @@ def same_solution(a: sc.AgentSolution | None, b: sc.AgentSolution | None) -> boo
             and a.evaluations.shape == b.evaluations.shape
             and np.array_equal(a.evaluations, b.evaluations)
             and same_solution(a.level0, b.level0)
-            and (a.alpha == b.alpha or (a.alpha is not None and b.alpha is not None
-                                        and math.isnan(a.alpha) and math.isnan(b.alpha))))
+            and same_float(a.alpha, b.alpha))
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,10 +181,8 @@ class ModelErrorRecord:
     def __eq__(self, other: Any) -> bool:
         if not isinstance(other, ModelErrorRecord):
             return NotImplemented
-        return self.model == other.model and all(
-            x == y or (math.isnan(x) and math.isnan(y))
-            for x, y in ((self.delta_u, other.delta_u),
-                         (self.level0_delta_u, other.level0_delta_u)))
+        return (self.model == other.model and same_float(self.delta_u, other.delta_u)
+                and same_float(self.level0_delta_u, other.level0_delta_u))
 
     def __hash__(self) -> int:
         return hash(self.model)
@@ -251,11 +253,8 @@ class ModelSummary:
     def __eq__(self, other: Any) -> bool:
         if not isinstance(other, ModelSummary):
             return NotImplemented
-        same = [getattr(self, k) == getattr(other, k) or (
-            math.isnan(getattr(self, k)) and math.isnan(getattr(other, k)))
-            for k in self._FLOATS]
         return (self.model, self.n, self.zeros) == (other.model, other.n, other.zeros) \
-            and all(same)
+            and all(same_float(getattr(self, k), getattr(other, k)) for k in self._FLOATS)
 
     def __hash__(self) -> int:
         return hash(self.model)
