@@ -4,7 +4,7 @@
 For games of 2, 4 and 6 agents with 4 manoeuvres each and 9 trajectory samples per manoeuvre
 over 51 steps (an S(1+B) and an S(1+G) game per scene; S(1) is their sample 0), it times
 
-* ``fast``: ``GameUtilities.from_spec`` for both games plus ``solve_prepared`` for all 30
+* ``fast``: ``solver.sampling_games`` (utilities of both games) plus ``solve_prepared`` for all 30
   models (the path the CLI and the nodes use);
 * ``reference``: the same utilities, then the brute-force reference (``reference``), which
   enumerates every joint trajectory profile of every G_2 and every G_1 profile.  It runs
@@ -30,7 +30,6 @@ from hiergame_planner.models import MODELS
 from hiergame_planner.solver import sampling_games, solve_prepared
 from hiergame_planner.spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind, Mode
 from hiergame_planner.trajectories import ManoeuvreEnvelope, Path, sample_trajectories
-from hiergame_planner.utilities import GameUtilities
 
 MANOEUVRES = (Manoeuvre(ManoeuvreKind.PROCEED_TURN, Mode.NORMAL),
               Manoeuvre(ManoeuvreKind.PROCEED_TURN, Mode.AGGRESSIVE),
