@@ -28,6 +28,8 @@ from std_msgs.msg import Header
 
 from hiergame_planner import models as registry
 from hiergame_planner import solution_concepts as sc
+from hiergame_planner.estimation.config import FACTORS
+from hiergame_planner.observed import LabelContext
 from hiergame_planner.scene.state import (NextChange, RelevVehicle, Segment, SpeedLevel,
                                           StateFactors)
 from hiergame_planner.scene.tasks import Task
@@ -36,8 +38,9 @@ from hiergame_planner.spec import (STATE_FIELDS, AgentSpec, CollisionType, GameS
 from replay.dataset import PEDESTRIAN_TYPES, VEHICLE_TYPES, AgentState, Frame, agent_sort_key
 from replay.signals import SIGNAL_STATES
 
-from .records import (AgentIntent, Decision, EvaluationRecord, EvaluationSummaryRecord,
-                      GameInfo, ModelErrorRecord, ModelSummary, SignalSnapshot)
+from .records import (AgentIntent, Confusion, Decision, EvaluationRecord,
+                      EvaluationSummaryRecord, GameInfo, ModelErrorRecord, ModelSummary,
+                      SignalSnapshot, StatePrecision)
 
 __all__ = [
     "FRAME_ID", "MessageError", "to_stamp", "from_stamp", "make_header",
@@ -46,6 +49,7 @@ __all__ = [
     "signals_to_msg", "signals_from_msg",
     "manoeuvre_to_msg", "manoeuvre_from_msg", "trajectory_to_msg", "trajectory_from_msg",
     "factors_to_msg", "factors_from_msg", "game_to_msg", "game_from_msg",
+    "game_set_to_msg", "game_set_from_msg", "stream_end_to_msg", "dataset_info_to_msg",
     "decision_to_msg", "decision_from_msg", "decisions_to_msg", "decisions_from_msg",
     "evaluation_to_msg", "evaluation_from_msg", "summary_to_msg", "summary_from_msg",
 ]
@@ -180,7 +184,8 @@ def agent_state_to_msg(state: AgentState, intent: AgentIntent | None = None) -> 
         y=float(state.y), yaw=float(state.yaw), v=float(state.v), a=float(state.a),
         vx=float(state.vx), vy=float(state.vy), length=float(state.length),
         width=float(state.width), task="" if intent.task is None else intent.task.value,
-        route=array("q", intent.route))
+        route=array("q", intent.route), lanelet=-1 if intent.lanelet is None else intent.lanelet,
+        lanelet_s=math.nan if intent.lanelet_s is None else float(intent.lanelet_s))
 
 
 def agent_state_from_msg(msg: M.AgentState, where: _Where | None = None) -> AgentState:
@@ -201,7 +206,15 @@ def agent_state_from_msg(msg: M.AgentState, where: _Where | None = None) -> Agen
 def agent_intent_from_msg(msg: M.AgentState, where: _Where | None = None) -> AgentIntent:
     """Task and route of an ``AgentState`` message."""
     w = where or _Where(_type(msg))
-    return AgentIntent(_task(msg.task, w), tuple(int(r) for r in msg.route))
+    route = tuple(int(r) for r in msg.route)
+    lanelet = None if msg.lanelet < 0 else int(msg.lanelet)
+    if lanelet is not None and lanelet not in route:
+        raise w.fail("lanelet", f"lanelet {lanelet} is not on the route {list(route)}")
+    s = None if math.isnan(msg.lanelet_s) else w.finite(msg.lanelet_s, "lanelet_s")
+    if (lanelet is None) != (s is None):
+        raise w.fail("lanelet_s", "lanelet and lanelet_s must be both known or both unknown "
+                     f"(lanelet {msg.lanelet}, lanelet_s {msg.lanelet_s})")
+    return AgentIntent(_task(msg.task, w), route, lanelet, s)
 
 
 def _task(text: str, where: _Where) -> Task | None:
@@ -366,10 +379,14 @@ def game_to_msg(spec: GameSpec, info: GameInfo | None = None) -> M.HierGame:
     if info.tasks and len(info.tasks) != n or info.factors and len(info.factors) != n:
         raise ValueError(f"game {info.game_id!r}: GameInfo has {len(info.tasks)} tasks and "
                          f"{len(info.factors)} factor sets for {n} agents")
+    if info.label_contexts and len(info.label_contexts) != n:
+        raise ValueError(f"game {info.game_id!r}: GameInfo has {len(info.label_contexts)} "
+                         f"label contexts for {n} agents")
     agents = []
     for i, agent in enumerate(spec.agents):
         task = info.tasks[i] if info.tasks else None
         factors = info.factors[i] if info.factors else None
+        context = info.label_contexts[i] if info.label_contexts else None
         options = [M.ManoeuvreOption(
             manoeuvre=manoeuvre_to_msg(m), trajectories=[trajectory_to_msg(t) for t in trajs],
             pedestrian_conflict=[bool(f) for f in flags])
@@ -378,7 +395,8 @@ def game_to_msg(spec: GameSpec, info: GameInfo | None = None) -> M.HierGame:
             agent_id=int(agent.agent_id), task="" if task is None else task.value,
             length=float(agent.length), width=float(agent.width), options=options,
             rule=agent.index_of(agent.rule), has_factors=factors is not None,
-            factors=factors_to_msg(factors) if factors is not None else M.StateFactors()))
+            factors=factors_to_msg(factors) if factors is not None else M.StateFactors(),
+            **_context_fields(context, agent)))
     collisions = [M.CollisionPair(first=i, second=j, type=getattr(M.CollisionPair, kind.name))
                   for (i, j), kind in sorted(spec.collision.items())]
     return M.HierGame(header=make_header(info.time), game_id=info.game_id, spec_id=spec.game_id,
@@ -420,10 +438,84 @@ def game_from_msg(msg: M.HierGame) -> tuple[GameSpec, GameInfo]:
         raise w.fail("agents", str(exc)) from None
     tasks = tuple(task for _, task, _ in parsed)
     factors = tuple(f for _, _, f in parsed)
+    contexts = tuple(_context_from_msg(a, spec.agents[k], w.at(f"agents[{k}]"))
+                     for k, a in enumerate(msg.agents))
     info = GameInfo(msg.game_id, msg.dataset, t, int(msg.frame_number),
                     tasks if any(x is not None for x in tasks) else (),
-                    factors if any(x is not None for x in factors) else ())
+                    factors if any(x is not None for x in factors) else (),
+                    contexts if any(x is not None for x in contexts) else ())
     return spec, info
+
+
+def _context_fields(context: LabelContext | None, agent: AgentSpec) -> dict:
+    """The ``AgentGame`` label-context fields (its ``available`` must be the agent's A_i1)."""
+    if context is None:
+        return {"has_label_context": False}
+    if tuple(context.available) != tuple(agent.manoeuvres):
+        raise ValueError(f"agent {agent.agent_id}: label context manoeuvres differ from A_i1")
+    return {"has_label_context": True, "label_task": context.task.value,
+            "has_lead": bool(context.has_lead),
+            "pedestrian_relevant": bool(context.pedestrian_relevant),
+            "at_red": bool(context.at_red), "on_entry_lane": bool(context.on_entry_lane)}
+
+
+def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: _Where) -> LabelContext | None:
+    if not msg.has_label_context:
+        return None
+    task = w.text(msg.label_task, "label_task", [t.value for t in Task])
+    return LabelContext(Task(task), bool(msg.has_lead), bool(msg.pedestrian_relevant),
+                        bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres)
+
+
+def game_set_to_msg(specs: Mapping[str, GameSpec], info: GameInfo,
+                    left_out: Sequence[int] = (), dropped: Sequence[str] = ()) -> M.HierGameSet:
+    """One game under every sampling scheme (``BuiltGame.specs``) as a ``HierGameSet``."""
+    if not specs:
+        raise ValueError(f"game {info.game_id!r}: no sampling scheme")
+    return M.HierGameSet(header=make_header(info.time), game_id=info.game_id,
+                         games=[game_to_msg(spec, info) for spec in specs.values()],
+                         left_out=array("q", [int(v) for v in left_out]),
+                         dropped=[str(d) for d in dropped])
+
+
+def game_set_from_msg(msg: M.HierGameSet) -> tuple[dict[str, GameSpec], GameInfo]:
+    """The specs by sampling scheme and the shared :class:`GameInfo` of a ``HierGameSet``."""
+    w = _Where(_type(msg))
+    t = _header_time(msg.header, w)
+    if not msg.games:
+        raise w.fail("games", "a game set needs at least one sampling scheme")
+    specs: dict[str, GameSpec] = {}
+    info = None
+    for k, game in enumerate(msg.games):
+        try:
+            spec, this = game_from_msg(game)
+        except MessageError as exc:
+            raise MessageError(w.msg_type, f"games[{k}].{exc.field}", exc.detail) from None
+        if spec.sampling in specs:
+            raise w.fail(f"games[{k}].sampling", f"{spec.sampling} appears twice")
+        if this.game_id != msg.game_id or this.time != t:
+            raise w.fail(f"games[{k}].game_id", f"{this.game_id!r} at {this.time} s is not "
+                         f"the set's game {msg.game_id!r} at {t} s")
+        if info is not None and [a.agent_id for a in spec.agents] != [
+                a.agent_id for a in next(iter(specs.values())).agents]:
+            raise w.fail(f"games[{k}].agents", "the schemes have different players")
+        info = info or this
+        specs[spec.sampling] = spec
+    return specs, info
+
+
+def stream_end_to_msg(node: str, topic: str, count: int, t: float) -> M.StreamEnd:
+    """The end of ``node``'s stream on ``topic`` after ``count`` messages (last at ``t``)."""
+    return M.StreamEnd(header=make_header(t), node=node, topic=topic, count=int(count))
+
+
+def dataset_info_to_msg(source: str, tag: str, map_path: str, origin: Sequence[float],
+                        start: float, end: float, frames: int) -> M.DatasetInfo:
+    """What is being replayed (the builder and recorder load the map from it)."""
+    return M.DatasetInfo(header=make_header(start), source=source, tag=tag,
+                         map_path=str(map_path), origin_lat=float(origin[0]),
+                         origin_lon=float(origin[1]), start=float(start), end=float(end),
+                         frames=int(frames))
 
 
 def _agent_from_msg(msg: M.AgentGame, w: _Where, steps: list[int]
@@ -630,7 +722,13 @@ def summary_to_msg(record: EvaluationSummaryRecord) -> M.EvaluationSummary:
         splits=int(record.splits), seed=int(record.seed),
         models=[M.ModelSummary(model=m.model, n=int(m.n), zeros=int(m.zeros),
                                **{k: float(getattr(m, k)) for k in ModelSummary._FLOATS})
-                for m in record.models])
+                for m in record.models],
+        by_state=[M.StatePrecision(model=b.model, factor=b.factor, level=b.level,
+                                   precision=float(b.precision), n=int(b.n))
+                  for b in record.by_state],
+        confusions=[M.ConfusionMatrix(predictor=c.predictor, labels=list(c.labels),
+                                      counts=array("I", [v for row in c.counts for v in row]))
+                    for c in record.confusions])
 
 
 def summary_from_msg(msg: M.EvaluationSummary) -> EvaluationSummaryRecord:
@@ -655,5 +753,21 @@ def summary_from_msg(msg: M.EvaluationSummary) -> EvaluationSummaryRecord:
                 raise wm.fail(name, f"must be finite or NaN, got {getattr(m, name)}")
         rows.append(ModelSummary(m.model, n=int(m.n), zeros=int(m.zeros),
                                  **{k: float(getattr(m, k)) for k in ModelSummary._FLOATS}))
+    by_state = []
+    for k, b in enumerate(msg.by_state):
+        wb = w.at(f"by_state[{k}]")
+        wb.text(b.factor, "factor", FACTORS)
+        by_state.append(StatePrecision(b.model, b.factor, b.level,
+                                       wb.optional(b.precision, "precision", 0.0), int(b.n)))
+    confusions = []
+    for k, c in enumerate(msg.confusions):
+        wc, size = w.at(f"confusions[{k}]"), len(c.labels)
+        if len(c.counts) != size * size:
+            raise wc.fail("counts", f"{len(c.counts)} counts for {size} labels (need "
+                          f"{size * size})")
+        counts = list(c.counts)
+        confusions.append(Confusion(c.predictor, tuple(c.labels), tuple(
+            tuple(counts[r * size:(r + 1) * size]) for r in range(size))))
     return EvaluationSummaryRecord(msg.dataset, t, int(msg.games), int(msg.splits),
-                                   int(msg.seed), tuple(rows))
+                                   int(msg.seed), tuple(rows), tuple(by_state),
+                                   tuple(confusions))

@@ -14,6 +14,7 @@ No ROS imports here: the conversions live in :mod:`hiergame_msgs_py.convert`.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
@@ -22,6 +23,7 @@ import numpy as np
 
 from hiergame_planner import solution_concepts as sc
 from hiergame_planner.models import BehaviourModel
+from hiergame_planner.observed import LabelContext
 from hiergame_planner.spec import Manoeuvre
 from hiergame_planner.scene.state import (NextChange, RelevVehicle, Segment, SpeedLevel,
                                           StateFactors)
@@ -32,16 +34,24 @@ if TYPE_CHECKING:
     from hiergame_planner.solver import ModelSolution
 
 __all__ = ["AgentIntent", "SignalSnapshot", "GameInfo", "Decision", "ModelErrorRecord",
-           "EvaluationRecord", "ModelSummary", "EvaluationSummaryRecord", "factors_from_levels",
+           "EvaluationRecord", "ModelSummary", "StatePrecision", "Confusion",
+           "EvaluationSummaryRecord", "factors_from_levels",
            "same_solution"]
 
 
 @dataclass(frozen=True)
 class AgentIntent:
-    """Task and matched route of an agent (``AgentState.task`` / ``.route``); empty if unknown."""
+    """Dataset-derived intent of an agent (DESIGN.md 4); every part may be unknown (empty).
+
+    ``task`` and ``route`` (``AgentState.task`` / ``.route``) come from matching the whole
+    track; ``lanelet`` and ``lanelet_s`` are this state's matched lanelet and its arc length
+    along it (``AgentState.lanelet`` / ``.lanelet_s``).
+    """
 
     task: Task | None = None
     route: tuple[int, ...] = ()
+    lanelet: int | None = None
+    lanelet_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -80,12 +90,14 @@ class GameInfo:
     frame_id: int = -1
     tasks: tuple[Task | None, ...] = ()
     factors: tuple[StateFactors | None, ...] = ()
+    #: per agent, what the recorder needs to label its observed action (empty: unknown)
+    label_contexts: tuple[LabelContext | None, ...] = ()
 
     @classmethod
     def from_meta(cls, meta: "GameMeta") -> "GameInfo":
         """The message part of the game builder's ``GameMeta``."""
         return cls(meta.game_id, meta.dataset, float(meta.time), int(meta.frame_id),
-                   tuple(meta.tasks), tuple(meta.factors))
+                   tuple(meta.tasks), tuple(meta.factors), tuple(meta.label_contexts))
 
 
 def factors_from_levels(levels: Mapping[str, str] | None) -> StateFactors | None:
@@ -261,8 +273,39 @@ class ModelSummary:
 
 
 @dataclass(frozen=True)
+class StatePrecision:
+    """Mean fitted lambda of one model at one state-factor level (``lambda_by_factor``)."""
+
+    model: str
+    factor: str
+    level: str
+    precision: float
+    n: int
+
+    def __eq__(self, other: Any) -> bool:
+        if not isinstance(other, StatePrecision):
+            return NotImplemented
+        return (self.model, self.factor, self.level, self.n) == (
+            other.model, other.factor, other.level, other.n) and same_float(
+            self.precision, other.precision)
+
+    def __hash__(self) -> int:
+        return hash((self.model, self.factor, self.level))
+
+
+@dataclass(frozen=True)
+class Confusion:
+    """A predictor's confusion matrix: ``counts[r][c]`` rows observed, columns predicted."""
+
+    predictor: str
+    labels: tuple[str, ...]
+    counts: tuple[tuple[int, ...], ...]
+
+
+@dataclass(frozen=True)
 class EvaluationSummaryRecord:
-    """The study's summary: dataset, game count, held-out splits and seed, one row per model."""
+    """The study's summary: dataset, game count, held-out splits and seed, one row per model,
+    lambda per model and state-factor level, and the confusion matrices."""
 
     dataset: str
     time: float
@@ -270,6 +313,26 @@ class EvaluationSummaryRecord:
     splits: int
     seed: int
     models: tuple[ModelSummary, ...]
+    by_state: tuple[StatePrecision, ...] = ()
+    confusions: tuple[Confusion, ...] = ()
+
+    @classmethod
+    def from_result(cls, result, dataset: str, time: float) -> "EvaluationSummaryRecord":
+        """The summary of an ``estimation.results.EvaluationResult``."""
+        accuracy = dict(zip(result.accuracy["predictor"], result.accuracy["accuracy"]))
+        base = cls.from_rows(dataset, time, result.table.counts.get("games_used", 0),
+                             result.cfg.splits, result.cfg.seed,
+                             result.lambdas.to_dict("records"), accuracy)
+        models = [c for c in result.by_factor.columns if c not in ("factor", "level", "n")]
+        by_state = tuple(
+            StatePrecision(m, str(row["factor"]), str(row["level"]), float(row[m]),
+                           int(row["n"]))
+            for row in result.by_factor.to_dict("records") for m in models)
+        confusions = tuple(
+            Confusion(name, tuple(str(c) for c in table.columns),
+                      tuple(tuple(int(v) for v in r) for r in table.to_numpy()))
+            for name, table in result.confusions.items())
+        return dataclasses.replace(base, by_state=by_state, confusions=confusions)
 
     @classmethod
     def from_rows(cls, dataset: str, time: float, games: int, splits: int, seed: int,

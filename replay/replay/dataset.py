@@ -23,6 +23,8 @@ Dataset names (:func:`open_dataset`, used on every command line):
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 import types
 from dataclasses import dataclass, field
@@ -303,6 +305,24 @@ class Recording:
         except KeyError:
             raise KeyError(f"no agent {agent_id!r} in {self.source} ({len(self.tracks)} agents: "
                            f"{', '.join(list(self.tracks)[:10])}...)") from None
+
+    def window(self, start: float | None = None, end: float | None = None) -> "Recording":
+        """The recording cut to ``start <= t <= end`` [s] (None: no bound).
+
+        Every track keeps its samples in the window unchanged (accelerations were smoothed
+        over the whole track and stay as they are); agents with none there are left out.
+        This is what a replay of that window publishes, so the batch path on the window and
+        the node pipeline see the same data.
+        """
+        lo = -math.inf if start is None else start * FRAME_RATE - 1e-6
+        hi = math.inf if end is None else end * FRAME_RATE + 1e-6
+        tracks = {}
+        for aid, tr in self.tracks.items():
+            keep = (tr.frame_id >= lo) & (tr.frame_id <= hi)
+            if keep.any():
+                tracks[aid] = dataclasses.replace(tr, frame_id=tr.frame_id[keep], **{
+                    name: getattr(tr, name)[keep] for name in Track._ARRAYS})
+        return dataclasses.replace(self, tracks=tracks)
 
     # --- frames ----------------------------------------------------------------------------
     @cached_property

@@ -52,7 +52,7 @@ if TYPE_CHECKING:
     from replay.dataset import Recording
 
 __all__ = ["BuilderConfig", "DroppedManoeuvre", "GameMeta", "BuiltGame", "GameBuilder",
-           "build_games", "dataset_tag", "SCHEMES"]
+           "build_games", "dataset_tag", "label_context", "SCHEMES"]
 
 SCHEMES = lat.SCHEMES
 #: FRAME_RATE of the replay package (10 Hz), kept here to avoid importing replay at load time.
@@ -146,6 +146,8 @@ class GameMeta:
     left_out: tuple[int, ...] = ()
     #: per agent, the ids of its relevant pedestrians (u_p_inh, DESIGN.md 7)
     pedestrians: tuple[tuple[str, ...], ...] = ()
+    #: per agent, the scene facts its observed action is labelled with (DESIGN.md 9)
+    label_contexts: tuple[LabelContext, ...] = ()
 
     @property
     def subject_factors(self) -> StateFactors:
@@ -186,6 +188,7 @@ class _AgentBuild:
     rule: Manoeuvre
     dropped: tuple[DroppedManoeuvre, ...]
     fallback: tuple[DroppedManoeuvre, ...]
+    context: LabelContext
     observed: ObservedAction
 
 
@@ -201,13 +204,17 @@ class GameBuilder:
 
     def __init__(self, recording: "Recording", imap: IntersectionMap,
                  config: BuilderConfig = BuilderConfig()):
-        self.recording, self.imap, self.cfg = recording, imap, config
-        self.tag = dataset_tag(recording)
-        self.limits = speed_limits(imap, config.state.default_speed_limit_mps)
+        self._setup(imap, config, dataset_tag(recording))
+        self.recording = recording
         self.scenes: dict[str, TrackScene] = {
             t.agent_id: TrackScene(imap, t, self.limits, config.state, config.match)
             for t in recording.vehicles()}
         self.pedestrian_tracks = recording.pedestrians()
+
+    def _setup(self, imap: IntersectionMap, config: BuilderConfig, tag: str) -> None:
+        """What every builder has, recorded or live: map, configuration, S(1+G) seed tag."""
+        self.imap, self.cfg, self.tag = imap, config, tag
+        self.limits = speed_limits(imap, config.state.default_speed_limit_mps)
         self.crosswalks = crosswalk_geometry(imap)
         self._paths: dict[tuple, lat.RoutePath] = {}
         #: work counters (agent builds, lattice calls, route paths built) for reports
@@ -318,7 +325,8 @@ class GameBuilder:
             collision=collision, fallbacks=tuple(d for b in builds for d in b.fallback),
             left_out=tuple(int(v) for v in left_out),
             pedestrians=tuple(tuple(dict.fromkeys(p.pedestrian_id for p in b.view.pedestrians))
-                              for b in builds))
+                              for b in builds),
+            label_contexts=tuple(b.context for b in builds))
         return BuiltGame(meta, specs)
 
     # ------------------------------------------------------------------ one agent
@@ -350,8 +358,10 @@ class GameBuilder:
                  for s in self.cfg.schemes}
         rule = next((m for m in rule_candidates(view.predicates) if m in kept), kept[0])
         manoeuvres = tuple(kept)
-        observed = self._observe(vid, sit, view, manoeuvres)
-        return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, observed)
+        context = label_context(view, manoeuvres)
+        observed = self._observe(vid, sit.t, context)
+        return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, context,
+                           observed)
 
     def _lattice(self, scene: FrameScene, view: AgentView, wanted: tuple[Manoeuvre, ...],
                  schemes: list[str]) -> dict[Manoeuvre, dict[str, lat.LatticeResult]]:
@@ -380,16 +390,9 @@ class GameBuilder:
                 self.imap, sit.route, vehicle_width=sit.width, config=self.cfg.lattice)
         return self._paths[key]
 
-    def _observe(self, vid: str, sit: Situation, view: AgentView,
-                 manoeuvres: tuple[Manoeuvre, ...]) -> ObservedAction:
-        preds = view.predicates
-        context = LabelContext(
-            task=sit.task if sit.segment.turning else Task.STRAIGHT,
-            has_lead=Pred.HAS_LEAD in preds, pedestrian_relevant=Pred.PEDESTRIAN in preds,
-            at_red=sit.signal_colour in ("red", "amber") and Pred.STOP_LINE_AHEAD in preds,
-            on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres)
-        return observe(self.scenes[vid].track, sit.t, context, self.cfg.horizon,
-                       self.cfg.observed)
+    def _observe(self, vid: str, t: float, context: LabelContext) -> ObservedAction:
+        """The observed action from the agent's real track (a live builder defers it)."""
+        return observe(self.scenes[vid].track, t, context, self.cfg.horizon, self.cfg.observed)
 
     # ------------------------------------------------------------------ targets
     def _target(self, view: AgentView, path: lat.RoutePath, s0: float,
@@ -503,6 +506,17 @@ def _build_frame(frame_id: int) -> tuple[list[BuiltGame], dict[str, int]]:
     before = dict(builder.stats)
     games = builder.games_at(frame_id)
     return games, {k: builder.stats[k] - before[k] for k in before}
+
+
+def label_context(view: AgentView, manoeuvres: tuple[Manoeuvre, ...]) -> LabelContext:
+    """The scene facts an agent's observed action is labelled with (DESIGN.md 9), at game
+    time: its task while turning, lead, relevant pedestrian, red light ahead, entry lane."""
+    sit, preds = view.situation, view.predicates
+    return LabelContext(
+        task=sit.task if sit.segment.turning else Task.STRAIGHT,
+        has_lead=Pred.HAS_LEAD in preds, pedestrian_relevant=Pred.PEDESTRIAN in preds,
+        at_red=sit.signal_colour in ("red", "amber") and Pred.STOP_LINE_AHEAD in preds,
+        on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres)
 
 
 def _reason(results: Mapping[str, lat.LatticeResult]) -> str:

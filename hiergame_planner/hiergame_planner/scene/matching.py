@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -92,7 +92,12 @@ class MatchConfig:
 
 @dataclass(frozen=True)
 class Passage:
-    """One pass through a junction: its lanelets on the route, turn, and point index range."""
+    """One pass through a junction: its lanelets on the route, turn, and point index range.
+
+    ``route_first``/``route_last`` are the positions of its first and last lanelet in the
+    route.  ``first_index``/``last_index`` are the first and last track points on it; both are
+    the track length when no point has reached it yet (a passage ahead of a partial track).
+    """
 
     junction: int
     lanelets: tuple[int, ...]
@@ -100,6 +105,8 @@ class Passage:
     heading_change_deg: float
     first_index: int
     last_index: int
+    route_first: int
+    route_last: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,27 +234,58 @@ def _viterbi(emission: np.ndarray, logt: np.ndarray) -> tuple[np.ndarray, float]
     return path, float(delta[path[-1]])
 
 
-def _passages(imap: IntersectionMap, lanelet_ids: np.ndarray) -> tuple[Passage, ...]:
-    """Junction passages of a matched sequence: runs of lanelets of the same junction."""
+def route_passages(imap: IntersectionMap, route: Sequence[int],
+                   lanelet_ids: np.ndarray) -> tuple[Passage, ...]:
+    """Junction passages of a route: runs of consecutive route lanelets of the same junction.
+
+    They come from the route, not from the points, so that a partial track (a live stream, or
+    a prefix of a recorded one) with the whole route gives the same passages as the whole
+    track: only the point indices of passages not reached yet differ (the track length).
+    """
+    ids = np.asarray(lanelet_ids, dtype=np.int64)
     runs: list[list] = []
-    for k, lid in enumerate(lanelet_ids.tolist()):
+    for k, lid in enumerate(route):
         junction = imap.junction_of(lid)
         if junction is None:
             continue
         if runs and runs[-1][0] == junction and runs[-1][3] == k - 1:
-            run = runs[-1]
-            if run[1][-1] != lid:
-                run[1].append(lid)
-            run[3] = k
+            runs[-1][1].append(int(lid))
+            runs[-1][3] = k
         else:
-            runs.append([junction, [lid], k, k])
+            runs.append([junction, [int(lid)], k, k])
     out = []
-    for junction, lids, first, last in runs:
+    for junction, lids, k_first, k_last in runs:
+        hits = np.nonzero(np.isin(ids, lids))[0]
+        first, last = (int(hits[0]), int(hits[-1])) if len(hits) else (len(ids), len(ids))
         change = geo.wrap_angle(imap.lanelets[lids[-1]].end_heading
                                 - imap.lanelets[lids[0]].start_heading)
         out.append(Passage(junction, tuple(lids), imap.turn_of_heading_change(float(change)),
-                           round(math.degrees(float(change)), 6), first, last))
+                           round(math.degrees(float(change)), 6), first, last, k_first,
+                           k_last))
     return tuple(out)
+
+
+def task_of(passages: Sequence[Passage]) -> Task:
+    """The task of a route: the turn of its first turning passage (else straight)."""
+    turning = [p for p in passages if p.turn is not Turn.STRAIGHT]
+    return Task.from_turn(turning[0].turn) if turning else Task.STRAIGHT
+
+
+def intent_match(imap: IntersectionMap, route: Sequence[int], lanelet_ids, s) -> MatchResult:
+    """The ``MatchResult`` of a (partial) track whose matching is known (dataset-derived intent
+    published with the states, DESIGN.md 4): per-point lanelets and arc lengths, whole route.
+
+    The fit figures (inside, offsets, heading errors, score) are not part of an intent and are
+    NaN/False; the scene needs only the route, lanelets, arc lengths and passages.
+    """
+    ids = np.asarray(lanelet_ids, dtype=np.int64)
+    route = tuple(int(r) for r in route)
+    passages = route_passages(imap, route, ids)
+    nan = np.full(len(ids), np.nan)
+    return MatchResult(lanelet_ids=ids, route=route, inside=np.zeros(len(ids), dtype=bool),
+                       outside_distance=nan, offset=nan, s=np.asarray(s, dtype=float),
+                       heading_error=nan, passages=passages, task=task_of(passages),
+                       log_score=math.nan)
 
 
 def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = None,
@@ -271,17 +309,16 @@ def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = N
     path, score = _viterbi(emission, _transition_matrix(imap, states, cfg))
     rows = np.arange(len(x))
     ids = np.asarray(states, dtype=np.int64)[path]
-    passages = _passages(imap, ids)
-    turning = [p for p in passages if p.turn is not Turn.STRAIGHT]
-    task = Task.from_turn(turning[0].turn) if turning else Task.STRAIGHT
+    route = _route(imap, ids, cfg)
+    passages = route_passages(imap, route, ids)
     col = np.nonzero(keep)[0][path]
     matched_inside = inside[rows, path]
     return MatchResult(
-        lanelet_ids=ids, route=_route(imap, ids, cfg), inside=matched_inside,
+        lanelet_ids=ids, route=route, inside=matched_inside,
         outside_distance=_outside_distance(imap, x, y, ids, matched_inside),
         offset=proj.offset[rows, col], s=proj.s[rows, col],
         heading_error=np.abs(geo.wrap_angle(yaw - heading[rows, path])),
-        passages=passages, task=task, log_score=score)
+        passages=passages, task=task_of(passages), log_score=score)
 
 
 def audit_route(imap: IntersectionMap, lanelet_ids) -> list[tuple[int, int, int]]:

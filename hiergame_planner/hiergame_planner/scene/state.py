@@ -298,7 +298,11 @@ class TrackScene:
     """A vehicle track matched to the map once, with per-point route quantities (arrays)."""
 
     def __init__(self, imap: IntersectionMap, track: "Track", limits: Mapping[int, float],
-                 cfg: StateConfig = StateConfig(), match_cfg: MatchConfig | None = None):
+                 cfg: StateConfig = StateConfig(), match_cfg: MatchConfig | None = None,
+                 match: MatchResult | None = None):
+        """Matches ``track`` unless its ``match`` is given (a live track with its intent:
+        :func:`~.matching.intent_match`); every per-point quantity depends only on the points
+        up to it and the route, so a prefix of a track gives the prefix of its arrays."""
         self.imap, self.track, self.cfg, self._limits = imap, track, cfg, limits
         if len(track) == 0:
             raise SceneError(f"track {track.agent_id}: no points")
@@ -307,8 +311,11 @@ class TrackScene:
         except ValueError:
             raise SceneError(f"track {track.agent_id!r}: field track_id of a vehicle must be "
                              f"an integer (it becomes the game's agent id)") from None
-        self.match: MatchResult = match_track(imap, track.x, track.y, track.yaw, match_cfg,
-                                              track_id=track.agent_id)
+        if match is not None and len(match.lanelet_ids) != len(track):
+            raise SceneError(f"track {track.agent_id}: {len(track)} points but a match of "
+                             f"{len(match.lanelet_ids)}")
+        self.match: MatchResult = match if match is not None else match_track(
+            imap, track.x, track.y, track.yaw, match_cfg, track_id=track.agent_id)
         self.route = self.match.route
         self.route_offset = self._route_offsets()
         self.route_index = self._route_index()
@@ -346,8 +353,8 @@ class TrackScene:
             self.passage_index[: p.last_index + 1] = k
             self.in_junction[p.first_index: p.last_index + 1] = True
         # route indices of each passage's first / last lanelet and of its approach lanelet
-        self._entry_k = [int(self.route_index[p.first_index]) for p in passages]
-        self._exit_k = [int(self.route_index[p.last_index]) for p in passages]
+        self._entry_k = [p.route_first for p in passages]
+        self._exit_k = [p.route_last for p in passages]
         self._approach = [self.route[k - 1] if k > 0 and self.route[k - 1]
                           not in self.imap.junction_lanelets else None for k in self._entry_k]
 

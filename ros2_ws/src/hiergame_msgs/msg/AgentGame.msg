@@ -16,3 +16,13 @@ uint32 rule
 bool has_factors
 # State factors X_i of this player.
 StateFactors factors
+# The scene facts the observed-action labeller needs (observed.LabelContext, DESIGN.md 9), set
+# by the game builder at game time so that the recorder can label the player's real future
+# track once the horizon has passed. has_label_context is False for a hand-made game.
+bool has_label_context
+# Task for labelling: "left-turn"/"right-turn" while in a turning segment, else "straight".
+string label_task
+bool has_lead
+bool pedestrian_relevant
+bool at_red
+bool on_entry_lane

@@ -28,3 +28,8 @@ float64 width
 string task
 # Lanelet2 ids of the matched route, in driving order; empty when unknown.
 int64[] route
+# Map-matched lanelet of this state (an element of route) and the arc length of the state's
+# projection along that lanelet's centerline [m]; -1 and NaN when unknown. Together with route
+# they are the dataset-derived intent (DESIGN.md 4) the game builder's scene uses.
+int64 lanelet
+float64 lanelet_s

@@ -11,3 +11,7 @@ uint32 splits
 uint64 seed
 # One entry per model, in the registry's order.
 ModelSummary[] models
+# Lambda per model and state-factor level.
+StatePrecision[] by_state
+# Confusion matrices of the S(1) models and the baselines.
+ConfusionMatrix[] confusions
