@@ -542,18 +542,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     rec.add_argument("source", type=Path)
     rec.add_argument("destination", type=Path)
     args = parser.parse_args(argv)
+    # the same text as `hiergame mcap info|recover` (one implementation, in the CLI package)
+    from hiergame_planner.commands import mcap as command
+
     try:
         if args.command == "info":
-            b = bag_info(args.bag)
-            print(f"{b.file}: profile {b.profile}, {b.messages} messages in {b.chunks} chunks, "
-                  f"{(b.end_ns - b.start_ns) / 1e9:.3f} s")
-            for topic, t in b.topics.items():
-                print(f"  {topic}  {t.msg_type}  {t.count}")
+            print(command.format_info(command.describe(args.bag)), end="")
         else:
-            r = recover(args.source, args.destination)
-            print(f"recovered {r.messages} messages from {r.chunks} chunks "
-                  f"({r.bytes_read} of {r.bytes_total} bytes; stopped at {r.stopped}) "
-                  f"into {r.destination}")
+            report = command.recovery_dict(recover(args.source, args.destination))
+            print(command.format_recovery(report), end="")
     except (BagError, definitions.DefinitionError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
