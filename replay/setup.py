@@ -15,5 +15,5 @@ setup(
     install_requires=["setuptools"],
     python_requires=">=3.11",
     zip_safe=True,
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["replay_node = replay.replay_node:main"]},
 )

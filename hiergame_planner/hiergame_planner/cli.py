@@ -15,6 +15,8 @@ COMMANDS = (
     "hiergame_planner.commands.plotgame",
     "hiergame_planner.commands.scenario",
     "hiergame_planner.commands.evaluate",
+    "hiergame_planner.commands.run",
+    "hiergame_planner.commands.mcap",
 )
 
 

@@ -242,11 +242,19 @@ class ErrorTableBuilder:
 
     def _s1_payoffs(self, record: GameRecord, s1: GameSpec) -> np.ndarray:
         """Current S(1) G_1 payoffs: from a solved S(1) model, else computed."""
-        for sol in record.solutions.values():
-            if sol.model.sampling == "S(1)":
+        for sol in record.solutions.values():  # a Decision from a message has no G_1
+            if sol.model.sampling == "S(1)" and getattr(sol, "level1", None) is not None:
                 return sol.level1.game.payoffs
         game = IntersectionGame(s1, GameUtilities.from_spec(s1, self.core.utility))
         return game.level1("MX").game.payoffs
+
+    def __len__(self) -> int:
+        """Number of errors rows so far."""
+        return len(self._rows)
+
+    def rows(self, start: int = 0) -> pd.DataFrame:
+        """The errors rows from the ``start``-th on (what the games added since then)."""
+        return pd.DataFrame(self._rows[start:], columns=list(ERROR_COLUMNS))
 
     def result(self) -> ErrorTable:
         """The accumulated table (rows in arrival order)."""

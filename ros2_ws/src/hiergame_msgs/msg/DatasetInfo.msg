@@ -15,3 +15,6 @@ float64 origin_lon
 float64 start
 float64 end
 uint32 frames
+# True when the dataset has traffic signals: then /hiergame/signals carries one
+# TrafficSignalArray per frame, with the frame's stamp, and consumers pair them by stamp.
+bool has_signals

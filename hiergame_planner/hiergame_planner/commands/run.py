@@ -1,0 +1,58 @@
+"""``hiergame run``: the whole ROS 2 pipeline in one process (the launch-free harness).
+
+``hiergame run --dataset default|interaction:DIR [--start T] [--duration S | --end T]
+[--models NAME ...] [--config FILE.yaml] [--domain-id N] --out DIR``
+
+runs the replay, game-builder, solver and recorder nodes over DDS in one process, stepping
+sim time itself (:mod:`hiergame_planner.harness`), and leaves in ``DIR`` the rosbag2 MCAP
+(``metadata.yaml`` + ``DIR_0.mcap``: every topic, the evaluations and the summary) and the
+study's report (``DIR/report``).  Inspect the log with ``hiergame mcap info|summary DIR``.
+"""
+from __future__ import annotations
+
+import sys
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "run", help="run the ROS 2 node pipeline in one process and record it to MCAP")
+    parser.add_argument("--dataset", default="default",
+                        help="default, interaction:DIR or interaction:DIR#REC")
+    parser.add_argument("--out", required=True, help="output bag directory (must not exist)")
+    parser.add_argument("--start", type=float, help="first data time replayed [s]")
+    parser.add_argument("--end", type=float, help="last data time replayed [s]")
+    parser.add_argument("--duration", type=float,
+                        help="seconds of data to replay from --start (instead of --end)")
+    parser.add_argument("--models", nargs="+", metavar="NAME",
+                        help="behaviour model names (default: all 30)")
+    parser.add_argument("--config", default="", help="YAML file of the core configuration")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the run's DDS traffic")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run the pipeline; 0 on success, 2 with a message on bad input or a stalled run."""
+    from ..harness import HarnessError, run_pipeline
+
+    end = args.end
+    if args.duration is not None:
+        if args.end is not None:
+            print("hiergame run: error: give --end or --duration, not both", file=sys.stderr)
+            return 2
+        end = (args.start or 0.0) + args.duration
+    try:
+        result = run_pipeline(args.dataset, args.out, args.start, end, args.config,
+                              tuple(args.models or ()), domain_id=args.domain_id)
+    except (ValueError, OSError, KeyError, HarnessError) as exc:
+        print(f"hiergame run: error: {exc}", file=sys.stderr)
+        return 2
+    print(result.text)
+    print(f"{result.data_seconds:.1f} s of data in {result.seconds:.1f} s "
+          f"({result.real_time_factor:.1f}x real time): {result.frames} frames, "
+          f"{result.games} games, {result.decisions} decision sets, "
+          f"{result.evaluations} evaluations")
+    print(f"MCAP: {result.bag}/  (hiergame mcap info {result.bag}; hiergame mcap summary "
+          f"{result.bag})")
+    if result.result is not None:
+        print(f"report: {result.bag}/report/report.md")
+    return 0

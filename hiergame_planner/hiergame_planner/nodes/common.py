@@ -1,0 +1,262 @@
+"""What the four nodes share: topics, QoS, parameters from the one ``Config``, and robustness.
+
+* **Topics** (DESIGN.md 1, 11) are the constants below.
+* **QoS**: the data streams are reliable with a deep keep-last history (``qos_depth``,
+  default 10,000 messages = 1,000 s of frames), so a slow consumer falls behind instead of
+  losing messages; what is sent once (dataset info, map markers) is transient local.
+* **Parameters**: every node declares ``config`` (a YAML file in the format of
+  :meth:`hiergame_planner.config.Config.from_yaml`) and the dotted parameters of the config
+  sections it uses (``Config.flat()`` names, e.g. ``utility.sigma``), each with its type and
+  a description; a parameter set on the command line overrides the file.
+* **Robustness**: :meth:`PipelineNode.subscribe` wraps every callback; a message that fails
+  validation (``MessageError`` names the field) or processing is logged with topic and stamp,
+  counted in ``rejected``, and the node goes on.
+* **Discovery**: :class:`GatedPublisher` holds messages until the expected number of
+  subscribers is matched, so nothing is published into the void while DDS discovers peers
+  (which takes up to a few seconds) -- waiting for matches, never sleeping.
+"""
+from __future__ import annotations
+
+import traceback
+from collections import deque
+from typing import Any, Callable, Iterable, Mapping
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+from ..config import Config
+
+TOPIC_CLOCK = "/clock"
+TOPIC_DATASET = "/hiergame/dataset"
+TOPIC_AGENTS = "/hiergame/agents"
+TOPIC_SIGNALS = "/hiergame/signals"
+TOPIC_MARKERS = "/hiergame/map_markers"
+TOPIC_GAMES = "/hiergame/games"
+TOPIC_DECISIONS = "/hiergame/decisions"
+TOPIC_PLAN = "/hiergame/plan"
+TOPIC_EVALUATION = "/hiergame/evaluation"
+TOPIC_SUMMARY = "/hiergame/evaluation_summary"
+TOPIC_END = "/hiergame/end"
+
+#: Default depth of the data streams' keep-last history.
+QOS_DEPTH = 10000
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+_ARRAYS = {bool: ParameterType.PARAMETER_BOOL_ARRAY,
+           int: ParameterType.PARAMETER_INTEGER_ARRAY,
+           float: ParameterType.PARAMETER_DOUBLE_ARRAY,
+           str: ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def stream_qos(depth: int = QOS_DEPTH) -> QoSProfile:
+    """Reliable, volatile, keep the last ``depth`` messages."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched_qos() -> QoSProfile:
+    """Reliable, transient local, depth 1: late joiners get the last message."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def parameter_type(value: Any) -> int:
+    """The ROS parameter type of a config value (lists become typed arrays)."""
+    if isinstance(value, (list, tuple)):
+        kinds = {type(v) for v in value} or {float}
+        kind = float if kinds <= {int, float} and float in kinds else kinds.pop()
+        return _ARRAYS[kind]
+    return _TYPES[type(value)]
+
+
+def stamp_of(msg: Any) -> float | None:
+    """Seconds of a message's header stamp (or ``stamp``/``clock`` field), if it has one."""
+    for holder in (getattr(msg, "header", None), msg):
+        for field in ("stamp", "clock"):
+            stamp = getattr(holder, field, None)
+            if stamp is not None and hasattr(stamp, "sec"):
+                return stamp.sec + stamp.nanosec * 1e-9
+    return None
+
+
+class GatedPublisher:
+    """A publisher that queues messages until ``min_subscribers`` are matched."""
+
+    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile,
+                 min_subscribers: int):
+        self.publisher = node.create_publisher(msg_type, topic, qos)
+        self.topic, self.min_subscribers = topic, int(min_subscribers)
+        self._queue: deque = deque()
+        self.published = 0
+
+    @property
+    def matched(self) -> bool:
+        return self.publisher.get_subscription_count() >= self.min_subscribers
+
+    def publish(self, msg: Any) -> None:
+        self._queue.append(msg)
+        self.release()
+
+    def release(self) -> int:
+        """Publish what is queued if the subscribers are there; how many were sent."""
+        sent = 0
+        while self._queue and self.matched:
+            self.publisher.publish(self._queue.popleft())
+            self.published += 1
+            sent += 1
+        return sent
+
+    @property
+    def waiting(self) -> int:
+        return len(self._queue)
+
+
+class PipelineNode(Node):
+    """A member-function node with the shared configuration, counters and guarded callbacks."""
+
+    #: Config sections whose dotted parameters the node declares.
+    SECTIONS: tuple[str, ...] = ()
+
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self.rejected: dict[str, int] = {}
+        self.received: dict[str, int] = {}
+        self.config = self._declare_config()
+        self.qos_depth = self.declare_int("qos_depth", QOS_DEPTH,
+                                          "history depth of the data streams", 1, 10 ** 7)
+        self.min_subscribers = self.declare_int(
+            "min_subscribers", 1, "subscribers to wait for before publishing outputs", 0, 100)
+        self._gated: list[GatedPublisher] = []
+        self._release_timer = self.create_timer(0.05, self._release)
+
+    # ------------------------------------------------------------------ parameters
+    def declare_int(self, name: str, default: int, description: str, low: int, high: int) -> int:
+        from rcl_interfaces.msg import IntegerRange
+
+        descriptor = ParameterDescriptor(
+            description=description, type=ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=low, to_value=high, step=0)])
+        return int(self.declare_parameter(name, default, descriptor).value)
+
+    def declare_float(self, name: str, default: float, description: str, low: float,
+                      high: float) -> float:
+        from rcl_interfaces.msg import FloatingPointRange
+
+        descriptor = ParameterDescriptor(
+            description=description, type=ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+        return float(self.declare_parameter(name, float(default), descriptor).value)
+
+    def declare_value(self, name: str, default: Any, description: str) -> Any:
+        descriptor = ParameterDescriptor(description=description,
+                                         type=parameter_type(default))
+        return self.declare_parameter(name, default, descriptor).value
+
+    def _declare_config(self) -> Config:
+        """``config`` (YAML) plus the node's dotted parameters; set ones override the file."""
+        path = self.declare_value("config", "", "hiergame YAML config file ('' = defaults)")
+        base = Config.from_yaml(path) if path else Config()
+        flat = base.flat()
+        for key, value in flat.items():
+            if value is None or not key.split(".")[0] in self.SECTIONS:
+                continue
+            descriptor = ParameterDescriptor(
+                description=f"hiergame config {key} (hiergame_planner.config; default "
+                            f"{value!r})", type=parameter_type(value))
+            flat[key] = _plain(self.declare_parameter(key, _ros_value(value), descriptor).value,
+                               value)
+        return Config.from_flat(flat)
+
+    # ------------------------------------------------------------------ pub / sub
+    def gated(self, msg_type: type, topic: str, qos: QoSProfile | None = None
+              ) -> GatedPublisher:
+        pub = GatedPublisher(self, msg_type, topic, qos or stream_qos(self.qos_depth),
+                             self.min_subscribers)
+        self._gated.append(pub)
+        return pub
+
+    def _release(self) -> None:
+        for pub in self._gated:
+            pub.release()
+
+    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None],
+                  qos: QoSProfile | None = None):
+        """Subscribe with a guarded callback (see the module docstring)."""
+        def guarded(msg):
+            self.received[topic] = self.received.get(topic, 0) + 1
+            try:
+                callback(msg)
+            except Exception as exc:  # noqa: BLE001 -- one bad message must not stop the node
+                self.reject(topic, msg, exc)
+        return self.create_subscription(msg_type, topic, guarded,
+                                        qos or stream_qos(self.qos_depth))
+
+    def reject(self, topic: str, msg: Any, exc: Exception) -> None:
+        """Log a message that could not be used (topic, stamp, what was wrong) and count it."""
+        self.rejected[topic] = self.rejected.get(topic, 0) + 1
+        stamp = stamp_of(msg) if msg is not None else None
+        where = f"{topic} at t={stamp:.3f} s" if stamp is not None else topic
+        detail = str(exc) if isinstance(exc, ValueError) else \
+            f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
+        self.get_logger().error(f"rejected a message on {where}: {detail}")
+
+    def idle(self) -> bool:
+        """Nothing queued for publication (the harness's quiescence test)."""
+        return all(p.waiting == 0 for p in self._gated)
+
+
+def _plain(value: Any, like: Any) -> Any:
+    """A ROS parameter value in the type of the config default (arrays become lists)."""
+    if isinstance(like, (list, tuple)):
+        kind = type(like[0]) if like else None
+        return [kind(x) if kind in (int, float) else x for x in value]
+    return float(value) if isinstance(like, float) else value
+
+
+def _ros_value(value: Any) -> Any:
+    """A config default as a ROS parameter value (number lists with a float: all floats)."""
+    if isinstance(value, (list, tuple)):
+        if any(isinstance(v, float) for v in value):
+            return [float(v) for v in value]
+        return list(value)
+    return value
+
+
+def overrides(values: Mapping[str, Any]) -> list[Parameter]:
+    """``parameter_overrides`` for a node from a plain mapping (the harness's way in)."""
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+def flat_subset(cfg: Config, sections: Iterable[str]) -> dict[str, Any]:
+    """The non-None dotted config values of ``sections`` (what a node declares)."""
+    sections = tuple(sections)
+    return {k: v for k, v in cfg.flat().items() if v is not None and k.split(".")[0] in sections}
+
+
+def spin_node(node_class: type, argv=None) -> int:
+    """Run one node until shutdown (Ctrl-C) or until it sets ``finished``; then ``close`` it."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = node_class()
+        while rclpy.ok() and not getattr(node, "finished", False):
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if hasattr(node, "close"):
+                node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,223 @@
+"""``ros2 run hiergame_planner recorder``: labels, errors, estimation, and the MCAP log.
+
+DESIGN.md 1, 9-11.  Records every pipeline topic, as received (CDR bytes), into a
+rosbag2-compatible MCAP directory (parameter ``out``) with
+:class:`hiergame_msgs_py.mcap_io.BagWriter` (chunks flushed every second of data and of wall
+time, so a SIGKILL loses about a second).  It also feeds frames, games and decisions into
+:class:`hiergame_planner.estimation.stream.EvaluationStream`: once a game's horizon has passed
+it labels every player's observed manoeuvre from its real track and publishes (and records) a
+``GameEvaluation`` per labelled player on ``/hiergame/evaluation`` with every model's error
+Delta-u.  When all streams have ended (the replay's, the builder's and the solver's
+``/hiergame/end`` counts are all received) -- or on shutdown -- it fits lambda per model and
+state, AIC, the held-out log-likelihood and the confusion matrices
+(:func:`~hiergame_planner.estimation.results.evaluate_table`, as ``hiergame evaluate`` does),
+publishes and records the ``EvaluationSummary``, writes the report files into ``out/report``,
+closes the bag and logs a summary.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from .common import (TOPIC_AGENTS, TOPIC_CLOCK, TOPIC_DATASET, TOPIC_DECISIONS, TOPIC_END,
+                     TOPIC_EVALUATION, TOPIC_GAMES, TOPIC_MARKERS, TOPIC_PLAN, TOPIC_SIGNALS,
+                     TOPIC_SUMMARY, PipelineNode, latched_qos, spin_node, stamp_of, stream_qos)
+
+#: The node whose end of stream says how many messages of a topic to expect.
+_ENDS = {"replay_node": TOPIC_AGENTS, "game_builder": TOPIC_GAMES, "solver": TOPIC_DECISIONS}
+
+
+class RecorderNode(PipelineNode):
+    """Thin adapter: messages in, ``EvaluationStream`` and ``BagWriter`` do the work."""
+
+    SECTIONS = ("estimation", "builder", "horizon", "utility", "solver")
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        from hiergame_msgs import msg as M
+        from rosgraph_msgs.msg import Clock
+        from visualization_msgs.msg import MarkerArray
+
+        from hiergame_msgs_py.mcap_io import BagWriter, WriterConfig
+
+        from ..estimation.stream import EvaluationStream
+
+        self.out = Path(str(self.declare_value("out", "out/bag", "output bag directory")))
+        self.exit_when_done = bool(self.declare_value(
+            "exit_when_done", True, "shut down once every stream has ended and is recorded"))
+        self.write_report = bool(self.declare_value(
+            "report", True, "write the study's report files into <out>/report at the end"))
+        wall = bool(self.declare_value("wall_clock_flush", True,
+                                       "flush chunks on a wall-clock timer too (crash safety)"))
+        self.bag = BagWriter(self.out, WriterConfig(wall_clock_flush=wall))
+        self.stream = EvaluationStream(self.config.estimation, self.config)
+        self.dataset = ""
+        self.finished = False
+        self.closed = False
+        self.seen = {TOPIC_AGENTS: 0, TOPIC_GAMES: 0, TOPIC_DECISIONS: 0}
+        self.ends: dict[str, int] = {}
+        self.evaluations = 0
+        self.summary = None
+        self.result = None
+        self._now = 0.0
+        self.eval_pub = self.create_publisher(M.GameEvaluation, TOPIC_EVALUATION,
+                                              stream_qos(self.qos_depth))
+        self.summary_pub = self.create_publisher(M.EvaluationSummary, TOPIC_SUMMARY,
+                                                 latched_qos())
+        handlers = {TOPIC_AGENTS: self.on_agents, TOPIC_GAMES: self.on_games,
+                    TOPIC_DECISIONS: self.on_decisions, TOPIC_END: self.on_end,
+                    TOPIC_DATASET: self.on_dataset}
+        latched = {TOPIC_DATASET, TOPIC_MARKERS, TOPIC_END}
+        for topic, msg_type in ((TOPIC_CLOCK, Clock), (TOPIC_DATASET, M.DatasetInfo),
+                                (TOPIC_MARKERS, MarkerArray), (TOPIC_AGENTS, M.AgentStateArray),
+                                (TOPIC_SIGNALS, M.TrafficSignalArray),
+                                (TOPIC_GAMES, M.HierGameSet), (TOPIC_DECISIONS, M.DecisionArray),
+                                (TOPIC_PLAN, M.AgentDecision), (TOPIC_END, M.StreamEnd)):
+            self._record(topic, msg_type, handlers.get(topic),
+                         latched_qos() if topic in latched else stream_qos(self.qos_depth))
+
+    # ------------------------------------------------------------------ recording
+    def _record(self, topic: str, msg_type: type, handler, qos) -> None:
+        """Subscribe raw: write the CDR bytes as they came, then hand the message on."""
+        from rclpy.serialization import deserialize_message
+
+        from hiergame_msgs_py.mcap_io import type_name_of
+
+        def callback(data: bytes) -> None:
+            self.received[topic] = self.received.get(topic, 0) + 1
+            msg = None
+            try:
+                msg = deserialize_message(data, msg_type)
+                t = stamp_of(msg)
+                self._now = max(self._now, t) if t is not None else self._now
+                if not self.closed:
+                    self.bag.add_topic(topic, type_name_of(msg))
+                    self.bag.write(topic, bytes(data), int(round((t if t is not None
+                                                                 else self._now) * 1e9)))
+                if handler is not None:
+                    handler(msg)
+            except Exception as exc:  # noqa: BLE001 -- one bad message must not stop the node
+                self.reject(topic, msg, exc)
+            self._check_done()
+
+        self.create_subscription(msg_type, topic, callback, qos, raw=True)
+
+    def _write(self, topic: str, msg) -> None:
+        from hiergame_msgs_py.mcap_io import type_name_of
+
+        if not self.closed:
+            self.bag.add_topic(topic, type_name_of(msg))
+            self.bag.write_message(topic, msg, int(round((stamp_of(msg) or 0.0) * 1e9)))
+
+    # ------------------------------------------------------------------ inputs
+    def on_dataset(self, msg) -> None:
+        self.dataset = msg.source
+
+    def on_agents(self, msg) -> None:
+        from hiergame_msgs_py.convert import frame_from_msg
+
+        self.seen[TOPIC_AGENTS] += 1
+        self.stream.add_frame(frame_from_msg(msg))
+        self._advance()
+
+    def on_games(self, msg) -> None:
+        from hiergame_msgs_py.convert import game_set_from_msg
+
+        from ..estimation.stream import PendingGame
+
+        self.seen[TOPIC_GAMES] += 1
+        specs, info = game_set_from_msg(msg)
+        n = next(iter(specs.values())).n_agents
+        self.stream.add_game(PendingGame(info.game_id, info.time, specs,
+                                         info.factors or (None,) * n,
+                                         info.label_contexts or (None,) * n))
+        self._advance()
+
+    def on_decisions(self, msg) -> None:
+        from hiergame_msgs_py.convert import decisions_from_msg
+
+        self.seen[TOPIC_DECISIONS] += 1
+        decisions = decisions_from_msg(msg)
+        self.stream.add_solutions(msg.game_id, {d.model.name: d for d in decisions})
+        self._advance()
+
+    def on_end(self, msg) -> None:
+        if msg.node in _ENDS:
+            self.ends[_ENDS[msg.node]] = int(msg.count)
+
+    # ------------------------------------------------------------------ outputs
+    def _advance(self, final: bool = False) -> None:
+        """Publish the evaluations of every game that can be labelled now."""
+        from hiergame_msgs_py.convert import evaluation_to_msg
+        from hiergame_msgs_py.records import EvaluationRecord
+
+        for _, rows in self.stream.ready(final):
+            for record in EvaluationRecord.from_errors_table(rows):
+                msg = evaluation_to_msg(record)
+                self.eval_pub.publish(msg)
+                self._write(TOPIC_EVALUATION, msg)
+                self.evaluations += 1
+
+    def complete(self) -> bool:
+        """Every stream has ended and every message it announced has been seen."""
+        return len(self.ends) == len(_ENDS) and all(
+            self.seen[topic] >= count for topic, count in self.ends.items())
+
+    def _check_done(self) -> None:
+        if not self.closed and self.complete():
+            self.close()
+            self.finished = self.exit_when_done
+
+    def close(self) -> None:
+        """Label what is left, estimate, publish the summary, write the report, close the bag."""
+        if self.closed:
+            return
+        from hiergame_msgs_py.convert import summary_to_msg
+        from hiergame_msgs_py.records import EvaluationSummaryRecord
+
+        from ..estimation.config import EstimationError
+        from ..estimation.results import evaluate_table
+
+        self._advance(final=True)
+        table = self.stream.result()
+        log = self.get_logger()
+        try:
+            self.result = evaluate_table(table, self.config.estimation)
+            self.summary = EvaluationSummaryRecord.from_result(self.result, self.dataset,
+                                                               self._now)
+            msg = summary_to_msg(self.summary)
+            self.summary_pub.publish(msg)
+            self._write(TOPIC_SUMMARY, msg)
+        except EstimationError as exc:
+            log.warning(f"no estimation: {exc}")
+        self.closed = True
+        info = self.bag.close()
+        if self.result is not None and self.write_report:
+            from ..report import write_report
+
+            write_report(self.result, self.out / "report", {"dataset": self.dataset})
+        log.info(self.describe(info))
+
+    def describe(self, info=None) -> str:
+        """One paragraph: counts per topic, evaluations, the best models by lambda."""
+        lines = [f"recorded {self.out}: " + ", ".join(
+            f"{t} {n}" for t, n in sorted(self.received.items()))]
+        lines.append(f"{self.evaluations} evaluations; counts {self.stream.table.counts}")
+        if self.rejected:
+            lines.append(f"rejected messages: {self.rejected}")
+        if self.summary is not None:
+            best = sorted((m for m in self.summary.models if not math.isnan(m.precision)),
+                          key=lambda m: -m.precision)[:3]
+            lines.append("highest lambda: " + ", ".join(f"{m.model} {m.precision:.2f}"
+                                                        for m in best))
+        return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``ros2 run hiergame_planner recorder``."""
+    return spin_node(RecorderNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""``ros2 run hiergame_planner solver``: every game solved with the behaviour models.
+
+DESIGN.md 1 and 8; paper, "Solution concepts" and the 30 models.  Subscribes
+``/hiergame/games``; each ``HierGameSet`` is solved by
+:func:`hiergame_planner.solver.solve_models` -- the same call as the batch path -- with the
+models of parameter ``models`` (empty: all 30), and ``/hiergame/decisions`` gets one
+``DecisionArray`` per game: per model and player the solution manoeuvre set, the quantal
+(mixed) response at ``precision`` and the chosen trajectory.  With ``ego`` set to a vehicle id,
+the decision of ``ego_model`` for that vehicle, whenever it plays, is the planner's output on
+``/hiergame/plan`` (``AgentDecision``).
+"""
+from __future__ import annotations
+
+import sys
+
+from .common import TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, PipelineNode, \
+    latched_qos, spin_node
+
+DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
+
+
+class SolverNode(PipelineNode):
+    """Thin adapter: ``HierGameSet`` in, ``solve_models`` decisions out."""
+
+    SECTIONS = ("utility", "solver", "horizon")
+
+    def __init__(self, **kwargs):
+        super().__init__("solver", **kwargs)
+        from hiergame_msgs import msg as M
+
+        from .. import models as registry
+
+        names = list(self.declare_value("models", [""], "behaviour model names ([''] = all 30)"))
+        names = [n for n in names if n]
+        self.models = tuple(registry.get(n) for n in names) if names else registry.MODELS
+        self.precision = self.declare_float("precision", 1.0,
+                                            "lambda of the published mixed responses",
+                                            1e-6, 1e6)
+        self.ego = self.declare_int("ego", -1, "vehicle id whose decision is the plan (-1: none)",
+                                    -1, 2 ** 62)
+        self.ego_model = registry.get(str(self.declare_value(
+            "ego_model", DEFAULT_EGO_MODEL, "model whose decision for ego is the plan"))).name
+        self.games_done = 0
+        self.decisions_sent = 0
+        self._end: int | None = None
+        self._ended = False
+        self.decisions_pub = self.gated(M.DecisionArray, TOPIC_DECISIONS)
+        self.plan_pub = self.create_publisher(M.AgentDecision, TOPIC_PLAN, 10)
+        self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
+        self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
+        self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos())
+
+    def on_games(self, msg) -> None:
+        try:
+            self._solve(msg)
+        finally:
+            self.games_done += 1
+            self._check_end()
+
+    def _solve(self, msg) -> None:
+        from hiergame_msgs_py.convert import decisions_to_msg, game_set_from_msg
+        from hiergame_msgs_py.records import Decision
+
+        from ..solver import solve_models
+
+        specs, info = game_set_from_msg(msg)
+        ids = [a.agent_id for a in next(iter(specs.values())).agents]
+        solutions = solve_models(specs, self.models, self.config)
+        decisions = [Decision.from_solution(sol, ids, info.game_id, self.precision)
+                     for sol in solutions.values()]
+        out = decisions_to_msg(decisions, specs, info.time)
+        self.decisions_pub.publish(out)
+        self.decisions_sent += 1
+        if self.ego in ids:
+            self._plan(out, ids.index(self.ego))
+
+    def _plan(self, decisions_msg, i: int) -> None:
+        for decision in decisions_msg.decisions:
+            if decision.model == self.ego_model:
+                self.plan_pub.publish(decision.agents[i])
+
+    def on_end(self, msg) -> None:
+        if msg.node == "game_builder":
+            self._end = int(msg.count)
+            self._check_end()
+
+    def _check_end(self) -> None:
+        from hiergame_msgs_py.convert import stream_end_to_msg
+
+        if self._end is not None and self.games_done >= self._end and not self._ended:
+            self._ended = True
+            self.decisions_pub.release()
+            self.end_pub.publish(stream_end_to_msg("solver", TOPIC_DECISIONS,
+                                                   self.decisions_sent, 0.0))
+
+
+def main(argv=None) -> int:
+    """Entry point of ``ros2 run hiergame_planner solver``."""
+    return spin_node(SolverNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
