@@ -58,9 +58,11 @@ def stream_qos(depth: int = QOS_DEPTH) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def latched_qos() -> QoSProfile:
-    """Reliable, transient local, depth 1: late joiners get the last message."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+def latched_qos(depth: int = 1) -> QoSProfile:
+    """Reliable, transient local: late joiners get each publisher's last message.  A topic
+    several nodes publish on (``/hiergame/end``) is subscribed with a deeper history, so that
+    messages arriving together do not overwrite each other."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

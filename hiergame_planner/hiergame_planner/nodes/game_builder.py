@@ -39,7 +39,7 @@ class GameBuilderNode(PipelineNode):
         self.subscribe(M.DatasetInfo, TOPIC_DATASET, self.on_dataset, latched_qos())
         self.subscribe(M.AgentStateArray, TOPIC_AGENTS, self.on_agents)
         self.subscribe(M.TrafficSignalArray, TOPIC_SIGNALS, self.on_signals)
-        self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos())
+        self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
 
     def on_dataset(self, msg) -> None:
         """Load the map of the replayed dataset (once)."""

@@ -68,14 +68,15 @@ class RecorderNode(PipelineNode):
         handlers = {TOPIC_AGENTS: self.on_agents, TOPIC_GAMES: self.on_games,
                     TOPIC_DECISIONS: self.on_decisions, TOPIC_END: self.on_end,
                     TOPIC_DATASET: self.on_dataset}
-        latched = {TOPIC_DATASET, TOPIC_MARKERS, TOPIC_END}
+        latched = {TOPIC_DATASET, TOPIC_MARKERS}
         for topic, msg_type in ((TOPIC_CLOCK, Clock), (TOPIC_DATASET, M.DatasetInfo),
                                 (TOPIC_MARKERS, MarkerArray), (TOPIC_AGENTS, M.AgentStateArray),
                                 (TOPIC_SIGNALS, M.TrafficSignalArray),
                                 (TOPIC_GAMES, M.HierGameSet), (TOPIC_DECISIONS, M.DecisionArray),
                                 (TOPIC_PLAN, M.AgentDecision), (TOPIC_END, M.StreamEnd)):
             self._record(topic, msg_type, handlers.get(topic),
-                         latched_qos() if topic in latched else stream_qos(self.qos_depth))
+                         latched_qos() if topic in latched else latched_qos(16)
+                         if topic == TOPIC_END else stream_qos(self.qos_depth))
 
     # ------------------------------------------------------------------ recording
     def _record(self, topic: str, msg_type: type, handler, qos) -> None:

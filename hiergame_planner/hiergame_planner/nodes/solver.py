@@ -48,7 +48,7 @@ class SolverNode(PipelineNode):
         self.plan_pub = self.create_publisher(M.AgentDecision, TOPIC_PLAN, 10)
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
-        self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos())
+        self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
 
     def on_games(self, msg) -> None:
         try:
