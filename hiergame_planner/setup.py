@@ -1,4 +1,6 @@
 """ament_python package hiergame_planner; also installable with `pip install -e`."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = "hiergame_planner"
@@ -11,9 +13,18 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        # `ros2 launch hiergame_planner hiergame.launch.py` and its default config
+        # (source params/hiergame.yaml, installed as share/hiergame_planner/config/hiergame.yaml)
+        ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
+        ("share/" + PACKAGE + "/config", glob("params/*.yaml")),
     ],
     install_requires=["setuptools"],
     python_requires=">=3.11",
     zip_safe=True,
-    entry_points={"console_scripts": ["hiergame = hiergame_planner.cli:main"]},
+    entry_points={"console_scripts": [
+        "hiergame = hiergame_planner.cli:main",
+        "game_builder = hiergame_planner.nodes.game_builder:main",
+        "solver = hiergame_planner.nodes.solver:main",
+        "recorder = hiergame_planner.nodes.recorder:main",
+    ]},
 )
