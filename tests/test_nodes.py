@@ -1,0 +1,152 @@
+"""The nodes as rclpy nodes over DDS: parameters from the one config, and robustness.
+
+Each test makes its own rclpy context on its own ``ROS_DOMAIN_ID`` and waits for matched
+subscriptions (never a fixed sleep).  Malformed, out-of-order and unknown messages are logged
+and counted in ``rejected``; the node keeps working on the next good message.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from ros_env import require_interfaces
+
+require_interfaces()
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+
+from hiergame_msgs import msg as M  # noqa: E402
+from hiergame_msgs_py.convert import (dataset_info_to_msg, frame_to_msg, game_set_to_msg,  # noqa: E402
+                                      stream_end_to_msg)
+from hiergame_msgs_py.records import GameInfo  # noqa: E402
+from hiergame_planner.config import Config  # noqa: E402
+from hiergame_planner.examples import illustrative_games  # noqa: E402
+from hiergame_planner.nodes import common  # noqa: E402
+from hiergame_planner.nodes.game_builder import GameBuilderNode  # noqa: E402
+from hiergame_planner.nodes.recorder import RecorderNode  # noqa: E402
+from hiergame_planner.nodes.solver import SolverNode  # noqa: E402
+from replay.dataset import open_dataset  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DOMAIN = 100 + os.getpid() % 60
+
+
+@pytest.fixture
+def ros():
+    """A private rclpy context and executor; everything is destroyed afterwards."""
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN)
+    executor = SingleThreadedExecutor(context=context)
+    nodes = []
+
+    def add(node):
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+
+    yield context, executor, add
+    for node in nodes:
+        if isinstance(node, RecorderNode):
+            node.close()
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "condition not reached"
+        executor.spin_once(timeout_sec=0.01)
+
+
+def test_the_shipped_yaml_config_is_the_defaults():
+    assert Config.from_yaml(ROOT / "hiergame_planner/params/hiergame.yaml").to_dict() == \
+        Config().to_dict()
+
+
+def test_config_parameters_are_declared_with_types_and_descriptions(ros):
+    context, _, add = ros
+    node = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"utility.sigma": 2.5, "models": ["Ql1:MX_S(1)"], "ego": 7})))
+    assert node.config.utility.sigma == 2.5
+    assert [m.name for m in node.models] == ["Ql1:MX_S(1)"] and node.ego == 7
+    names = {p for p in node._parameters}
+    flat = common.flat_subset(Config(), SolverNode.SECTIONS)
+    assert set(flat) <= names and {"config", "models", "ego", "precision"} <= names
+    descriptor = node.describe_parameter("utility.weights")
+    assert "utility.weights" in descriptor.description
+    assert descriptor.type == common.parameter_type([0.25, 0.5, 0.25])
+    rng = node.describe_parameter("ego").integer_range[0]
+    assert (rng.from_value, rng.to_value) == (-1, 2 ** 62)
+
+
+def _publisher(context, msg_type, topic, qos):
+    node = Node("tester", context=context)
+    return node, node.create_publisher(msg_type, topic, qos)
+
+
+def test_game_builder_rejects_bad_frames_and_goes_on(ros):
+    context, executor, add = ros
+    rec = open_dataset("default").window(120.0, 121.0)
+    builder = add(GameBuilderNode(context=context, parameter_overrides=common.overrides(
+        {"min_subscribers": 0})))
+    tester, agents = _publisher(context, M.AgentStateArray, common.TOPIC_AGENTS,
+                                common.stream_qos())
+    add(tester)
+    info = tester.create_publisher(M.DatasetInfo, common.TOPIC_DATASET, common.latched_qos())
+    msg = dataset_info_to_msg("default", "x", str(rec.map_path), rec.map_origin, 120.0, 121.0, 11)
+    info.publish(msg)
+    spin_until(executor, lambda: agents.get_subscription_count() > 0
+               and builder.builder is not None)
+    frames = list(rec.frames())
+    good = [frame_to_msg(f) for f in frames[:3]]
+    bad = frame_to_msg(frames[3])
+    bad.agents[0].x = math.nan  # NaN
+    late = frame_to_msg(frames[0])  # time going backwards
+    for m in (good[0], good[1], bad, late, good[2]):
+        agents.publish(m)
+    spin_until(executor, lambda: builder.frames_done == 5)
+    assert builder.rejected == {common.TOPIC_AGENTS: 2}
+    assert builder.builder.live.last_frame == frames[2].frame_id
+
+
+def test_solver_and_recorder_reject_malformed_games_and_decisions(ros, tmp_path):
+    context, executor, add = ros
+    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"models": ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"], "min_subscribers": 0})))
+    recorder = add(RecorderNode(context=context, parameter_overrides=common.overrides(
+        {"out": str(tmp_path / "bag"), "report": False, "exit_when_done": False})))
+    tester, games = _publisher(context, M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
+    add(tester)
+    decisions = tester.create_publisher(M.DecisionArray, common.TOPIC_DECISIONS,
+                                        common.stream_qos())
+    spin_until(executor, lambda: games.get_subscription_count() >= 2
+               and decisions.get_subscription_count() >= 1
+               and solver.decisions_pub.publisher.get_subscription_count() >= 1)
+    specs = illustrative_games()
+    good = game_set_to_msg(specs, GameInfo("g1", time=3.0))
+    empty = M.HierGameSet(game_id="g0")
+    broken = game_set_to_msg(specs, GameInfo("g2", time=4.0))
+    broken.games[0].agents[0].options[0].manoeuvre.kind = 99  # unknown manoeuvre kind
+    for m in (empty, broken, good):
+        games.publish(m)
+    bogus = M.DecisionArray(game_id="g1")
+    bogus.decisions = [M.ModelDecision(model="no-such-model", game_id="g1", precision=1.0)]
+    decisions.publish(bogus)
+    spin_until(executor, lambda: solver.games_done == 3 and solver.decisions_sent == 1
+               and recorder.received.get(common.TOPIC_DECISIONS, 0) == 2)
+    assert solver.rejected == {common.TOPIC_GAMES: 2}
+    # the recorder also rejects the good game: a hand-made game has no label contexts
+    assert recorder.rejected == {common.TOPIC_GAMES: 3, common.TOPIC_DECISIONS: 1}
+    assert recorder.seen[common.TOPIC_DECISIONS] == 2  # the bogus one counted, then rejected
+    assert "g1" in recorder.stream._early  # the solver's good decisions, kept for their game
+    end = tester.create_publisher(M.StreamEnd, common.TOPIC_END, common.latched_qos())
+    end.publish(stream_end_to_msg("replay_node", common.TOPIC_AGENTS, 0, 0.0))
+    spin_until(executor, lambda: common.TOPIC_AGENTS in recorder.ends)
