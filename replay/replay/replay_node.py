@@ -45,7 +45,8 @@ class ReplayNode(PipelineNode):
         self.dataset = self.declare_value("dataset", "default",
                                           "default, interaction:DIR or interaction:DIR#REC")
         self.rate = str(self.declare_value(
-            "rate", "max", "real-time factor (e.g. '1.0'), 'max', or 'step' (harness)"))
+            "rate", "max", "real-time factor (e.g. 1.0), 'max', or 'step' (harness)",
+            any_type=True))
         start = self.declare_float("start", -1.0, "window start [s] (-1: beginning)", -1.0, 1e7)
         end = self.declare_float("end", -1.0, "window end [s] (-1: end)", -1.0, 1e7)
         self.loop = bool(self.declare_value("loop", False, "replay the window again and again"))

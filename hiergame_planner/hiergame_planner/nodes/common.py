@@ -154,9 +154,12 @@ class PipelineNode(Node):
             floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
         return float(self.declare_parameter(name, float(default), descriptor).value)
 
-    def declare_value(self, name: str, default: Any, description: str) -> Any:
-        descriptor = ParameterDescriptor(description=description,
-                                         type=parameter_type(default))
+    def declare_value(self, name: str, default: Any, description: str,
+                      any_type: bool = False) -> Any:
+        """A parameter typed like ``default`` (``any_type``: a number or a string)."""
+        descriptor = ParameterDescriptor(description=description, dynamic_typing=any_type) \
+            if any_type else ParameterDescriptor(description=description,
+                                                 type=parameter_type(default))
         return self.declare_parameter(name, default, descriptor).value
 
     def _declare_config(self) -> Config:
