@@ -13,6 +13,7 @@ ROS_WS := ros2_ws
 ROS_TOOLS := $(VENV)/.ros-build-tools-stamp
 ROS_STAMP := $(ROS_WS)/install/.hiergame-build-stamp
 ROS_SOURCES := $(wildcard $(ROS_WS)/src/hiergame_msgs/msg/*.msg) \
+	$(wildcard hiergame_planner/launch/*.py hiergame_planner/params/*.yaml) \
 	$(ROS_WS)/src/hiergame_msgs/CMakeLists.txt $(ROS_WS)/src/hiergame_msgs/package.xml \
 	$(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 VENV_ABS = $(abspath $(VENV))
@@ -42,13 +43,16 @@ $(ROS_STAMP): $(ROS_TOOLS) $(ROS_SOURCES)
 	$(BIN)/python -m hiergame_msgs_py.workspace write-pth
 	touch $(ROS_STAMP)
 
-# The main job: the paper's study on a one-minute window of the embedded default scenario
-# (generated and cached on first use): games, all 30 models, estimation, report.
+# The main job: the ROS 2 pipeline (replay -> game builder -> solver -> recorder, real rclpy
+# nodes over DDS in one process, the launch-free harness) on a one-minute window of the
+# embedded default scenario (generated and cached on first use): games, all 30 models,
+# evaluation, the MCAP log and the study's report.
 DEMO_OUT := out/demo
 demo: setup
-	$(BIN)/hiergame evaluate --dataset default --start 120 --end 180 --out $(DEMO_OUT)
-	@head -n 45 $(DEMO_OUT)/report.md
-	@echo "... full report: $(DEMO_OUT)/report.md (CSV tables and PNG figures beside it)"
+	rm -rf $(DEMO_OUT)
+	$(BIN)/hiergame run --dataset default --start 120 --duration 60 --out $(DEMO_OUT)
+	@head -n 45 $(DEMO_OUT)/report/report.md
+	@echo "... full report: $(DEMO_OUT)/report/report.md; the MCAP log: $(DEMO_OUT)/ (hiergame mcap info|summary $(DEMO_OUT))"
 
 test: setup
 	$(BIN)/python -m pytest -q tests
