@@ -41,6 +41,8 @@ class PipelineRun:
     published: dict = field(default_factory=dict)
     recorded: dict = field(default_factory=dict)
     text: str = ""
+    #: wall seconds from publishing a planning frame to the recorder having its decisions
+    latencies: list = field(default_factory=list)
 
     @property
     def real_time_factor(self) -> float:
@@ -97,8 +99,14 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                 and recorder.seen["/hiergame/decisions"] == solver.decisions_sent
                 and all(n.idle() for n in nodes))
 
-        while replay.publish_next():
+        latencies = []
+        while True:
+            games_before, t0 = builder.games_sent, time.perf_counter()
+            if not replay.publish_next():
+                break
             _wait(executor, caught_up, timeout, f"frame {replay.sent}")
+            if builder.games_sent > games_before:
+                latencies.append(time.perf_counter() - t0)
         _wait(executor, lambda: recorder.closed, timeout, "the end of the streams")
         seconds = time.perf_counter() - started
         return PipelineRun(
@@ -110,7 +118,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
             published={"/hiergame/agents": replay.sent, "/hiergame/games": builder.games_sent,
                        "/hiergame/decisions": solver.decisions_sent,
                        "/hiergame/evaluation": recorder.evaluations},
-            recorded=dict(recorder.received), text=recorder.describe())
+            recorded=dict(recorder.received), text=recorder.describe(), latencies=latencies)
     finally:
         for node in nodes:
             if isinstance(node, RecorderNode):
