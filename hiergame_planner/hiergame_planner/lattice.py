@@ -70,7 +70,8 @@ from .scene import geometry as geo
 
 __all__ = [
     "LatticeConfig", "Limits", "RoutePath", "RoutePathError", "StartState", "ManoeuvreTarget",
-    "TargetContext", "LatticeResult", "SCHEMES", "STOP_KINDS", "generate", "targets_for",
+    "TargetContext", "LatticeResult", "LatticeRequest", "SCHEMES", "STOP_KINDS", "generate",
+    "generate_many", "targets_for",
     "seed_for", "gaussian_rng", "fallback", "profile", "profile_rows", "trajectory_kinematics",
 ]
 
@@ -941,61 +942,148 @@ def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
 
 
 @dataclass(frozen=True)
-class _Plan:
-    """Per sample: lateral side (0 centerline, +1 left room, -1 right room) or an absolute
-    lateral endpoint offset, target speed, plateau (speed targets) or route stopping distance
-    (stop targets)."""
+class LatticeRequest:
+    """One (manoeuvre target, sampling scheme) of :func:`generate_many`: ``limits`` default to
+    the target mode's limits of the config; ``rng`` is required for ``S(1+G)`` (use
+    :func:`gaussian_rng`)."""
+
+    target: ManoeuvreTarget
+    scheme: str
+    limits: Limits | None = None
+    rng: np.random.Generator | None = None
+
+
+@dataclass
+class _GroupPlan:
+    """The lattice endpoints of the requests of one group (same limits, stop or not), their
+    samples concatenated in request order: lateral side (0 centerline, +1 left room, -1 right
+    room) or, where ``has_lateral``, an absolute lateral endpoint offset; target speed; plateau
+    (speed targets) or route stopping distance (stop targets)."""
 
     side: np.ndarray
-    lateral: np.ndarray | None
+    lateral: np.ndarray
+    has_lateral: np.ndarray
     speed: np.ndarray
     peak: np.ndarray | None
     distance: np.ndarray | None
 
 
-def _plan(path: RoutePath, s0: float, v0: float, a0: float, target: ManoeuvreTarget,
-          scheme: str, limits: Limits, rng, config: LatticeConfig, horizon: HorizonConfig,
-          stop_range: tuple[float, float]) -> _Plan:
-    """The lattice endpoints of a scheme (module docstring, item 4).  A stop's latest stop is
-    also bounded by its stop point (never below the hardest stop: a stop point closer than that
-    is caught by the feasibility check)."""
-    T = horizon.horizon
-    d_min, d_max = stop_range
-    if target.stop_at is not None:
-        d_max = max(min(d_max, target.stop_at - s0), d_min)
-    if scheme == "S(1+B)":
-        side = np.repeat([0.0, 1.0, -1.0], 3)
-        speed = np.tile([target.v_nominal, target.v_lower, target.v_upper], 3)
-        distance = np.tile([d_max, d_min, 0.5 * (d_min + d_max)], 3)
-    else:
-        side, speed, distance = np.zeros(1), np.array([target.v_nominal]), np.array([d_max])
-    peak = None if target.is_stop else _peak_range(v0, a0, speed, limits, config)[1]
-    if scheme != "S(1+G)":
-        return _Plan(side, None, speed, peak, distance if target.is_stop else None)
-    if rng is None:
-        raise ValueError(f"{target.manoeuvre}: S(1+G) needs a seeded generator "
-                         f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
-    # endpoint [x, y, v] of the prototype, then draws around it, truncated
-    if target.is_stop:
-        s_end, v_end = s0 + d_max, 0.0
-    else:
-        _, p_max = _peak_range(v0, a0, speed, limits, config)
-        s_T, v_T, _ = profile(v0, a0, speed, p_max, limits).at(T)
-        s_end, v_end = s0 + float(s_T[0]), float(v_T[0])
-    x_end, y_end, _ = path.pose(s_end, 0.0)
-    draws = rng.normal(size=(config.n_gaussian, 3)) * np.asarray(config.gaussian_std)
-    draws += np.array([float(x_end), float(y_end), v_end])
+def _n_samples(scheme: str, config: LatticeConfig) -> int:
+    return {"S(1)": 1, "S(1+B)": 9}.get(scheme, 1 + config.n_gaussian)
+
+
+def _draws(path: RoutePath, rngs, x_end, y_end, v_end, config: LatticeConfig):
+    """S(1+G) endpoint draws [x, y, v] of every request around its prototype's endpoint, each
+    from its own generator, and their Frenet coordinates (one projection for all)."""
+    std = np.asarray(config.gaussian_std)
+    draws = []
+    for k, rng in enumerate(rngs):
+        d = rng.normal(size=(config.n_gaussian, 3)) * std
+        d += np.array([float(x_end[k]), float(y_end[k]), float(v_end[k])])
+        draws.append(d)
+    draws = np.concatenate(draws) if draws else np.zeros((0, 3))
     s_e, d_e = path.project(draws[:, 0], draws[:, 1])
-    lateral = np.concatenate([[0.0], d_e])
-    side = np.zeros(len(lateral))
-    if target.is_stop:
-        distance = np.concatenate([distance, np.clip(s_e - s0, d_min, d_max)])
-        return _Plan(side, lateral, np.zeros(len(lateral)), None, distance)
-    v_e = np.clip(draws[:, 2], target.v_lower, target.v_upper)
-    p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
-    p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T)
-    p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T)
-    return _Plan(side, lateral, np.concatenate([speed, v_e]), np.concatenate([peak, p_e]), None)
+    return draws, s_e, d_e
+
+
+def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limits: Limits,
+                 config: LatticeConfig, T: float) -> _GroupPlan:
+    """Endpoints of speed targets (module docstring, item 4), vectorised over the requests."""
+    sides, speeds = [], []
+    for target, scheme, _, _ in members:
+        if scheme == "S(1+B)":
+            sides.append(np.repeat([0.0, 1.0, -1.0], 3))
+            speeds.append(np.tile([target.v_nominal, target.v_lower, target.v_upper], 3))
+        else:
+            sides.append(np.zeros(1))
+            speeds.append(np.array([target.v_nominal]))
+    fixed = np.concatenate(speeds)
+    peak_fixed = _peak_range(v0, a0, fixed, limits, config)[1]
+    starts = np.cumsum([0] + [len(v) for v in speeds])
+    gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
+    if gauss:
+        if any(members[k][3] is None for k in gauss):
+            bad = next(members[k][0] for k in gauss if members[k][3] is None)
+            raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
+                             f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
+        proto = starts[gauss]
+        s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto], limits).at(T)
+        x_end, y_end, _ = path.pose(s0 + s_T, 0.0)
+        draws, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end, v_T, config)
+        n_g = config.n_gaussian
+        lower = np.repeat([members[k][0].v_lower for k in gauss], n_g)
+        upper = np.repeat([members[k][0].v_upper for k in gauss], n_g)
+        v_e = np.clip(draws[:, 2], lower, upper)
+        p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
+        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T)
+        p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T)
+    side, lateral, has_lat, speed, peak = [], [], [], [], []
+    for k, (target, scheme, _, _) in enumerate(members):
+        rows = slice(starts[k], starts[k + 1])
+        if scheme == "S(1+G)":
+            g = slice(gauss.index(k) * n_g, (gauss.index(k) + 1) * n_g)
+            side.append(np.zeros(1 + n_g))
+            lateral.append(np.concatenate([[0.0], d_e[g]]))
+            has_lat.append(np.ones(1 + n_g, dtype=bool))
+            speed.append(np.concatenate([fixed[rows], v_e[g]]))
+            peak.append(np.concatenate([peak_fixed[rows], p_e[g]]))
+        else:
+            side.append(sides[k])
+            lateral.append(np.zeros(len(sides[k])))
+            has_lat.append(np.zeros(len(sides[k]), dtype=bool))
+            speed.append(fixed[rows])
+            peak.append(peak_fixed[rows])
+    return _GroupPlan(np.concatenate(side), np.concatenate(lateral), np.concatenate(has_lat),
+                      np.concatenate(speed), np.concatenate(peak), None)
+
+
+def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
+                stop_range: tuple[float, float]) -> _GroupPlan:
+    """Endpoints of stop targets (module docstring, item 4).  A stop's latest stop is also
+    bounded by its stop point (never below the hardest stop: a stop point closer than that is
+    caught by the feasibility check)."""
+    d_min, d_max = stop_range
+    latest = []
+    for target, _, _, _ in members:
+        d = d_max
+        if target.stop_at is not None:
+            d = max(min(d_max, target.stop_at - s0), d_min)
+        latest.append(d)
+    gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
+    if gauss:
+        if any(members[k][3] is None for k in gauss):
+            bad = next(members[k][0] for k in gauss if members[k][3] is None)
+            raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
+                             f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
+        s_end = s0 + np.array([latest[k] for k in gauss])
+        x_end, y_end, _ = path.pose(s_end, 0.0)
+        _, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end,
+                             np.zeros(len(gauss)), config)
+        n_g = config.n_gaussian
+        hi = np.repeat([latest[k] for k in gauss], n_g)
+        d_e_dist = np.clip(s_e - s0, d_min, hi)
+    side, lateral, has_lat, distance = [], [], [], []
+    for k, (target, scheme, _, _) in enumerate(members):
+        dm = latest[k]
+        if scheme == "S(1+B)":
+            side.append(np.repeat([0.0, 1.0, -1.0], 3))
+            distance.append(np.tile([dm, d_min, 0.5 * (d_min + dm)], 3))
+            lateral.append(np.zeros(9))
+            has_lat.append(np.zeros(9, dtype=bool))
+        elif scheme == "S(1+G)":
+            g = slice(gauss.index(k) * n_g, (gauss.index(k) + 1) * n_g)
+            side.append(np.zeros(1 + n_g))
+            distance.append(np.concatenate([[dm], d_e_dist[g]]))
+            lateral.append(np.concatenate([[0.0], d_e[g]]))
+            has_lat.append(np.ones(1 + n_g, dtype=bool))
+        else:
+            side.append(np.zeros(1))
+            distance.append(np.array([dm]))
+            lateral.append(np.zeros(1))
+            has_lat.append(np.zeros(1, dtype=bool))
+    distance = np.concatenate(distance)
+    return _GroupPlan(np.concatenate(side), np.concatenate(lateral), np.concatenate(has_lat),
+                      np.zeros(len(distance)), None, distance)
 
 
 def _room_along(path: RoutePath, s0: float, s_end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1015,50 +1103,111 @@ def generate(path: RoutePath, state, target: ManoeuvreTarget, scheme: str,
     ``state`` is a :class:`StartState` or anything with x, y, yaw, v, a; ``limits`` default to
     the target mode's limits of ``config``; ``rng`` is required for ``S(1+G)`` (use
     :func:`gaussian_rng`).  Returns every sample with its feasibility; nothing is filtered out
-    of the arrays, :attr:`LatticeResult.kept` gives the feasible ones.
+    of the arrays, :attr:`LatticeResult.kept` gives the feasible ones.  The same as one request
+    of :func:`generate_many`.
     """
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown sampling scheme {scheme!r}; known: {', '.join(SCHEMES)}")
+    return generate_many(path, state, [LatticeRequest(target, scheme, limits, rng)],
+                         config=config, horizon=horizon)[0]
+
+
+def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
+                  config: LatticeConfig = DEFAULT_LATTICE,
+                  horizon: HorizonConfig = HorizonConfig()) -> list[LatticeResult]:
+    """:func:`generate` for several (target, scheme) requests of one vehicle on one route path,
+    in one batch: the start is projected once, the profiles of requests with the same limits
+    are computed together, and the paths, trajectories and feasibility checks of all samples
+    are array operations over the whole batch.  Every sample is computed row by row exactly as
+    :func:`generate` would compute it alone, so the results are the same whichever requests
+    share a batch.  Returns one :class:`LatticeResult` per request, in order."""
+    reqs = []
+    for r in requests:
+        if r.scheme not in SCHEMES:
+            raise ValueError(f"unknown sampling scheme {r.scheme!r}; known: {', '.join(SCHEMES)}")
+        limits = config.limits(r.target.mode) if r.limits is None else r.limits
+        reqs.append((r.target, r.scheme, limits, r.rng))
+    if not reqs:
+        return []
     start = StartState.of(state)
-    limits = config.limits(target.mode) if limits is None else limits
     s0_arr, d0_arr = path.project([start.x], [start.y])
     s0, d0 = float(s0_arr[0]), float(d0_arr[0])
-    v0, a0, T = start.v, _start_accel(start.v, start.a, limits), horizon.horizon
-    stop_range = _stop_range(v0, a0, limits, config, T) if target.is_stop else (0.0, 0.0)
-    plan = _plan(path, s0, v0, a0, target, scheme, limits, rng, config, horizon, stop_range)
-    if target.is_stop:
-        travel = plan.distance
-    else:
-        prof = profile(v0, a0, plan.speed, plan.peak, limits)
-        travel = prof.at(T)[0]
+    v0, T = start.v, horizon.horizon
+    counts = [_n_samples(scheme, config) for _, scheme, _, _ in reqs]
+    offsets = np.cumsum([0] + counts)
+    n = int(offsets[-1])
+    groups: dict[tuple[Limits, bool], list[int]] = {}
+    for k, (target, _, limits, _) in enumerate(reqs):
+        groups.setdefault((limits, target.is_stop), []).append(k)
+    side, lateral = np.zeros(n), np.zeros(n)
+    has_lat, travel = np.zeros(n, dtype=bool), np.zeros(n)
+    speed_target = np.zeros(n)
+    staged = []   # (limits, is_stop, a0, rows, stop_range, profiles of speed targets)
+    for (limits, is_stop), members in groups.items():
+        a0 = _start_accel(v0, start.a, limits)
+        rows = np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in members])
+        chosen = [reqs[k] for k in members]
+        if is_stop:
+            stop_range = _stop_range(v0, a0, limits, config, T)
+            plan = _plan_stops(path, s0, chosen, config, stop_range)
+            travel[rows] = plan.distance
+            prof = None
+        else:
+            stop_range = (0.0, 0.0)
+            plan = _plan_speeds(path, s0, v0, a0, chosen, limits, config, T)
+            prof = profile(v0, a0, plan.speed, plan.peak, limits)
+            travel[rows] = prof.at(T)[0]
+        side[rows], lateral[rows], has_lat[rows] = plan.side, plan.lateral, plan.has_lateral
+        speed_target[rows] = plan.speed
+        staged.append((limits, is_stop, a0, rows, stop_range, prof))
     s_end = s0 + travel
     room_l, room_r = _room_along(path, s0, s_end)
-    if plan.lateral is None:
-        d_end = np.where(plan.side > 0, room_l, np.where(plan.side < 0, -room_r, 0.0))
-    else:
-        d_end = np.clip(plan.lateral, -room_r, room_l)
+    d_end = np.where(has_lat, np.clip(lateral, -room_r, room_l),
+                     np.where(side > 0, room_l, np.where(side < 0, -room_r, 0.0)))
     geometry = _Spline(path, start, s0, d0, s_end, d_end, config)
-    if target.is_stop:
-        # come to rest where the sample's own path reaches its endpoint (on an offset path
-        # through a curve that is not the route's travel), within the mode's stop range
-        d_min, d_max = stop_range
-        own = np.where(geometry.moving, np.clip(geometry.length, d_min, d_max), travel)
-        p_min, p_max = _peak_range(v0, a0, plan.speed, limits, config)
-        peaks = _peak_for_distance(v0, a0, plan.speed, own, p_min, p_max, limits, None)
-        prof = profile(v0, a0, plan.speed, peaks, limits)
     times = np.arange(horizon.n_steps) * horizon.dt
-    dist, speed, accel = profile_rows(prof).at(times[None, :])
+    dist, speed, accel = (np.empty((n, horizon.n_steps)) for _ in range(3))
+    reach = np.full(n, np.nan)
+    stop_rows = []
+    for limits, is_stop, a0, rows, stop_range, prof in staged:
+        if is_stop:
+            # come to rest where the sample's own path reaches its endpoint (on an offset path
+            # through a curve that is not the route's travel), within the mode's stop range
+            d_min, d_max = stop_range
+            own = np.where(geometry.moving[rows], np.clip(geometry.length[rows], d_min, d_max),
+                           travel[rows])
+            vt = speed_target[rows]
+            p_min, p_max = _peak_range(v0, a0, vt, limits, config)
+            peaks = _peak_for_distance(v0, a0, vt, own, p_min, p_max, limits, None)
+            prof = profile(v0, a0, vt, peaks, limits)
+            reach[rows] = prof.reach_distance
+            stop_rows.append(rows)
+        dist[rows], speed[rows], accel[rows] = profile_rows(prof).at(times[None, :])
     x, y, yaw = geometry.at(dist)
     traj = np.stack([np.broadcast_to(times, x.shape), x, y, yaw, speed], axis=-1)
-    stop_s = None
-    if target.is_stop:  # where each sample comes to rest (may be just past the horizon)
-        sx, sy, _ = geometry.at(prof.reach_distance[:, None])
-        stop_s = path.project(sx[:, 0], sy[:, 0])[0]
-    feasible, reasons, codes, severity = _check(path, traj, accel, d0, target, limits,
-                                                config, horizon, s0, stop_s)
-    for arr in (traj, feasible, severity, accel) + (() if stop_s is None else (stop_s,)):
-        arr.flags.writeable = False
-    return LatticeResult(target, scheme, traj, feasible, reasons, codes, severity, accel, stop_s)
+    stop_s = np.full(n, np.nan)
+    if stop_rows:  # where each stop sample comes to rest (may be just past the horizon)
+        rows = np.sort(np.concatenate(stop_rows))
+        sx, sy, _ = geometry.at(reach[rows, None], rows)
+        stop_s[rows] = path.project(sx[:, 0], sy[:, 0])[0]
+    row_limits = [None] * n
+    stop_at = np.full(n, np.nan)
+    for k, (target, _, limits, _) in enumerate(reqs):
+        row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
+        if target.stop_at is not None:
+            stop_at[offsets[k]:offsets[k + 1]] = target.stop_at
+    feasible, reasons, codes, severity = _check(path, traj, accel, d0, s0, row_limits, stop_at,
+                                                stop_s, config, horizon)
+    out = []
+    for k, (target, scheme, _, _) in enumerate(reqs):
+        rows = slice(offsets[k], offsets[k + 1])
+        arrays = [traj[rows].copy(), feasible[rows].copy(), severity[rows].copy(),
+                  accel[rows].copy()]
+        rest = stop_s[rows].copy() if target.is_stop else None
+        for arr in arrays + ([] if rest is None else [rest]):
+            arr.flags.writeable = False
+        t_k, f_k, sev_k, acc_k = arrays
+        out.append(LatticeResult(target, scheme, t_k, f_k, reasons[rows], codes[rows], sev_k,
+                                 acc_k, rest))
+    return out
 
 
 def profile_rows(prof: _Profiles) -> _Profiles:
@@ -1066,6 +1215,35 @@ def profile_rows(prof: _Profiles) -> _Profiles:
     return _Profiles(prof.sign[..., None], prof.phase_t[..., None, :], prof.phase_s[..., None, :],
                      prof.phase_v[..., None, :], prof.phase_a[..., None, :],
                      prof.phase_j[..., None, :])
+
+
+def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(x[i], xp[:, i], fp)`` for every row i at once (xp strictly increasing per
+    column), with numpy's own arithmetic: the same values bit for bit."""
+    m = xp.shape[0]
+    xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
+    j = np.clip((xp_rows[:, None, :] <= x[:, :, None]).sum(axis=-1) - 1, 0, m - 1)
+    rows = np.arange(x.shape[0])[:, None]
+    nxt = np.minimum(j + 1, m - 1)
+    xj, xj1 = xp_rows[rows, j], xp_rows[rows, nxt]
+    slope = (fp[nxt] - fp[j]) / np.where(nxt > j, xj1 - xj, 1.0)
+    res = slope * (x - xj) + fp[j]
+    res = np.where((j == m - 1) | (xj == x), fp[j], res)
+    return np.where(x < xp_rows[:, :1], fp[0], res)
+
+
+def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray, nu: int) -> np.ndarray:
+    """Derivative ``nu`` (0 or 1) of column ``cols[i]`` of a cubic spline (values (K, n, 2))
+    at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
+    sum) vectorised, the same values bit for bit."""
+    x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
+    iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
+    s = (u - x[iv])[..., None]
+    cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
+    if nu == 0:
+        z2 = s * s
+        return (((0.0 + cc[3]) + cc[2] * s) + cc[1] * z2) + cc[0] * (z2 * s)
+    return ((0.0 + cc[2] * 1.0) + cc[1] * s * 2.0) + cc[0] * (s * s) * 3.0
 
 
 class _Spline:
@@ -1106,26 +1284,28 @@ class _Spline:
         self.length = self.cum[-1]
         self.n = n
 
-    def at(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x, y, yaw) of every sample at its own travelled arc length ``dist`` (n, T)."""
-        n, steps = dist.shape
-        x, y = np.empty((n, steps)), np.empty((n, steps))
-        yaw = np.empty((n, steps))
-        for i in range(n):
-            if not self.moving[i]:
-                x[i] = self.start[0] + dist[i] * math.cos(self.yaw0)
-                y[i] = self.start[1] + dist[i] * math.sin(self.yaw0)
-                yaw[i] = self.yaw0
-                continue
-            within = np.minimum(dist[i], self.length[i])
-            u = np.interp(within, self.cum[:, i], self.u)
-            p = self.spline(u)[:, i]
-            t = self.spline(u, 1)[:, i]
-            heading = np.arctan2(t[:, 1], t[:, 0])
-            extra = dist[i] - within   # past the endpoint: straight on
-            x[i] = p[:, 0] + extra * np.cos(heading)
-            y[i] = p[:, 1] + extra * np.sin(heading)
-            yaw[i] = heading
+    def at(self, dist: np.ndarray, rows=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, yaw) of samples ``rows`` (default: all) at their own travelled arc length
+        ``dist`` (n_rows, T); past a sample's endpoint it goes straight on."""
+        rows = np.arange(self.n) if rows is None else np.asarray(rows)
+        x, y, yaw = (np.empty(dist.shape) for _ in range(3))
+        moving = self.moving[rows]
+        still = ~moving
+        if still.any():
+            x[still] = self.start[0] + dist[still] * math.cos(self.yaw0)
+            y[still] = self.start[1] + dist[still] * math.sin(self.yaw0)
+            yaw[still] = self.yaw0
+        if moving.any():
+            cols, travelled = rows[moving], dist[moving]
+            within = np.minimum(travelled, self.length[cols][:, None])
+            u = _interp_rows(within, self.cum[:, cols], self.u)
+            p = _ppoly_rows(self.spline, u, cols, 0)
+            t = _ppoly_rows(self.spline, u, cols, 1)
+            heading = np.arctan2(t[..., 1], t[..., 0])
+            extra = travelled - within
+            x[moving] = p[..., 0] + extra * np.cos(heading)
+            y[moving] = p[..., 1] + extra * np.sin(heading)
+            yaw[moving] = heading
         return x, y, yaw
 
 
@@ -1141,26 +1321,30 @@ def trajectory_kinematics(traj: np.ndarray, dt: float) -> dict[str, np.ndarray]:
     return {"accel": accel, "jerk": jerk, "lateral": lateral}
 
 
-def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float,
-           target: ManoeuvreTarget, limits: Limits, config: LatticeConfig,
-           horizon: HorizonConfig, s0: float, stop_s: np.ndarray | None):
-    """Feasibility of every sample on its own arrays (module docstring, item 5)."""
+#: The feasibility checks, in the order their codes are reported.
+_CHECKS = ("accel", "decel", "jerk", "lateral", "lane", "stop-point", "not-aggressive")
+
+
+def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float, s0: float,
+           row_limits: Sequence[Limits], stop_at: np.ndarray, stop_s: np.ndarray,
+           config: LatticeConfig, horizon: HorizonConfig):
+    """Feasibility of every sample on its own arrays (module docstring, item 5); per sample its
+    mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point)."""
     kin = trajectory_kinematics(traj, horizon.dt)
     tol = config.limit_tolerance
     n = traj.shape[0]
+    lim = {name: np.array([getattr(l, name) for l in row_limits], dtype=float)
+           for name in ("accel", "decel", "jerk", "lateral_accel", "min_peak")}
+    aggressive = np.array([l.aggressive for l in row_limits], dtype=bool)
+    acc_max = kin["accel"].max(axis=1, initial=0.0)
+    dec_max = -kin["accel"].min(axis=1, initial=0.0)
+    jerk_max = np.abs(kin["jerk"]).max(axis=1, initial=0.0)
+    lat_max = np.abs(kin["lateral"]).max(axis=1, initial=0.0)
     excess = {
-        "accel": (kin["accel"].max(axis=1, initial=0.0) - limits.accel) / limits.accel,
-        "decel": (-kin["accel"].min(axis=1, initial=0.0) - limits.decel) / limits.decel,
-        "jerk": (np.abs(kin["jerk"]).max(axis=1, initial=0.0) - limits.jerk) / limits.jerk,
-        "lateral": ((np.abs(kin["lateral"]).max(axis=1, initial=0.0) - limits.lateral_accel)
-                    / limits.lateral_accel),
-    }
-    detail = {
-        "accel": lambda i: f"accel {kin['accel'][i].max():.2f} > {limits.accel:g} m/s^2",
-        "decel": lambda i: f"decel {-kin['accel'][i].min():.2f} > {limits.decel:g} m/s^2",
-        "jerk": lambda i: f"jerk {np.abs(kin['jerk'][i]).max():.2f} > {limits.jerk:g} m/s^3",
-        "lateral": lambda i: (f"lateral accel {np.abs(kin['lateral'][i]).max():.2f} > "
-                              f"{limits.lateral_accel:g} m/s^2"),
+        "accel": (acc_max - lim["accel"]) / lim["accel"],
+        "decel": (dec_max - lim["decel"]) / lim["decel"],
+        "jerk": (jerk_max - lim["jerk"]) / lim["jerk"],
+        "lateral": (lat_max - lim["lateral_accel"]) / lim["lateral_accel"],
     }
     s, d = path.project(traj[..., 1], traj[..., 2])
     # the centre must stay inside the lane, or no further out than it already is at the start
@@ -1170,22 +1354,30 @@ def _check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: flo
     allow_r = edge_r + max(0.0, -d0 - float(r0)) + config.lane_tolerance_m
     out = np.maximum(d - allow_l, -d - allow_r).max(axis=1)
     excess["lane"] = out
-    detail["lane"] = lambda i: f"leaves the lane by {out[i]:.2f} m"
-    if target.stop_at is not None:
-        over = np.maximum(stop_s, s[:, -1]) - target.stop_at
-        excess["stop-point"] = over - config.stop_tolerance_m
-        detail["stop-point"] = lambda i: f"stops {over[i]:.2f} m past the stop point"
-    if limits.aggressive:
-        peak = np.abs(accel_profile).max(axis=1)
-        need = limits.min_peak - 1e-6
-        excess["not-aggressive"] = (need - peak) / max(limits.min_peak, _EPS)
-        detail["not-aggressive"] = lambda i: (f"peak |a| {peak[i]:.2f} < {limits.min_peak:g} "
-                                              f"m/s^2 (aggressive)")
-    names = list(excess)
-    table = np.stack([excess[k] for k in names], axis=1)     # (n, checks)
+    has_stop = ~np.isnan(stop_at)
+    over = np.where(has_stop, np.maximum(np.where(has_stop, stop_s, 0.0), s[:, -1])
+                    - np.where(has_stop, stop_at, 0.0), 0.0)
+    excess["stop-point"] = np.where(has_stop, over - config.stop_tolerance_m, -np.inf)
+    peak = np.abs(accel_profile).max(axis=1)
+    need = lim["min_peak"] - 1e-6
+    excess["not-aggressive"] = np.where(
+        aggressive, (need - peak) / np.maximum(lim["min_peak"], _EPS), -np.inf)
+    detail = {
+        "accel": lambda i: f"accel {acc_max[i]:.2f} > {row_limits[i].accel:g} m/s^2",
+        "decel": lambda i: f"decel {dec_max[i]:.2f} > {row_limits[i].decel:g} m/s^2",
+        "jerk": lambda i: f"jerk {jerk_max[i]:.2f} > {row_limits[i].jerk:g} m/s^3",
+        "lateral": lambda i: (f"lateral accel {lat_max[i]:.2f} > "
+                              f"{row_limits[i].lateral_accel:g} m/s^2"),
+        "lane": lambda i: f"leaves the lane by {out[i]:.2f} m",
+        "stop-point": lambda i: f"stops {over[i]:.2f} m past the stop point",
+        "not-aggressive": lambda i: (f"peak |a| {peak[i]:.2f} < {row_limits[i].min_peak:g} "
+                                     f"m/s^2 (aggressive)"),
+    }
+    table = np.stack([excess[k] for k in _CHECKS], axis=1)     # (n, checks)
     bad = table > tol
     feasible = ~bad.any(axis=1)
-    codes = tuple(tuple(names[j] for j in np.flatnonzero(bad[i])) for i in range(n))
+    codes = tuple(tuple(_CHECKS[j] for j in np.flatnonzero(bad[i])) if not feasible[i] else ()
+                  for i in range(n))
     reasons = tuple("; ".join(detail[c](i) for c in codes[i]) for i in range(n))
     severity = np.where(feasible, 0.0, np.where(bad, table, 0.0).max(axis=1))
     return feasible, reasons, codes, severity

@@ -356,19 +356,27 @@ class GameBuilder:
     def _lattice(self, scene: FrameScene, view: AgentView, wanted: tuple[Manoeuvre, ...],
                  schemes: list[str]) -> dict[Manoeuvre, dict[str, lat.LatticeResult]]:
         """Lattice samples of every wanted manoeuvre under every generated scheme; S(1+G)
-        draws are seeded from (dataset tag, time, agent, manoeuvre)."""
+        draws are seeded from (dataset tag, time, agent, manoeuvre).  All of them are one batch
+        (:func:`~hiergame_planner.lattice.generate_many`): the same samples as one
+        :func:`~hiergame_planner.lattice.generate` call each."""
         sit = view.situation
         path = self._path(sit)
         s0 = float(path.project([sit.x], [sit.y])[0][0])
         lead = scene.situations[view.lead] if view.lead else None
-        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {}
+        requests, keys = [], []
         for man in wanted:
             target = self._target(view, path, s0, lead, man)
-            results[man] = {scheme: lat.generate(
-                path, sit, target, scheme, config=self.cfg.lattice, horizon=self.cfg.horizon,
-                rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
-                if scheme == "S(1+G)" else None) for scheme in schemes}
-            self.stats["lattice_calls"] += len(schemes)
+            for scheme in schemes:
+                rng = lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man) \
+                    if scheme == "S(1+G)" else None
+                requests.append(lat.LatticeRequest(target, scheme, rng=rng))
+                keys.append((man, scheme))
+        self.stats["lattice_calls"] += len(requests)
+        generated = lat.generate_many(path, sit, requests, config=self.cfg.lattice,
+                                      horizon=self.cfg.horizon)
+        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {man: {} for man in wanted}
+        for (man, scheme), result in zip(keys, generated):
+            results[man][scheme] = result
         return results
 
     def _path(self, sit: Situation) -> lat.RoutePath:
