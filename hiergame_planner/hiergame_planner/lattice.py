@@ -471,22 +471,25 @@ class _DensePolyline:
         self.seg_len = np.linalg.norm(self.vec, axis=1)
         self.s = s_start + np.r_[0.0, np.cumsum(self.seg_len)]
         self.tree = cKDTree(points)
+        # components, contiguous, for the candidate segments' arithmetic
+        self._px, self._py = points[:, 0].copy(), points[:, 1].copy()
+        self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
+        self._len2 = self.seg_len ** 2
 
     def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         _, idx = self.tree.query(pts, k=2)
-        n_seg = len(self.vec)
-        cand = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, n_seg - 1)     # (N, 4)
-        start, vec, length = self.points[cand], self.vec[cand], self.seg_len[cand]
-        rel = pts[:, None, :] - start
-        t = np.clip((rel * vec).sum(-1) / length ** 2, 0.0, 1.0)
-        foot = start + t[..., None] * vec
-        d2 = ((pts[:, None, :] - foot) ** 2).sum(-1)
-        best = np.argmin(d2, axis=1)[:, None]
-        seg = np.take_along_axis(cand, best, axis=1)[:, 0]
-        tt = np.take_along_axis(t, best, axis=1)[:, 0]
-        r = np.take_along_axis(rel, best[..., None], axis=1)[:, 0]
-        cross = self.vec[seg, 0] * r[:, 1] - self.vec[seg, 1] * r[:, 0]
-        dist = np.sqrt(np.take_along_axis(d2, best, axis=1)[:, 0])
+        cand = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.vec) - 1)  # (N, 4)
+        qx, qy = pts[:, :1], pts[:, 1:]
+        vx, vy = self._vx[cand], self._vy[cand]
+        rx, ry = qx - self._px[cand], qy - self._py[cand]
+        t = np.clip((rx * vx + ry * vy) / self._len2[cand], 0.0, 1.0)
+        ex, ey = qx - (self._px[cand] + t * vx), qy - (self._py[cand] + t * vy)
+        d2 = ex * ex + ey * ey
+        rows = np.arange(len(pts))
+        best = np.argmin(d2, axis=1)
+        seg, tt = cand[rows, best], t[rows, best]
+        cross = self._vx[seg] * ry[rows, best] - self._vy[seg] * rx[rows, best]
+        dist = np.sqrt(d2[rows, best])
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
 
 
@@ -714,21 +717,20 @@ class _Profiles:
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, v, a) at times ``t`` (broadcast against the profiles' shape), real frame."""
         t = np.asarray(t, dtype=float)
-        shape = np.broadcast_shapes(t.shape, self.sign.shape)
-        t = np.broadcast_to(t, shape)
-        pt = np.broadcast_to(self.phase_t, shape + (4,))
-        k = ((t >= pt[..., 1]).astype(np.intp) + (t >= pt[..., 2]) + (t >= pt[..., 3]))[..., None]
+        pt = self.phase_t
+        k = (t >= pt[..., 1]).astype(np.intp) + (t >= pt[..., 2]) + (t >= pt[..., 3])
+        in1, in2, in3 = k == 1, k == 2, k == 3
 
-        def take(arr):
-            return np.take_along_axis(np.broadcast_to(arr, shape + (4,)), k, axis=-1)[..., 0]
+        def take(arr):  # the value of the phase each time falls in
+            return np.where(in3, arr[..., 3], np.where(in2, arr[..., 2],
+                                                       np.where(in1, arr[..., 1], arr[..., 0])))
 
-        tau = t - take(self.phase_t)
+        tau = t - take(pt)
         v_k, a_k, j_k = take(self.phase_v), take(self.phase_a), take(self.phase_j)
         s = take(self.phase_s) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
         v = v_k + tau * (a_k + 0.5 * j_k * tau)
         a = a_k + j_k * tau
-        sign = np.broadcast_to(self.sign, shape)
-        return sign * s, np.maximum(sign * v, 0.0), sign * a
+        return self.sign * s, np.maximum(self.sign * v, 0.0), self.sign * a
 
 
 def _start_accel(v0: float, a0: float, limits: Limits) -> float:
@@ -1222,7 +1224,10 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     column), with numpy's own arithmetic: the same values bit for bit."""
     m = xp.shape[0]
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
-    j = np.clip((xp_rows[:, None, :] <= x[:, :, None]).sum(axis=-1) - 1, 0, m - 1)
+    j = np.empty(x.shape, dtype=np.intp)
+    for i in range(x.shape[0]):         # largest j with xp[j] <= x
+        j[i] = np.searchsorted(xp_rows[i], x[i], side="right")
+    j = np.clip(j - 1, 0, m - 1)
     rows = np.arange(x.shape[0])[:, None]
     nxt = np.minimum(j + 1, m - 1)
     xj, xj1 = xp_rows[rows, j], xp_rows[rows, nxt]
