@@ -55,8 +55,10 @@ generator (use :func:`gaussian_rng`).
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -358,6 +360,13 @@ class RoutePath:
                          float(vehicle_width), self.lanelet_ids, self.lanelet_starts, ext,
                          self._spline, lines)
 
+    def with_vehicle_width(self, vehicle_width: float) -> "RoutePath":
+        """The same path for a vehicle of another width: only the lateral room depends on it,
+        so this shares every array (and the projection structure) with ``self``."""
+        if not (math.isfinite(vehicle_width) and vehicle_width >= 0):
+            raise RoutePathError(f"vehicle_width must be a number >= 0, got {vehicle_width!r}")
+        return dataclasses.replace(self, vehicle_width=float(vehicle_width))
+
     @property
     def room_left(self) -> np.ndarray:
         """Room [m] to the left: lane edge distance minus half the vehicle width, >= 0."""
@@ -493,10 +502,16 @@ class _DensePolyline:
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
 
 
+#: Per map: whether lanelet a's ``side`` bound lies on lanelet b's opposite bound, by
+#: (a, b, side) (a pure function of the map's geometry, asked again for every route).
+_SHARED_BOUNDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
 def _outer_bounds(imap, ids: list[int], side: str) -> list[np.ndarray]:
     """The route's ``side`` bound lines, without interior lines shared with another route
     lanelet's opposite bound (a lane change's common line)."""
     other = "right" if side == "left" else "left"
+    shared = _SHARED_BOUNDS.setdefault(imap, {})
     lines = []
     for lid in ids:
         line = np.asarray(getattr(imap.lanelets[lid], side), dtype=float)
@@ -504,8 +519,11 @@ def _outer_bounds(imap, ids: list[int], side: str) -> list[np.ndarray]:
         for oid in ids:
             if oid == lid:
                 continue
-            opposite = geo.PolylineSet([np.asarray(getattr(imap.lanelets[oid], other))])
-            if float(opposite.project(line).dist.max()) < 0.2:
+            key = (lid, oid, side)
+            if key not in shared:
+                opposite = geo.PolylineSet([np.asarray(getattr(imap.lanelets[oid], other))])
+                shared[key] = float(opposite.project(line).dist.max()) < 0.2
+            if shared[key]:
                 interior = True
                 break
         if not interior:

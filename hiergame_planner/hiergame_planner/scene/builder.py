@@ -364,8 +364,9 @@ class GameBuilder:
         s0 = float(path.project([sit.x], [sit.y])[0][0])
         lead = scene.situations[view.lead] if view.lead else None
         requests, keys = [], []
+        memo: dict = {}  # what the targets of this agent-step share
         for man in wanted:
-            target = self._target(view, path, s0, lead, man)
+            target = self._target(view, path, s0, lead, man, memo)
             for scheme in schemes:
                 rng = lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man) \
                     if scheme == "S(1+G)" else None
@@ -380,12 +381,16 @@ class GameBuilder:
         return results
 
     def _path(self, sit: Situation) -> lat.RoutePath:
-        """Route path along the remaining route (cached: it changes only lanelet by lanelet)."""
+        """Route path along the remaining route (cached: it changes only lanelet by lanelet;
+        built once per route, and shared by vehicles of other widths)."""
         key = (sit.route, round(sit.width, 6))
         if key not in self._paths:
-            self.stats["route_paths"] += 1
-            self._paths[key] = lat.RoutePath.from_lanelets(
-                self.imap, sit.route, vehicle_width=sit.width, config=self.cfg.lattice)
+            base = self._paths.get((sit.route, None))
+            if base is None:
+                self.stats["route_paths"] += 1
+                base = self._paths[(sit.route, None)] = lat.RoutePath.from_lanelets(
+                    self.imap, sit.route, vehicle_width=sit.width, config=self.cfg.lattice)
+            self._paths[key] = base.with_vehicle_width(sit.width)
         return self._paths[key]
 
     def _observe(self, vid: str, sit: Situation, view: AgentView,
@@ -401,18 +406,25 @@ class GameBuilder:
 
     # ------------------------------------------------------------------ targets
     def _target(self, view: AgentView, path: lat.RoutePath, s0: float,
-                lead: Situation | None, man: Manoeuvre) -> lat.ManoeuvreTarget:
-        """The lattice target of a manoeuvre: speed limit, lead speed and stop point."""
+                lead: Situation | None, man: Manoeuvre,
+                memo: dict | None = None) -> lat.ManoeuvreTarget:
+        """The lattice target of a manoeuvre: speed limit, lead speed and stop point.
+        ``memo`` keeps what the manoeuvres of one agent-step share (context, stop points)."""
         sit = view.situation
-        stop_at = self._stop_point(view, path, s0, lead, man) \
+        memo = {} if memo is None else memo
+        stop_at = self._stop_point(view, path, s0, lead, man, memo) \
             if man.kind in lat.STOP_KINDS else None
-        ctx = lat.TargetContext.along(
-            path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
-            stop_at=stop_at, config=self.cfg.lattice, horizon=self.cfg.horizon)
+        if "context" not in memo:
+            memo["context"] = lat.TargetContext.along(
+                path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
+                config=self.cfg.lattice, horizon=self.cfg.horizon)
+        base = memo["context"]
+        ctx = lat.TargetContext(base.speed_limit, base.lead_speed, stop_at, base.curve_speed)
         return lat.targets_for(man.kind, man.mode, ctx, self.cfg.lattice)
 
     def _stop_point(self, view: AgentView, path: lat.RoutePath, s0: float,
-                    lead: Situation | None, man: Manoeuvre) -> float | None:
+                    lead: Situation | None, man: Manoeuvre,
+                    memo: dict | None = None) -> float | None:
         """Route arc length where the centre must stop for a stop manoeuvre (None: anywhere).
 
         Candidate points (the front stops ``stop_margin_m`` before them):
@@ -430,20 +442,28 @@ class GameBuilder:
         reports it); a stationary vehicle may always stay where it is.
         """
         sit, cfg, kind = view.situation, self.cfg, man.kind
+        memo = {} if memo is None else memo
+
+        def once(key, compute):  # shared by the manoeuvres of this agent-step
+            if key not in memo:
+                memo[key] = compute()
+            return memo[key]
+
         half = sit.length / 2.0
-        entry = self._entry_point(path, sit)
+        entry = once("entry", lambda: self._entry_point(path, sit))
         strict = kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_PEDESTRIAN)
         if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_LEAD_TO_CROSS):
             candidates = [entry]
         elif kind is K.WAIT_FOR_ONCOMING:
-            candidates = [entry, self._conflict_point(path, view)]
+            candidates = [entry, once("conflict", lambda: self._conflict_point(path, view))]
         else:  # wait-for-pedestrian
-            candidates = [self._crosswalk_point(path, view)]
+            candidates = [once("crosswalk", lambda: self._crosswalk_point(path, view))]
             if candidates[0] is not None and candidates[0] - half - cfg.stop_margin_m <= s0:
                 candidates, strict = [], False  # the front is on the crosswalk already
         points = [p - half - cfg.stop_margin_m for p in candidates if p is not None]
         if lead is not None:  # where the lead's rear would stop braking comfortably now
-            rest = float(path.project([lead.x], [lead.y])[0][0]) - lead.length / 2.0 \
+            lead_s = once("lead", lambda: float(path.project([lead.x], [lead.y])[0][0]))
+            rest = lead_s - lead.length / 2.0 \
                 + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel) - cfg.lead_gap_m - half
             points = [min(p, rest) for p in points] or [rest]
         if not points:
@@ -452,7 +472,8 @@ class GameBuilder:
             return max(points[0], s0)
         if strict:
             return points[0]
-        reach = s0 + self._shortest_stop(sit, man) - cfg.lattice.stop_tolerance_m
+        reach = s0 + once(("shortest", man.mode), lambda: self._shortest_stop(sit, man)) \
+            - cfg.lattice.stop_tolerance_m
         return next((p for p in points if p >= reach), None)
 
     def _shortest_stop(self, sit: Situation, man: Manoeuvre) -> float:
