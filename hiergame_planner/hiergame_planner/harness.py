@@ -11,7 +11,6 @@ between processes.  ``ROS_DOMAIN_ID`` (argument ``domain_id``) isolates concurre
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,7 +134,3 @@ def _wait(executor, condition, timeout: float, what: str) -> None:
             raise HarnessError(f"no progress for {timeout:.0f} s waiting for {what}")
         executor.spin_once(timeout_sec=0.01)
 
-
-def default_domain_id() -> int:
-    """``ROS_DOMAIN_ID`` of the environment (0 when unset)."""
-    return int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
