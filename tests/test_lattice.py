@@ -2,6 +2,7 @@
 sampling schemes, feasibility filtering, seeding; hand-built paths and the real EP0 sample."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -301,6 +302,80 @@ def test_targets_for_rules():
     assert slow.v_lower == 0.0 and slow.v_upper == pytest.approx(1.5)   # band minimum 1 m/s
     with pytest.raises(ValueError, match="lead"):
         targets_for(K.FOLLOW_LEAD, Mode.NORMAL, TargetContext(10.0))
+
+
+def test_aggressive_bands_need_two_metres_per_second_squared(straight):
+    """DESIGN.md 5: an aggressive trajectory reaches |a| >= 2 m/s^2.  A nominal speed close to
+    the current one would need less, so the aggressive band is moved away from v0 (in the
+    nominal's direction) until its near end needs a triangular peak of 2 + margin m/s^2; a band
+    already far enough keeps the normal speeds."""
+    cfg = DEFAULT_LATTICE
+    peak = cfg.aggressive_min_accel + cfg.aggressive_peak_margin
+    jerk = cfg.jerk_aggressive
+    close = TargetContext(speed_limit=8.0, speed=7.5, accel=0.0)
+    normal = targets_for(K.TRACK_SPEED, Mode.NORMAL, close)
+    aggressive = targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE, close)
+    dv = peak ** 2 / jerk                                   # a0 = 0
+    band = 0.2 * 8.0
+    assert (normal.v_lower, normal.v_nominal, normal.v_upper) == pytest.approx((6.4, 8.0, 9.6))
+    assert (aggressive.v_lower, aggressive.v_nominal, aggressive.v_upper) == pytest.approx(
+        (7.5 + dv, 7.5 + dv + band / 2, 7.5 + dv + band))
+    # the measured acceleration counts: braking now needs less extra speed change to peak
+    braking = targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE,
+                          TargetContext(speed_limit=8.0, speed=7.5, accel=-1.0))
+    assert braking.v_lower == pytest.approx(7.5 + (peak ** 2 - 0.5) / jerk)
+    # far below the target: the normal band already needs a hard acceleration
+    far = TargetContext(speed_limit=12.0, speed=2.0)
+    assert targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE, far) == dataclasses.replace(
+        targets_for(K.TRACK_SPEED, Mode.NORMAL, far), mode=Mode.AGGRESSIVE)
+    # above the target: braking at it; the other direction is the alternative
+    fast = TargetContext(speed_limit=8.0, speed=9.0)
+    down = targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE, fast)
+    assert down.v_upper == pytest.approx(9.0 - dv) and down.v_lower == pytest.approx(9.0 - dv - band)
+    (up,) = lat.alternative_targets(down, fast)
+    assert up.v_lower == pytest.approx(9.0 + dv)
+    # too slow to brake that hard: speeds up instead; no alternative below
+    slow = TargetContext(speed_limit=10.0, lead_speed=1.0, speed=2.0)
+    follow = targets_for(K.FOLLOW_LEAD, Mode.AGGRESSIVE, slow)
+    assert follow.v_lower == pytest.approx(2.0 + dv)
+    assert lat.alternative_targets(follow, slow) == []
+    # without the current speed, or for stops and normal mode, nothing changes
+    assert targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE, TargetContext(8.0)).v_nominal == 8.0
+    assert lat.alternative_targets(normal, close) == []
+    assert lat.alternative_targets(targets_for(K.WAIT_FOR_ONCOMING, Mode.AGGRESSIVE, close),
+                                   close) == []
+    # and the lattice finds the aggressive prototypes feasible, with |a| >= 2 in every sample
+    for ctx in (close, fast, slow):
+        state = StartState(10.0, 0.0, 0.0, ctx.speed, ctx.accel)
+        kind = K.FOLLOW_LEAD if ctx.lead_speed is not None else K.TRACK_SPEED
+        target = targets_for(kind, Mode.AGGRESSIVE, ctx)
+        for scheme, r in _all(straight, state, target).items():
+            assert not r.dropped, (ctx, scheme, r.drop_reason)
+            assert r.n_feasible == len(r.feasible), (ctx, scheme, r.reasons)
+            _assert_within_limits(straight, r, DEFAULT_LATTICE.limits(Mode.AGGRESSIVE))
+
+
+def test_generate_many_equals_one_call_per_request(curve):
+    """The batch is an optimisation only: every sample equals the one generate() makes alone,
+    bit for bit, whatever shares its batch (modes, stops, schemes)."""
+    state = StartState(5.0, 0.2, 0.03, 4.0, 0.4)
+    targets = [_speed(), _speed(mode=Mode.AGGRESSIVE, lo=6.5, nom=7.0, hi=8.0),
+               ManoeuvreTarget.stop(K.WAIT_FOR_ONCOMING, Mode.NORMAL, stop_at=20.0),
+               ManoeuvreTarget.stop(K.DECELERATE_TO_STOP, Mode.AGGRESSIVE)]
+    requests = [lat.LatticeRequest(t, s, rng=gaussian_rng("b", 1.0, 3, t.manoeuvre)
+                                   if s == "S(1+G)" else None)
+                for t in targets for s in lat.SCHEMES]
+    batch = lat.generate_many(curve, state, requests)
+    for req, got in zip(requests, batch):
+        rng = gaussian_rng("b", 1.0, 3, req.target.manoeuvre) if req.scheme == "S(1+G)" else None
+        alone = generate(curve, state, req.target, req.scheme, rng=rng)
+        assert got.trajectories.tobytes() == alone.trajectories.tobytes()
+        assert np.array_equal(got.feasible, alone.feasible) and got.reasons == alone.reasons
+        assert got.codes == alone.codes and np.array_equal(got.severity, alone.severity)
+        assert (got.rest_s is None) == (alone.rest_s is None)
+        if got.rest_s is not None:
+            assert np.array_equal(got.rest_s, alone.rest_s)
+    assert lat.generate_many(curve, state, []) == []
 
 
 def test_target_context_along_uses_curve(curve):

@@ -73,7 +73,7 @@ from .scene import geometry as geo
 __all__ = [
     "LatticeConfig", "Limits", "RoutePath", "RoutePathError", "StartState", "ManoeuvreTarget",
     "TargetContext", "LatticeResult", "LatticeRequest", "SCHEMES", "STOP_KINDS", "generate",
-    "generate_many", "targets_for",
+    "generate_many", "targets_for", "alternative_targets",
     "seed_for", "gaussian_rng", "fallback", "profile", "profile_rows", "trajectory_kinematics",
 ]
 
@@ -173,6 +173,11 @@ class LatticeConfig:
     speed_band_fraction: float = 0.2
     speed_band_min: float = 1.0
     turn_lateral_accel: float = 2.5
+    #: targets_for, aggressive speed kinds: the band is moved away from the current speed until
+    #: reaching its near end takes a triangular acceleration peak of at least
+    #: ``aggressive_min_accel`` + this margin [m/s^2] under the aggressive jerk limit (the
+    #: trajectory samples a triangular peak every dt, and may miss its top by jerk * dt / 2).
+    aggressive_peak_margin: float = 0.2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gaussian_std", tuple(float(v) for v in self.gaussian_std))
@@ -182,6 +187,9 @@ class LatticeConfig:
             raise ValueError("lattice.n_gaussian must be >= 0, n_knots >= 2, "
                              "arc_table_points >= 3")
         positive = ("path_step_m", "path_extension_m", "min_peak_accel", "turn_lateral_accel")
+        if not (math.isfinite(self.aggressive_peak_margin) and self.aggressive_peak_margin >= 0):
+            raise ValueError(f"lattice.aggressive_peak_margin must be >= 0, got "
+                             f"{self.aggressive_peak_margin}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"lattice.{name} must be positive, got {getattr(self, name)}")
@@ -619,13 +627,17 @@ class TargetContext:
     ``lead_speed`` [m/s]: the lead vehicle's speed (follow-lead kinds; None without a lead);
     ``stop_at`` [m]: route arc length where the centre must stop for the stop kinds (None: stop
     anywhere within the horizon); ``curve_speed`` [m/s]: the speed limit of the curve ahead
-    for proceed-turn (see :meth:`RoutePath.curve_speed`; inf if none).
+    for proceed-turn (see :meth:`RoutePath.curve_speed`; inf if none); ``speed`` [m/s] and
+    ``accel`` [m/s^2]: the vehicle's current speed and acceleration, from which the aggressive
+    speed bands are placed (None: aggressive bands equal the normal ones).
     """
 
     speed_limit: float
     lead_speed: float | None = None
     stop_at: float | None = None
     curve_speed: float = math.inf
+    speed: float | None = None
+    accel: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed_limit) and self.speed_limit > 0):
@@ -635,17 +647,22 @@ class TargetContext:
             raise ValueError(f"TargetContext.lead_speed must be >= 0, got {self.lead_speed}")
         if not self.curve_speed > 0:
             raise ValueError(f"TargetContext.curve_speed must be positive, got {self.curve_speed}")
+        if self.speed is not None and not (math.isfinite(self.speed) and self.speed >= 0):
+            raise ValueError(f"TargetContext.speed must be >= 0, got {self.speed}")
+        if not math.isfinite(self.accel):
+            raise ValueError(f"TargetContext.accel must be finite, got {self.accel}")
 
     @classmethod
     def along(cls, path: RoutePath, s0: float, speed_limit: float, *,
               lead_speed: float | None = None, stop_at: float | None = None,
+              speed: float | None = None, accel: float = 0.0,
               config: LatticeConfig = DEFAULT_LATTICE,
               horizon: HorizonConfig = HorizonConfig()) -> "TargetContext":
         """Context with the curve speed of the route over the distance ``speed_limit`` covers in
         the horizon from ``s0``, at ``config.turn_lateral_accel``."""
         ahead = s0 + speed_limit * horizon.horizon
         return cls(speed_limit, lead_speed, stop_at,
-                   path.curve_speed(s0, ahead, config.turn_lateral_accel))
+                   path.curve_speed(s0, ahead, config.turn_lateral_accel), speed, accel)
 
 
 def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
@@ -659,7 +676,14 @@ def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
     * proceed-turn: nominal = min(speed limit, curve speed of the turn);
 
     with the band v_nominal -/+ max(speed_band_fraction * v_nominal, speed_band_min), the lower
-    end clipped at 0 and the upper at the speed limit + band.
+    end clipped at 0.
+
+    Aggressive speed kinds (when ``context.speed`` is known) must reach |a| >= 2 m/s^2
+    (DESIGN.md 5): the band is moved, as a whole, away from the current speed v0 in the
+    direction of the nominal target until its near end needs a triangular acceleration peak of
+    at least ``aggressive_min_accel + aggressive_peak_margin`` under the aggressive jerk limit,
+    i.e. a speed change of at least dv = (peak^2 - a0^2 / 2) / J from the measured a0
+    (:func:`_aggressive_band`).  A band already that far from v0 is kept as it is.
     """
     kind, mode = ManoeuvreKind(kind), Mode(mode)
     if kind in STOP_KINDS:
@@ -676,7 +700,62 @@ def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
     else:  # pragma: no cover - every kind is handled above
         raise ValueError(f"no target rule for {kind}")
     band = max(config.speed_band_fraction * nominal, config.speed_band_min)
-    return ManoeuvreTarget(kind, mode, max(nominal - band, 0.0), nominal, nominal + band)
+    speeds = (max(nominal - band, 0.0), nominal, nominal + band)
+    if mode is Mode.AGGRESSIVE and context.speed is not None:  # (never None by default)
+        speeds = _aggressive_band(nominal, band, context.speed, context.accel, config)
+    return ManoeuvreTarget(kind, mode, *speeds)
+
+
+def _aggressive_band(nominal: float, band: float, v0: float, a0: float, config: LatticeConfig,
+                     direction: int | None = None) -> tuple[float, float, float] | None:
+    """The aggressive (lower, nominal, upper) of a speed kind with normal nominal speed and
+    half-band ``band`` (see :func:`targets_for`); None if the band ``direction`` -1 (down)
+    asks for would need a negative speed.
+
+    Reaching a speed v from (v0, a0) with a triangular acceleration peak p under the jerk limit
+    J takes |v - v0| = (p^2 - a0^2 / 2) / J (the lattice's profile), so with the smallest
+    aggressive peak p* = ``aggressive_min_accel + aggressive_peak_margin`` the speeds at least
+    dv = (p*^2 - a0^2 / 2) / J away from v0 are aggressive.  A normal band that lies wholly
+    beyond v0 +/- dv is kept; otherwise the band starts at that threshold t and reaches half a
+    normal band beyond it: (t, t + band/2, t + band) up, (t - band, t - band/2, t) down, so
+    the prototype is only moderately harder than the least aggressive trajectory.  Default
+    direction: down when the nominal speed is below v0 and the down band exists, else up.
+    """
+    limits = config.limits(Mode.AGGRESSIVE)
+    a0 = _start_accel(v0, a0, limits)
+    peak = limits.min_peak + config.aggressive_peak_margin
+    dv = max((peak * peak - 0.5 * a0 * a0) / limits.jerk, 0.0)
+    lower, upper = max(nominal - band, 0.0), nominal + band
+    up = down = (lower, nominal, upper)
+    if lower < v0 + dv:
+        t = v0 + dv
+        up = (t, t + 0.5 * band, t + band)
+    if upper > v0 - dv:
+        t = v0 - dv
+        down = (t - band, t - 0.5 * band, t) if t - band >= 0.0 else None
+    if direction is None:
+        return down if nominal < v0 and down is not None else up
+    return up if direction > 0 else down
+
+
+def alternative_targets(target: ManoeuvreTarget, context: TargetContext,
+                        config: LatticeConfig = DEFAULT_LATTICE) -> list[ManoeuvreTarget]:
+    """Other targets of the same manoeuvre, to try when ``target`` (from :func:`targets_for`
+    with ``context``) turns out infeasible: for an aggressive speed kind with a known speed,
+    the band moved the other way from the current speed (e.g. a turn too sharp to speed up
+    into at |a| >= 2 m/s^2 may still be entered braking at it), when it exists; else none."""
+    if target.is_stop or target.mode is not Mode.AGGRESSIVE or context.speed is None:
+        return []
+    nominal = targets_for(target.kind, Mode.NORMAL, context, config).v_nominal
+    band = max(config.speed_band_fraction * nominal, config.speed_band_min)
+    out = []
+    for direction in (1, -1):
+        speeds = _aggressive_band(nominal, band, context.speed, context.accel, config, direction)
+        if speeds is not None:
+            alt = ManoeuvreTarget(target.kind, target.mode, *speeds)
+            if alt != target:
+                out.append(alt)
+    return out
 
 
 # ----------------------------------------------------------------------------- seeding

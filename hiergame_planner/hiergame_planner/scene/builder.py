@@ -378,6 +378,26 @@ class GameBuilder:
         results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {man: {} for man in wanted}
         for (man, scheme), result in zip(keys, generated):
             results[man][scheme] = result
+        # a dropped manoeuvre with other targets (aggressive speed kinds: the band on the other
+        # side of the current speed) takes the first of them that is feasible in every scheme
+        retry = {man: lat.alternative_targets(results[man][schemes[0]].target, memo["context"],
+                                              self.cfg.lattice)
+                 for man in wanted if any(r.dropped for r in results[man].values())}
+        for depth in range(max((len(alts) for alts in retry.values()), default=0)):
+            todo = [man for man, alts in retry.items() if len(alts) > depth and
+                    any(r.dropped for r in results[man].values())]
+            if not todo:
+                break
+            requests = [lat.LatticeRequest(
+                retry[man][depth], scheme, rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
+                if scheme == "S(1+G)" else None) for man in todo for scheme in schemes]
+            self.stats["lattice_calls"] += len(requests)
+            generated = iter(lat.generate_many(path, sit, requests, config=self.cfg.lattice,
+                                               horizon=self.cfg.horizon))
+            for man in todo:
+                alt = {scheme: next(generated) for scheme in schemes}
+                if not any(r.dropped for r in alt.values()):
+                    results[man] = alt
         return results
 
     def _path(self, sit: Situation) -> lat.RoutePath:
@@ -417,9 +437,11 @@ class GameBuilder:
         if "context" not in memo:
             memo["context"] = lat.TargetContext.along(
                 path, s0, sit.speed_limit, lead_speed=None if lead is None else max(lead.v, 0.0),
-                config=self.cfg.lattice, horizon=self.cfg.horizon)
+                speed=max(sit.v, 0.0), accel=sit.a, config=self.cfg.lattice,
+                horizon=self.cfg.horizon)
         base = memo["context"]
-        ctx = lat.TargetContext(base.speed_limit, base.lead_speed, stop_at, base.curve_speed)
+        ctx = lat.TargetContext(base.speed_limit, base.lead_speed, stop_at, base.curve_speed,
+                                base.speed, base.accel)
         return lat.targets_for(man.kind, man.mode, ctx, self.cfg.lattice)
 
     def _stop_point(self, view: AgentView, path: lat.RoutePath, s0: float,
