@@ -146,6 +146,52 @@ def test_ep0_tracks_fit_the_map(ep0_recording):
     assert report == map_fit_report(imap, vehicles)  # deterministic
 
 
+def test_ep0_strict_inside_fraction_is_the_best_any_legal_route_gives(ep0_recording):
+    """Why the issue's 99 % (centre points inside the matched lanelet) is out of reach on EP0.
+
+    An oracle matcher runs the same Viterbi over *every* lanelet of the map with the same
+    legal moves (stay, successor, lane change, skipped short successor), scoring only whether
+    each point is inside its lanelet: no legal route can put more points inside.  On EP0 it
+    puts exactly as many inside as the matcher, 97.5 %.  The 228 points left out (2.5 %),
+    by where they are (matched lanelet -> lanelet containing the point):
+
+    * 106 in the north arm's opposite lane: vehicles 25, 34 and 42 enter from an unmapped
+      access east of it, across the northbound exit 30047, before their southbound approach
+      30048 (87); vehicle 8 runs over the centre line into 30048 after turning onto 30047
+      (19);
+    * 63 cutting the north arm's left turn 30004 (southbound to eastbound) through the
+      westbound 30037 and the west-to-north turn 30005 (vehicles 4, 26, 32, 33);
+    * 24 of vehicle 7, which ends its track in the side street's approach lane 30056 (and
+      the junction lanelets beside it) instead of its exit 30058;
+    * 34 of wide or cut turns: 16 (30011 through 30000 / 30003 / 30008-30010, 30057), 34
+      (30007 through 30005 / 30037), 48 (30005 through 30036);
+    * 1 in no lanelet at all.
+
+    Matching them would need moves between lanelets with no routing relation, which the
+    routes may not contain; the footprint criterion (>= 99 %, above) is what holds.
+    """
+    from hiergame_planner.scene import matching
+    recording, imap = ep0_recording
+    cfg = MatchConfig()
+    states = imap.ids.tolist()
+    logt = matching._transition_matrix(imap, states, cfg)
+    points = achieved = best = 0
+    for track in recording.vehicles():
+        result = match_track(imap, track.x, track.y, track.yaw, cfg, track_id=track.agent_id)
+        inside = imap.contains(track.x, track.y)                     # (N, all lanelets)
+        dist = imap.project(track.x, track.y, np.arange(len(states))).dist
+        path, _ = matching._viterbi(-1000.0 * ~inside - 1e-3 * dist, logt)
+        route = matching._route(imap, np.asarray(states)[path], cfg)
+        assert audit_route(imap, route) == [], track.agent_id       # the oracle is legal too
+        oracle = inside[np.arange(len(path)), path]
+        points += len(path)
+        achieved += int(result.inside.sum())
+        best += int(oracle.sum())
+        assert result.inside.sum() >= oracle.sum(), track.agent_id   # the matcher is optimal
+    assert (points, achieved, best) == (9121, 8893, 8893)
+    assert best / points < 0.99
+
+
 def test_ep0_routes_are_legal_and_tasks_follow_geometry(ep0_recording):
     recording, imap = ep0_recording
     west_north = [i for i in imap.junction_lanelets if imap.turn(i) is Turn.LEFT
