@@ -120,6 +120,34 @@ class Limits:
                              f"got {self.min_peak!r}")
 
 
+@dataclass(frozen=True, eq=False)
+class _RowLimits:
+    """The :class:`Limits` of many samples at once (arrays, one entry per sample), so that
+    samples of both modes share one vectorised profile computation; every formula reads the
+    fields elementwise, exactly as with one :class:`Limits`."""
+
+    accel: np.ndarray
+    decel: np.ndarray
+    jerk: np.ndarray
+    lateral_accel: np.ndarray
+    min_peak: np.ndarray
+
+    @classmethod
+    def of(cls, limits: Sequence[Limits]) -> "_RowLimits":
+        return cls(*(np.array([getattr(l, name) for l in limits], dtype=float)
+                     for name in ("accel", "decel", "jerk", "lateral_accel", "min_peak")))
+
+    def take(self, index) -> "_RowLimits":
+        return _RowLimits(*(getattr(self, f)[index] for f in _ROW_FIELDS))
+
+    def expanded(self) -> "_RowLimits":
+        """With a trailing unit axis, to broadcast against a grid per sample."""
+        return _RowLimits(*(getattr(self, f)[..., None] for f in _ROW_FIELDS))
+
+
+_ROW_FIELDS = ("accel", "decel", "jerk", "lateral_accel", "min_peak")
+
+
 @dataclass(frozen=True)
 class LatticeConfig:
     """Every parameter of the lattice, with its documented default (one place).
@@ -913,7 +941,7 @@ def _peak_range(v0: float, a0: float, vt: np.ndarray, limits: Limits,
     the top, the mode's minimum plateau at the bottom."""
     sign, p_tri = _direction(v0, a0, vt, limits.jerk)
     p_max = np.minimum(np.where(sign > 0, limits.accel, limits.decel), p_tri)
-    p_min = np.minimum(max(limits.min_peak, config.min_peak_accel), p_max)
+    p_min = np.minimum(np.maximum(limits.min_peak, config.min_peak_accel), p_max)
     return p_min, p_max
 
 
@@ -943,9 +971,10 @@ def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | N
     the target speed is reached when None), clipped to the reachable range.  The distance is
     monotone in p: increasing when speeding up, decreasing when slowing down."""
     vt = np.asarray(vt, dtype=float)
+    grid_limits = limits.expanded() if isinstance(limits, _RowLimits) else limits
 
     def dist(p):
-        prof = profile(v0, a0, vt[..., None], p, limits)
+        prof = profile(v0, a0, vt[..., None], p, grid_limits)
         return prof.reach_distance if time_s is None else prof.at(time_s)[0]
 
     ends = dist(np.stack([p_lo, p_hi], axis=-1))
@@ -1085,19 +1114,22 @@ def _draws(path: RoutePath, rngs, x_end, y_end, v_end, config: LatticeConfig):
     return draws, s_e, d_e
 
 
-def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limits: Limits,
+def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members,
                  config: LatticeConfig, T: float) -> _GroupPlan:
-    """Endpoints of speed targets (module docstring, item 4), vectorised over the requests."""
-    sides, speeds = [], []
-    for target, scheme, _, _ in members:
+    """Endpoints of speed targets (module docstring, item 4), vectorised over the requests
+    (``members``: (target, scheme, limits, rng); one start acceleration ``a0``, any limits)."""
+    sides, speeds, lims = [], [], []
+    for target, scheme, limits, _ in members:
         if scheme == "S(1+B)":
             sides.append(np.repeat([0.0, 1.0, -1.0], 3))
             speeds.append(np.tile([target.v_nominal, target.v_lower, target.v_upper], 3))
         else:
             sides.append(np.zeros(1))
             speeds.append(np.array([target.v_nominal]))
+        lims += [limits] * len(speeds[-1])
     fixed = np.concatenate(speeds)
-    peak_fixed = _peak_range(v0, a0, fixed, limits, config)[1]
+    fixed_limits = _RowLimits.of(lims)
+    peak_fixed = _peak_range(v0, a0, fixed, fixed_limits, config)[1]
     starts = np.cumsum([0] + [len(v) for v in speeds])
     gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
     if gauss:
@@ -1106,16 +1138,18 @@ def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limi
             raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
                              f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
         proto = starts[gauss]
-        s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto], limits).at(T)
+        s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto],
+                              fixed_limits.take(proto)).at(T)
         x_end, y_end, _ = path.pose(s0 + s_T, 0.0)
         draws, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end, v_T, config)
         n_g = config.n_gaussian
         lower = np.repeat([members[k][0].v_lower for k in gauss], n_g)
         upper = np.repeat([members[k][0].v_upper for k in gauss], n_g)
+        draw_limits = fixed_limits.take(np.repeat(proto, n_g))
         v_e = np.clip(draws[:, 2], lower, upper)
-        p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
-        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T)
-        p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T)
+        p_min, p_max = _peak_range(v0, a0, v_e, draw_limits, config)
+        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, draw_limits, T)
+        p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, draw_limits, T)
     side, lateral, has_lat, speed, peak = [], [], [], [], []
     for k, (target, scheme, _, _) in enumerate(members):
         rows = slice(starts[k], starts[k + 1])
@@ -1137,13 +1171,13 @@ def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limi
 
 
 def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
-                stop_range: tuple[float, float]) -> _GroupPlan:
-    """Endpoints of stop targets (module docstring, item 4).  A stop's latest stop is also
-    bounded by its stop point (never below the hardest stop: a stop point closer than that is
-    caught by the feasibility check)."""
-    d_min, d_max = stop_range
+                stop_ranges: Sequence[tuple[float, float]]) -> _GroupPlan:
+    """Endpoints of stop targets (module docstring, item 4), each request with the stop
+    range (D_min, D_max) of its mode.  A stop's latest stop is also bounded by its stop point
+    (never below the hardest stop: a stop point closer than that is caught by the
+    feasibility check)."""
     latest = []
-    for target, _, _, _ in members:
+    for (target, _, _, _), (d_min, d_max) in zip(members, stop_ranges):
         d = d_max
         if target.stop_at is not None:
             d = max(min(d_max, target.stop_at - s0), d_min)
@@ -1159,11 +1193,12 @@ def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
         _, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end,
                              np.zeros(len(gauss)), config)
         n_g = config.n_gaussian
+        lo = np.repeat([stop_ranges[k][0] for k in gauss], n_g)
         hi = np.repeat([latest[k] for k in gauss], n_g)
-        d_e_dist = np.clip(s_e - s0, d_min, hi)
+        d_e_dist = np.clip(s_e - s0, lo, hi)
     side, lateral, has_lat, distance = [], [], [], []
     for k, (target, scheme, _, _) in enumerate(members):
-        dm = latest[k]
+        dm, d_min = latest[k], stop_ranges[k][0]
         if scheme == "S(1+B)":
             side.append(np.repeat([0.0, 1.0, -1.0], 3))
             distance.append(np.tile([dm, d_min, 0.5 * (d_min + dm)], 3))
@@ -1233,30 +1268,41 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     counts = [_n_samples(scheme, config) for _, scheme, _, _ in reqs]
     offsets = np.cumsum([0] + counts)
     n = int(offsets[-1])
-    groups: dict[tuple[Limits, bool], list[int]] = {}
+    # requests with the same start acceleration (the measured one clipped to the mode's
+    # limits: the same for both modes unless a limit clips it) share one profile computation,
+    # with per-sample limits; a0 stays one number so that every formula is the scalar one
+    a0_of = {limits: _start_accel(v0, start.a, limits) for _, _, limits, _ in reqs}
+    stop_range_of = {limits: _stop_range(v0, a0_of[limits], limits, config, T)
+                     for target, _, limits, _ in reqs if target.is_stop}
+    groups: dict[tuple[float, bool], list[int]] = {}
     for k, (target, _, limits, _) in enumerate(reqs):
-        groups.setdefault((limits, target.is_stop), []).append(k)
+        groups.setdefault((a0_of[limits], target.is_stop), []).append(k)
     side, lateral = np.zeros(n), np.zeros(n)
     has_lat, travel = np.zeros(n, dtype=bool), np.zeros(n)
     speed_target = np.zeros(n)
-    staged = []   # (limits, is_stop, a0, rows, stop_range, profiles of speed targets)
-    for (limits, is_stop), members in groups.items():
-        a0 = _start_accel(v0, start.a, limits)
+    d_lo, d_hi = np.zeros(n), np.zeros(n)
+    row_limits: list[Limits] = [None] * n
+    for k, (_, _, limits, _) in enumerate(reqs):
+        row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
+        if limits in stop_range_of:
+            d_lo[offsets[k]:offsets[k + 1]], d_hi[offsets[k]:offsets[k + 1]] = \
+                stop_range_of[limits]
+    staged = []   # (is_stop, a0, rows, profiles of speed targets)
+    for (a0, is_stop), members in groups.items():
         rows = np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in members])
         chosen = [reqs[k] for k in members]
         if is_stop:
-            stop_range = _stop_range(v0, a0, limits, config, T)
-            plan = _plan_stops(path, s0, chosen, config, stop_range)
+            plan = _plan_stops(path, s0, chosen, config, [stop_range_of[m[2]] for m in chosen])
             travel[rows] = plan.distance
             prof = None
         else:
-            stop_range = (0.0, 0.0)
-            plan = _plan_speeds(path, s0, v0, a0, chosen, limits, config, T)
-            prof = profile(v0, a0, plan.speed, plan.peak, limits)
+            plan = _plan_speeds(path, s0, v0, a0, chosen, config, T)
+            prof = profile(v0, a0, plan.speed, plan.peak,
+                           _RowLimits.of([row_limits[r] for r in rows]))
             travel[rows] = prof.at(T)[0]
         side[rows], lateral[rows], has_lat[rows] = plan.side, plan.lateral, plan.has_lateral
         speed_target[rows] = plan.speed
-        staged.append((limits, is_stop, a0, rows, stop_range, prof))
+        staged.append((is_stop, a0, rows, prof))
     s_end = s0 + travel
     room_l, room_r = _room_along(path, s0, s_end)
     d_end = np.where(has_lat, np.clip(lateral, -room_r, room_l),
@@ -1266,13 +1312,13 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     dist, speed, accel = (np.empty((n, horizon.n_steps)) for _ in range(3))
     reach = np.full(n, np.nan)
     stop_rows = []
-    for limits, is_stop, a0, rows, stop_range, prof in staged:
+    for is_stop, a0, rows, prof in staged:
         if is_stop:
             # come to rest where the sample's own path reaches its endpoint (on an offset path
             # through a curve that is not the route's travel), within the mode's stop range
-            d_min, d_max = stop_range
-            own = np.where(geometry.moving[rows], np.clip(geometry.length[rows], d_min, d_max),
-                           travel[rows])
+            limits = _RowLimits.of([row_limits[r] for r in rows])
+            own = np.where(geometry.moving[rows],
+                           np.clip(geometry.length[rows], d_lo[rows], d_hi[rows]), travel[rows])
             vt = speed_target[rows]
             p_min, p_max = _peak_range(v0, a0, vt, limits, config)
             peaks = _peak_for_distance(v0, a0, vt, own, p_min, p_max, limits, None)
@@ -1287,10 +1333,8 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
         rows = np.sort(np.concatenate(stop_rows))
         sx, sy, _ = geometry.at(reach[rows, None], rows)
         stop_s[rows] = path.project(sx[:, 0], sy[:, 0])[0]
-    row_limits = [None] * n
     stop_at = np.full(n, np.nan)
-    for k, (target, _, limits, _) in enumerate(reqs):
-        row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
+    for k, (target, _, _, _) in enumerate(reqs):
         if target.stop_at is not None:
             stop_at[offsets[k]:offsets[k + 1]] = target.stop_at
     feasible, reasons, codes, severity = _check(path, traj, accel, d0, s0, row_limits, stop_at,
