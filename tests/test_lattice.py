@@ -361,7 +361,8 @@ def test_generate_many_equals_one_call_per_request(curve):
     state = StartState(5.0, 0.2, 0.03, 4.0, 0.4)
     targets = [_speed(), _speed(mode=Mode.AGGRESSIVE, lo=6.5, nom=7.0, hi=8.0),
                ManoeuvreTarget.stop(K.WAIT_FOR_ONCOMING, Mode.NORMAL, stop_at=20.0),
-               ManoeuvreTarget.stop(K.DECELERATE_TO_STOP, Mode.AGGRESSIVE)]
+               ManoeuvreTarget.stop(K.DECELERATE_TO_STOP, Mode.AGGRESSIVE),
+               ManoeuvreTarget.stop(K.WAIT_FOR_LEAD_TO_CROSS, Mode.NORMAL, stop_at=20.0)]
     requests = [lat.LatticeRequest(t, s, rng=gaussian_rng("b", 1.0, 3, t.manoeuvre)
                                    if s == "S(1+G)" else None)
                 for t in targets for s in lat.SCHEMES]
@@ -369,12 +370,16 @@ def test_generate_many_equals_one_call_per_request(curve):
     for req, got in zip(requests, batch):
         rng = gaussian_rng("b", 1.0, 3, req.target.manoeuvre) if req.scheme == "S(1+G)" else None
         alone = generate(curve, state, req.target, req.scheme, rng=rng)
+        assert got.target == req.target and got.scheme == req.scheme
         assert got.trajectories.tobytes() == alone.trajectories.tobytes()
         assert np.array_equal(got.feasible, alone.feasible) and got.reasons == alone.reasons
         assert got.codes == alone.codes and np.array_equal(got.severity, alone.severity)
         assert (got.rest_s is None) == (alone.rest_s is None)
         if got.rest_s is not None:
             assert np.array_equal(got.rest_s, alone.rest_s)
+    # the two waits with one stop point share their deterministic samples
+    assert batch[10].trajectories is batch[7].trajectories
+    assert batch[11].trajectories is not batch[8].trajectories    # S(1+G): own draws
     assert lat.generate_many(curve, state, []) == []
 
 

@@ -1252,15 +1252,37 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     are computed together, and the paths, trajectories and feasibility checks of all samples
     are array operations over the whole batch.  Every sample is computed row by row exactly as
     :func:`generate` would compute it alone, so the results are the same whichever requests
-    share a batch.  Returns one :class:`LatticeResult` per request, in order."""
-    reqs = []
+    share a batch.  Returns one :class:`LatticeResult` per request, in order.
+
+    Requests that differ only in the manoeuvre kind (same speeds or stop point, mode, limits
+    and a scheme without random draws, e.g. two waits that stop at the same line) are computed
+    once and share their arrays."""
+    reqs, which, seen = [], [], {}
     for r in requests:
         if r.scheme not in SCHEMES:
             raise ValueError(f"unknown sampling scheme {r.scheme!r}; known: {', '.join(SCHEMES)}")
         limits = config.limits(r.target.mode) if r.limits is None else r.limits
-        reqs.append((r.target, r.scheme, limits, r.rng))
+        t = r.target
+        key = None if r.scheme == "S(1+G)" else (
+            t.is_stop, t.mode, t.v_lower, t.v_nominal, t.v_upper, t.stop_at, r.scheme, limits)
+        if key is not None and key in seen:
+            which.append(seen[key])
+            continue
+        if key is not None:
+            seen[key] = len(reqs)
+        which.append(len(reqs))
+        reqs.append((t, r.scheme, limits, r.rng))
     if not reqs:
         return []
+    results = _generate_batch(path, state, reqs, config, horizon)
+    return [results[k] if results[k].target is r.target else
+            dataclasses.replace(results[k], target=r.target)
+            for r, k in zip(requests, which)]
+
+
+def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
+                    horizon: HorizonConfig) -> list[LatticeResult]:
+    """The body of :func:`generate_many` for distinct (target, scheme, limits, rng)."""
     start = StartState.of(state)
     s0_arr, d0_arr = path.project([start.x], [start.y])
     s0, d0 = float(s0_arr[0]), float(d0_arr[0])
