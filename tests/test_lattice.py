@@ -378,8 +378,9 @@ def test_generate_many_equals_one_call_per_request(curve):
         if got.rest_s is not None:
             assert np.array_equal(got.rest_s, alone.rest_s)
     # the two waits with one stop point share their deterministic samples
-    assert batch[10].trajectories is batch[7].trajectories
-    assert batch[11].trajectories is not batch[8].trajectories    # S(1+G): own draws
+    assert batch[12].trajectories is batch[6].trajectories
+    assert batch[13].trajectories is batch[7].trajectories
+    assert batch[14].trajectories is not batch[8].trajectories    # S(1+G): own draws
     assert lat.generate_many(curve, state, []) == []
 
 
