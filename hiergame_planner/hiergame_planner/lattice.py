@@ -1295,7 +1295,7 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
     # with per-sample limits; a0 stays one number so that every formula is the scalar one
     a0_of = {limits: _start_accel(v0, start.a, limits) for _, _, limits, _ in reqs}
     stop_range_of = {limits: _stop_range(v0, a0_of[limits], limits, config, T)
-                     for target, _, limits, _ in reqs if target.is_stop}
+                     for limits in dict.fromkeys(l for t, _, l, _ in reqs if t.is_stop)}
     groups: dict[tuple[float, bool], list[int]] = {}
     for k, (target, _, limits, _) in enumerate(reqs):
         groups.setdefault((a0_of[limits], target.is_stop), []).append(k)
