@@ -50,6 +50,17 @@ profiles" in S(1+B) are three stopping distances: the latest stop allowed (the p
 stop point, or the gentlest stop that ends within the horizon), the hardest stop the mode allows,
 and the one half way between.  S(1+G) stops keep terminal speed 0 and draw the stopping point.
 
+Aggressive speed targets (track-speed, follow-lead, follow-lead-into-intersection,
+proceed-turn) get a speed band that takes at least 2 m/s^2 to reach from the vehicle's current
+speed and acceleration (:func:`targets_for`), and :func:`alternative_targets` gives the band on
+the other side of the current speed to try when that one is infeasible; so an aggressive
+manoeuvre is dropped only where no such profile is feasible (e.g. a stop from below ~2 m/s,
+which under the aggressive jerk limit of 2 m/s^3 cannot peak at 2 m/s^2).
+
+:func:`generate_many` computes all requests of one vehicle in one batch (one projection of
+the start, one profile computation per start acceleration, array operations over every sample
+of every request); each sample is the same, bit for bit, as :func:`generate` makes it alone.
+
 Everything is deterministic: no global random state, S(1+G) draws come from the caller's
 generator (use :func:`gaussian_rng`).
 """
