@@ -331,7 +331,8 @@ def test_aggressive_bands_need_two_metres_per_second_squared(straight):
     # above the target: braking at it; the other direction is the alternative
     fast = TargetContext(speed_limit=8.0, speed=9.0)
     down = targets_for(K.TRACK_SPEED, Mode.AGGRESSIVE, fast)
-    assert down.v_upper == pytest.approx(9.0 - dv) and down.v_lower == pytest.approx(9.0 - dv - band)
+    assert down.v_upper == pytest.approx(9.0 - dv)
+    assert down.v_lower == pytest.approx(9.0 - dv - band)
     (up,) = lat.alternative_targets(down, fast)
     assert up.v_lower == pytest.approx(9.0 + dv)
     # too slow to brake that hard: speeds up instead; no alternative below

@@ -358,44 +358,37 @@ class GameBuilder:
         """Lattice samples of every wanted manoeuvre under every generated scheme; S(1+G)
         draws are seeded from (dataset tag, time, agent, manoeuvre).  All of them are one batch
         (:func:`~hiergame_planner.lattice.generate_many`): the same samples as one
-        :func:`~hiergame_planner.lattice.generate` call each."""
+        :func:`~hiergame_planner.lattice.generate` call each.  A manoeuvre whose prototype is
+        infeasible is tried again with its :func:`~hiergame_planner.lattice.alternative_targets`
+        (aggressive speed kinds: the band on the other side of the current speed)."""
         sit = view.situation
         path = self._path(sit)
         s0 = float(path.project([sit.x], [sit.y])[0][0])
         lead = scene.situations[view.lead] if view.lead else None
-        requests, keys = [], []
         memo: dict = {}  # what the targets of this agent-step share
-        for man in wanted:
-            target = self._target(view, path, s0, lead, man, memo)
-            for scheme in schemes:
-                rng = lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man) \
-                    if scheme == "S(1+G)" else None
-                requests.append(lat.LatticeRequest(target, scheme, rng=rng))
-                keys.append((man, scheme))
-        self.stats["lattice_calls"] += len(requests)
-        generated = lat.generate_many(path, sit, requests, config=self.cfg.lattice,
-                                      horizon=self.cfg.horizon)
-        results: dict[Manoeuvre, dict[str, lat.LatticeResult]] = {man: {} for man in wanted}
-        for (man, scheme), result in zip(keys, generated):
-            results[man][scheme] = result
-        # a dropped manoeuvre with other targets (aggressive speed kinds: the band on the other
-        # side of the current speed) takes the first of them that is feasible in every scheme
+
+        def batch(targets: dict[Manoeuvre, lat.ManoeuvreTarget]):
+            """{manoeuvre: {scheme: result}} of the targets, in one lattice batch."""
+            requests = [lat.LatticeRequest(
+                target, scheme, rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
+                if scheme == "S(1+G)" else None)
+                for man, target in targets.items() for scheme in schemes]
+            self.stats["lattice_calls"] += len(requests)
+            out = iter(lat.generate_many(path, sit, requests, config=self.cfg.lattice,
+                                         horizon=self.cfg.horizon))
+            return {man: {scheme: next(out) for scheme in schemes} for man in targets}
+
+        results = batch({man: self._target(view, path, s0, lead, man, memo) for man in wanted})
+        # a dropped manoeuvre takes the first alternative target feasible in every scheme
         retry = {man: lat.alternative_targets(results[man][schemes[0]].target, memo["context"],
                                               self.cfg.lattice)
                  for man in wanted if any(r.dropped for r in results[man].values())}
         for depth in range(max((len(alts) for alts in retry.values()), default=0)):
-            todo = [man for man, alts in retry.items() if len(alts) > depth and
-                    any(r.dropped for r in results[man].values())]
+            todo = {man: alts[depth] for man, alts in retry.items() if len(alts) > depth and
+                    any(r.dropped for r in results[man].values())}
             if not todo:
                 break
-            requests = [lat.LatticeRequest(
-                retry[man][depth], scheme, rng=lat.gaussian_rng(self.tag, sit.t, sit.vehicle_id, man)
-                if scheme == "S(1+G)" else None) for man in todo for scheme in schemes]
-            self.stats["lattice_calls"] += len(requests)
-            generated = iter(lat.generate_many(path, sit, requests, config=self.cfg.lattice,
-                                               horizon=self.cfg.horizon))
-            for man in todo:
-                alt = {scheme: next(generated) for scheme in schemes}
+            for man, alt in batch(todo).items():
                 if not any(r.dropped for r in alt.values()):
                     results[man] = alt
         return results
