@@ -50,6 +50,17 @@ profiles" in S(1+B) are three stopping distances: the latest stop allowed (the p
 stop point, or the gentlest stop that ends within the horizon), the hardest stop the mode allows,
 and the one half way between.  S(1+G) stops keep terminal speed 0 and draw the stopping point.
 
+Aggressive speed targets (track-speed, follow-lead, follow-lead-into-intersection,
+proceed-turn) get a speed band that takes at least 2 m/s^2 to reach from the vehicle's current
+speed and acceleration (:func:`targets_for`), and :func:`alternative_targets` gives the band on
+the other side of the current speed to try when that one is infeasible; so an aggressive
+manoeuvre is dropped only where no such profile is feasible (e.g. a stop from below ~2 m/s,
+which under the aggressive jerk limit of 2 m/s^3 cannot peak at 2 m/s^2).
+
+:func:`generate_many` computes all requests of one vehicle in one batch (one projection of
+the start, one profile computation per start acceleration, array operations over every sample
+of every request); each sample is the same, bit for bit, as :func:`generate` makes it alone.
+
 Everything is deterministic: no global random state, S(1+G) draws come from the caller's
 generator (use :func:`gaussian_rng`).
 """
@@ -73,7 +84,7 @@ from .scene import geometry as geo
 __all__ = [
     "LatticeConfig", "Limits", "RoutePath", "RoutePathError", "StartState", "ManoeuvreTarget",
     "TargetContext", "LatticeResult", "LatticeRequest", "SCHEMES", "STOP_KINDS", "generate",
-    "generate_many", "targets_for",
+    "generate_many", "targets_for", "alternative_targets",
     "seed_for", "gaussian_rng", "fallback", "profile", "profile_rows", "trajectory_kinematics",
 ]
 
@@ -118,6 +129,34 @@ class Limits:
                                                                              self.decel)):
             raise ValueError(f"Limits.min_peak must lie in [0, min(accel, decel)], "
                              f"got {self.min_peak!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class _RowLimits:
+    """The :class:`Limits` of many samples at once (arrays, one entry per sample), so that
+    samples of both modes share one vectorised profile computation; every formula reads the
+    fields elementwise, exactly as with one :class:`Limits`."""
+
+    accel: np.ndarray
+    decel: np.ndarray
+    jerk: np.ndarray
+    lateral_accel: np.ndarray
+    min_peak: np.ndarray
+
+    @classmethod
+    def of(cls, limits: Sequence[Limits]) -> "_RowLimits":
+        return cls(*(np.array([getattr(l, name) for l in limits], dtype=float)
+                     for name in ("accel", "decel", "jerk", "lateral_accel", "min_peak")))
+
+    def take(self, index) -> "_RowLimits":
+        return _RowLimits(*(getattr(self, f)[index] for f in _ROW_FIELDS))
+
+    def expanded(self) -> "_RowLimits":
+        """With a trailing unit axis, to broadcast against a grid per sample."""
+        return _RowLimits(*(getattr(self, f)[..., None] for f in _ROW_FIELDS))
+
+
+_ROW_FIELDS = ("accel", "decel", "jerk", "lateral_accel", "min_peak")
 
 
 @dataclass(frozen=True)
@@ -173,6 +212,11 @@ class LatticeConfig:
     speed_band_fraction: float = 0.2
     speed_band_min: float = 1.0
     turn_lateral_accel: float = 2.5
+    #: targets_for, aggressive speed kinds: the band is moved away from the current speed until
+    #: reaching its near end takes a triangular acceleration peak of at least
+    #: ``aggressive_min_accel`` + this margin [m/s^2] under the aggressive jerk limit (the
+    #: trajectory samples a triangular peak every dt, and may miss its top by jerk * dt / 2).
+    aggressive_peak_margin: float = 0.2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gaussian_std", tuple(float(v) for v in self.gaussian_std))
@@ -182,6 +226,9 @@ class LatticeConfig:
             raise ValueError("lattice.n_gaussian must be >= 0, n_knots >= 2, "
                              "arc_table_points >= 3")
         positive = ("path_step_m", "path_extension_m", "min_peak_accel", "turn_lateral_accel")
+        if not (math.isfinite(self.aggressive_peak_margin) and self.aggressive_peak_margin >= 0):
+            raise ValueError(f"lattice.aggressive_peak_margin must be >= 0, got "
+                             f"{self.aggressive_peak_margin}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"lattice.{name} must be positive, got {getattr(self, name)}")
@@ -619,13 +666,17 @@ class TargetContext:
     ``lead_speed`` [m/s]: the lead vehicle's speed (follow-lead kinds; None without a lead);
     ``stop_at`` [m]: route arc length where the centre must stop for the stop kinds (None: stop
     anywhere within the horizon); ``curve_speed`` [m/s]: the speed limit of the curve ahead
-    for proceed-turn (see :meth:`RoutePath.curve_speed`; inf if none).
+    for proceed-turn (see :meth:`RoutePath.curve_speed`; inf if none); ``speed`` [m/s] and
+    ``accel`` [m/s^2]: the vehicle's current speed and acceleration, from which the aggressive
+    speed bands are placed (None: aggressive bands equal the normal ones).
     """
 
     speed_limit: float
     lead_speed: float | None = None
     stop_at: float | None = None
     curve_speed: float = math.inf
+    speed: float | None = None
+    accel: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed_limit) and self.speed_limit > 0):
@@ -635,17 +686,22 @@ class TargetContext:
             raise ValueError(f"TargetContext.lead_speed must be >= 0, got {self.lead_speed}")
         if not self.curve_speed > 0:
             raise ValueError(f"TargetContext.curve_speed must be positive, got {self.curve_speed}")
+        if self.speed is not None and not (math.isfinite(self.speed) and self.speed >= 0):
+            raise ValueError(f"TargetContext.speed must be >= 0, got {self.speed}")
+        if not math.isfinite(self.accel):
+            raise ValueError(f"TargetContext.accel must be finite, got {self.accel}")
 
     @classmethod
     def along(cls, path: RoutePath, s0: float, speed_limit: float, *,
               lead_speed: float | None = None, stop_at: float | None = None,
+              speed: float | None = None, accel: float = 0.0,
               config: LatticeConfig = DEFAULT_LATTICE,
               horizon: HorizonConfig = HorizonConfig()) -> "TargetContext":
         """Context with the curve speed of the route over the distance ``speed_limit`` covers in
         the horizon from ``s0``, at ``config.turn_lateral_accel``."""
         ahead = s0 + speed_limit * horizon.horizon
         return cls(speed_limit, lead_speed, stop_at,
-                   path.curve_speed(s0, ahead, config.turn_lateral_accel))
+                   path.curve_speed(s0, ahead, config.turn_lateral_accel), speed, accel)
 
 
 def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
@@ -659,7 +715,14 @@ def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
     * proceed-turn: nominal = min(speed limit, curve speed of the turn);
 
     with the band v_nominal -/+ max(speed_band_fraction * v_nominal, speed_band_min), the lower
-    end clipped at 0 and the upper at the speed limit + band.
+    end clipped at 0.
+
+    Aggressive speed kinds (when ``context.speed`` is known) must reach |a| >= 2 m/s^2
+    (DESIGN.md 5): the band is moved, as a whole, away from the current speed v0 in the
+    direction of the nominal target until its near end needs a triangular acceleration peak of
+    at least ``aggressive_min_accel + aggressive_peak_margin`` under the aggressive jerk limit,
+    i.e. a speed change of at least dv = (peak^2 - a0^2 / 2) / J from the measured a0
+    (:func:`_aggressive_band`).  A band already that far from v0 is kept as it is.
     """
     kind, mode = ManoeuvreKind(kind), Mode(mode)
     if kind in STOP_KINDS:
@@ -676,7 +739,62 @@ def targets_for(kind: ManoeuvreKind, mode: Mode, context: TargetContext,
     else:  # pragma: no cover - every kind is handled above
         raise ValueError(f"no target rule for {kind}")
     band = max(config.speed_band_fraction * nominal, config.speed_band_min)
-    return ManoeuvreTarget(kind, mode, max(nominal - band, 0.0), nominal, nominal + band)
+    speeds = (max(nominal - band, 0.0), nominal, nominal + band)
+    if mode is Mode.AGGRESSIVE and context.speed is not None:  # (never None by default)
+        speeds = _aggressive_band(nominal, band, context.speed, context.accel, config)
+    return ManoeuvreTarget(kind, mode, *speeds)
+
+
+def _aggressive_band(nominal: float, band: float, v0: float, a0: float, config: LatticeConfig,
+                     direction: int | None = None) -> tuple[float, float, float] | None:
+    """The aggressive (lower, nominal, upper) of a speed kind with normal nominal speed and
+    half-band ``band`` (see :func:`targets_for`); None if the band ``direction`` -1 (down)
+    asks for would need a negative speed.
+
+    Reaching a speed v from (v0, a0) with a triangular acceleration peak p under the jerk limit
+    J takes |v - v0| = (p^2 - a0^2 / 2) / J (the lattice's profile), so with the smallest
+    aggressive peak p* = ``aggressive_min_accel + aggressive_peak_margin`` the speeds at least
+    dv = (p*^2 - a0^2 / 2) / J away from v0 are aggressive.  A normal band that lies wholly
+    beyond v0 +/- dv is kept; otherwise the band starts at that threshold t and reaches half a
+    normal band beyond it: (t, t + band/2, t + band) up, (t - band, t - band/2, t) down, so
+    the prototype is only moderately harder than the least aggressive trajectory.  Default
+    direction: down when the nominal speed is below v0 and the down band exists, else up.
+    """
+    limits = config.limits(Mode.AGGRESSIVE)
+    a0 = _start_accel(v0, a0, limits)
+    peak = limits.min_peak + config.aggressive_peak_margin
+    dv = max((peak * peak - 0.5 * a0 * a0) / limits.jerk, 0.0)
+    lower, upper = max(nominal - band, 0.0), nominal + band
+    up = down = (lower, nominal, upper)
+    if lower < v0 + dv:
+        t = v0 + dv
+        up = (t, t + 0.5 * band, t + band)
+    if upper > v0 - dv:
+        t = v0 - dv
+        down = (t - band, t - 0.5 * band, t) if t - band >= 0.0 else None
+    if direction is None:
+        return down if nominal < v0 and down is not None else up
+    return up if direction > 0 else down
+
+
+def alternative_targets(target: ManoeuvreTarget, context: TargetContext,
+                        config: LatticeConfig = DEFAULT_LATTICE) -> list[ManoeuvreTarget]:
+    """Other targets of the same manoeuvre, to try when ``target`` (from :func:`targets_for`
+    with ``context``) turns out infeasible: for an aggressive speed kind with a known speed,
+    the band moved the other way from the current speed (e.g. a turn too sharp to speed up
+    into at |a| >= 2 m/s^2 may still be entered braking at it), when it exists; else none."""
+    if target.is_stop or target.mode is not Mode.AGGRESSIVE or context.speed is None:
+        return []
+    nominal = targets_for(target.kind, Mode.NORMAL, context, config).v_nominal
+    band = max(config.speed_band_fraction * nominal, config.speed_band_min)
+    out = []
+    for direction in (1, -1):
+        speeds = _aggressive_band(nominal, band, context.speed, context.accel, config, direction)
+        if speeds is not None:
+            alt = ManoeuvreTarget(target.kind, target.mode, *speeds)
+            if alt != target:
+                out.append(alt)
+    return out
 
 
 # ----------------------------------------------------------------------------- seeding
@@ -834,7 +952,7 @@ def _peak_range(v0: float, a0: float, vt: np.ndarray, limits: Limits,
     the top, the mode's minimum plateau at the bottom."""
     sign, p_tri = _direction(v0, a0, vt, limits.jerk)
     p_max = np.minimum(np.where(sign > 0, limits.accel, limits.decel), p_tri)
-    p_min = np.minimum(max(limits.min_peak, config.min_peak_accel), p_max)
+    p_min = np.minimum(np.maximum(limits.min_peak, config.min_peak_accel), p_max)
     return p_min, p_max
 
 
@@ -864,9 +982,10 @@ def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | N
     the target speed is reached when None), clipped to the reachable range.  The distance is
     monotone in p: increasing when speeding up, decreasing when slowing down."""
     vt = np.asarray(vt, dtype=float)
+    grid_limits = limits.expanded() if isinstance(limits, _RowLimits) else limits
 
     def dist(p):
-        prof = profile(v0, a0, vt[..., None], p, limits)
+        prof = profile(v0, a0, vt[..., None], p, grid_limits)
         return prof.reach_distance if time_s is None else prof.at(time_s)[0]
 
     ends = dist(np.stack([p_lo, p_hi], axis=-1))
@@ -1006,19 +1125,22 @@ def _draws(path: RoutePath, rngs, x_end, y_end, v_end, config: LatticeConfig):
     return draws, s_e, d_e
 
 
-def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limits: Limits,
+def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members,
                  config: LatticeConfig, T: float) -> _GroupPlan:
-    """Endpoints of speed targets (module docstring, item 4), vectorised over the requests."""
-    sides, speeds = [], []
-    for target, scheme, _, _ in members:
+    """Endpoints of speed targets (module docstring, item 4), vectorised over the requests
+    (``members``: (target, scheme, limits, rng); one start acceleration ``a0``, any limits)."""
+    sides, speeds, lims = [], [], []
+    for target, scheme, limits, _ in members:
         if scheme == "S(1+B)":
             sides.append(np.repeat([0.0, 1.0, -1.0], 3))
             speeds.append(np.tile([target.v_nominal, target.v_lower, target.v_upper], 3))
         else:
             sides.append(np.zeros(1))
             speeds.append(np.array([target.v_nominal]))
+        lims += [limits] * len(speeds[-1])
     fixed = np.concatenate(speeds)
-    peak_fixed = _peak_range(v0, a0, fixed, limits, config)[1]
+    fixed_limits = _RowLimits.of(lims)
+    peak_fixed = _peak_range(v0, a0, fixed, fixed_limits, config)[1]
     starts = np.cumsum([0] + [len(v) for v in speeds])
     gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
     if gauss:
@@ -1027,16 +1149,18 @@ def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limi
             raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
                              f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
         proto = starts[gauss]
-        s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto], limits).at(T)
+        s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto],
+                              fixed_limits.take(proto)).at(T)
         x_end, y_end, _ = path.pose(s0 + s_T, 0.0)
         draws, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end, v_T, config)
         n_g = config.n_gaussian
         lower = np.repeat([members[k][0].v_lower for k in gauss], n_g)
         upper = np.repeat([members[k][0].v_upper for k in gauss], n_g)
+        draw_limits = fixed_limits.take(np.repeat(proto, n_g))
         v_e = np.clip(draws[:, 2], lower, upper)
-        p_min, p_max = _peak_range(v0, a0, v_e, limits, config)
-        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, limits, T)
-        p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, limits, T)
+        p_min, p_max = _peak_range(v0, a0, v_e, draw_limits, config)
+        p_lo = _peak_reaching(v0, a0, v_e, p_min, p_max, draw_limits, T)
+        p_e = _peak_for_distance(v0, a0, v_e, s_e - s0, p_lo, p_max, draw_limits, T)
     side, lateral, has_lat, speed, peak = [], [], [], [], []
     for k, (target, scheme, _, _) in enumerate(members):
         rows = slice(starts[k], starts[k + 1])
@@ -1058,13 +1182,13 @@ def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members, limi
 
 
 def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
-                stop_range: tuple[float, float]) -> _GroupPlan:
-    """Endpoints of stop targets (module docstring, item 4).  A stop's latest stop is also
-    bounded by its stop point (never below the hardest stop: a stop point closer than that is
-    caught by the feasibility check)."""
-    d_min, d_max = stop_range
+                stop_ranges: Sequence[tuple[float, float]]) -> _GroupPlan:
+    """Endpoints of stop targets (module docstring, item 4), each request with the stop
+    range (D_min, D_max) of its mode.  A stop's latest stop is also bounded by its stop point
+    (never below the hardest stop: a stop point closer than that is caught by the
+    feasibility check)."""
     latest = []
-    for target, _, _, _ in members:
+    for (target, _, _, _), (d_min, d_max) in zip(members, stop_ranges):
         d = d_max
         if target.stop_at is not None:
             d = max(min(d_max, target.stop_at - s0), d_min)
@@ -1080,11 +1204,12 @@ def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
         _, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end,
                              np.zeros(len(gauss)), config)
         n_g = config.n_gaussian
+        lo = np.repeat([stop_ranges[k][0] for k in gauss], n_g)
         hi = np.repeat([latest[k] for k in gauss], n_g)
-        d_e_dist = np.clip(s_e - s0, d_min, hi)
+        d_e_dist = np.clip(s_e - s0, lo, hi)
     side, lateral, has_lat, distance = [], [], [], []
     for k, (target, scheme, _, _) in enumerate(members):
-        dm = latest[k]
+        dm, d_min = latest[k], stop_ranges[k][0]
         if scheme == "S(1+B)":
             side.append(np.repeat([0.0, 1.0, -1.0], 3))
             distance.append(np.tile([dm, d_min, 0.5 * (d_min + dm)], 3))
@@ -1138,15 +1263,37 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     are computed together, and the paths, trajectories and feasibility checks of all samples
     are array operations over the whole batch.  Every sample is computed row by row exactly as
     :func:`generate` would compute it alone, so the results are the same whichever requests
-    share a batch.  Returns one :class:`LatticeResult` per request, in order."""
-    reqs = []
+    share a batch.  Returns one :class:`LatticeResult` per request, in order.
+
+    Requests that differ only in the manoeuvre kind (same speeds or stop point, mode, limits
+    and a scheme without random draws, e.g. two waits that stop at the same line) are computed
+    once and share their arrays."""
+    reqs, which, seen = [], [], {}
     for r in requests:
         if r.scheme not in SCHEMES:
             raise ValueError(f"unknown sampling scheme {r.scheme!r}; known: {', '.join(SCHEMES)}")
         limits = config.limits(r.target.mode) if r.limits is None else r.limits
-        reqs.append((r.target, r.scheme, limits, r.rng))
+        t = r.target
+        key = None if r.scheme == "S(1+G)" else (
+            t.is_stop, t.mode, t.v_lower, t.v_nominal, t.v_upper, t.stop_at, r.scheme, limits)
+        if key is not None and key in seen:
+            which.append(seen[key])
+            continue
+        if key is not None:
+            seen[key] = len(reqs)
+        which.append(len(reqs))
+        reqs.append((t, r.scheme, limits, r.rng))
     if not reqs:
         return []
+    results = _generate_batch(path, state, reqs, config, horizon)
+    return [results[k] if results[k].target is r.target else
+            dataclasses.replace(results[k], target=r.target)
+            for r, k in zip(requests, which)]
+
+
+def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
+                    horizon: HorizonConfig) -> list[LatticeResult]:
+    """The body of :func:`generate_many` for distinct (target, scheme, limits, rng)."""
     start = StartState.of(state)
     s0_arr, d0_arr = path.project([start.x], [start.y])
     s0, d0 = float(s0_arr[0]), float(d0_arr[0])
@@ -1154,30 +1301,41 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     counts = [_n_samples(scheme, config) for _, scheme, _, _ in reqs]
     offsets = np.cumsum([0] + counts)
     n = int(offsets[-1])
-    groups: dict[tuple[Limits, bool], list[int]] = {}
+    # requests with the same start acceleration (the measured one clipped to the mode's
+    # limits: the same for both modes unless a limit clips it) share one profile computation,
+    # with per-sample limits; a0 stays one number so that every formula is the scalar one
+    a0_of = {limits: _start_accel(v0, start.a, limits) for _, _, limits, _ in reqs}
+    stop_range_of = {limits: _stop_range(v0, a0_of[limits], limits, config, T)
+                     for limits in dict.fromkeys(l for t, _, l, _ in reqs if t.is_stop)}
+    groups: dict[tuple[float, bool], list[int]] = {}
     for k, (target, _, limits, _) in enumerate(reqs):
-        groups.setdefault((limits, target.is_stop), []).append(k)
+        groups.setdefault((a0_of[limits], target.is_stop), []).append(k)
     side, lateral = np.zeros(n), np.zeros(n)
     has_lat, travel = np.zeros(n, dtype=bool), np.zeros(n)
     speed_target = np.zeros(n)
-    staged = []   # (limits, is_stop, a0, rows, stop_range, profiles of speed targets)
-    for (limits, is_stop), members in groups.items():
-        a0 = _start_accel(v0, start.a, limits)
+    d_lo, d_hi = np.zeros(n), np.zeros(n)
+    row_limits: list[Limits] = [None] * n
+    for k, (_, _, limits, _) in enumerate(reqs):
+        row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
+        if limits in stop_range_of:
+            d_lo[offsets[k]:offsets[k + 1]], d_hi[offsets[k]:offsets[k + 1]] = \
+                stop_range_of[limits]
+    staged = []   # (is_stop, a0, rows, profiles of speed targets)
+    for (a0, is_stop), members in groups.items():
         rows = np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in members])
         chosen = [reqs[k] for k in members]
         if is_stop:
-            stop_range = _stop_range(v0, a0, limits, config, T)
-            plan = _plan_stops(path, s0, chosen, config, stop_range)
+            plan = _plan_stops(path, s0, chosen, config, [stop_range_of[m[2]] for m in chosen])
             travel[rows] = plan.distance
             prof = None
         else:
-            stop_range = (0.0, 0.0)
-            plan = _plan_speeds(path, s0, v0, a0, chosen, limits, config, T)
-            prof = profile(v0, a0, plan.speed, plan.peak, limits)
+            plan = _plan_speeds(path, s0, v0, a0, chosen, config, T)
+            prof = profile(v0, a0, plan.speed, plan.peak,
+                           _RowLimits.of([row_limits[r] for r in rows]))
             travel[rows] = prof.at(T)[0]
         side[rows], lateral[rows], has_lat[rows] = plan.side, plan.lateral, plan.has_lateral
         speed_target[rows] = plan.speed
-        staged.append((limits, is_stop, a0, rows, stop_range, prof))
+        staged.append((is_stop, a0, rows, prof))
     s_end = s0 + travel
     room_l, room_r = _room_along(path, s0, s_end)
     d_end = np.where(has_lat, np.clip(lateral, -room_r, room_l),
@@ -1187,13 +1345,13 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
     dist, speed, accel = (np.empty((n, horizon.n_steps)) for _ in range(3))
     reach = np.full(n, np.nan)
     stop_rows = []
-    for limits, is_stop, a0, rows, stop_range, prof in staged:
+    for is_stop, a0, rows, prof in staged:
         if is_stop:
             # come to rest where the sample's own path reaches its endpoint (on an offset path
             # through a curve that is not the route's travel), within the mode's stop range
-            d_min, d_max = stop_range
-            own = np.where(geometry.moving[rows], np.clip(geometry.length[rows], d_min, d_max),
-                           travel[rows])
+            limits = _RowLimits.of([row_limits[r] for r in rows])
+            own = np.where(geometry.moving[rows],
+                           np.clip(geometry.length[rows], d_lo[rows], d_hi[rows]), travel[rows])
             vt = speed_target[rows]
             p_min, p_max = _peak_range(v0, a0, vt, limits, config)
             peaks = _peak_for_distance(v0, a0, vt, own, p_min, p_max, limits, None)
@@ -1208,10 +1366,8 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
         rows = np.sort(np.concatenate(stop_rows))
         sx, sy, _ = geometry.at(reach[rows, None], rows)
         stop_s[rows] = path.project(sx[:, 0], sy[:, 0])[0]
-    row_limits = [None] * n
     stop_at = np.full(n, np.nan)
-    for k, (target, _, limits, _) in enumerate(reqs):
-        row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
+    for k, (target, _, _, _) in enumerate(reqs):
         if target.stop_at is not None:
             stop_at[offsets[k]:offsets[k + 1]] = target.stop_at
     feasible, reasons, codes, severity = _check(path, traj, accel, d0, s0, row_limits, stop_at,
