@@ -67,8 +67,12 @@ def spin_until(executor, condition, timeout=30.0):
 
 
 def test_the_shipped_yaml_config_is_the_defaults():
-    assert Config.from_yaml(ROOT / "hiergame_planner/params/hiergame.yaml").to_dict() == \
-        Config().to_dict()
+    """Every default is written out (not just filled in on loading)."""
+    import yaml
+
+    path = ROOT / "hiergame_planner/params/hiergame.yaml"
+    assert yaml.safe_load(path.read_text()) == Config().to_dict()
+    assert Config.from_yaml(path).to_dict() == Config().to_dict()
 
 
 def test_config_parameters_are_declared_with_types_and_descriptions(ros):

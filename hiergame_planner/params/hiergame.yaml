@@ -45,6 +45,7 @@ builder:
     speed_band_fraction: 0.2
     speed_band_min: 1.0
     turn_lateral_accel: 2.5
+    aggressive_peak_margin: 0.2
   observed: {stationary_speed: 0.1, proceed_rise: 0.5, proceed_min_speed: 0.5, aggressive_dv: 2.0, cruise_speed: 3.0,
     max_gap_s: 0.5, time_tolerance_s: 1.0e-06}
   match: {candidate_radius_m: 6.0, sigma_offset_m: 1.5, heading_kappa: 4.0, outside_penalty: 6.0, successor_cost: 0.5,
