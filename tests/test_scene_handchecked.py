@@ -56,8 +56,11 @@ def test_left_turner_yields_to_the_oncoming_straight_car(builder):
     * right of way: EP0 has no signals; this junction's right-of-way elements (50002: 30012,
       30035 over 30056; 50003: 30015 over 30057) make neither 30002 nor 30015 yield to the
       other, and the all-way stop (50001: 30028, 30048, 30041, 30046) is the other junction.
-      Both vehicles are inside the junction, so the first rule that decides is "turning
-      yields to straight through": 26 has right of way, the subject gets
+      Both vehicles are inside the junction, but only 26 is committed to the crossing: it
+      cannot stop its front before the point braking at 2 m/s^2 (4.9^2 / 4 + 1 m margin =
+      7.0 m > 4.7 m - half its length), while 30 can (11.0 m - half its length >> 1.7^2 / 4
+      + 1 m).  So the first rule that decides is "other already in the junction clears
+      first": 26 has right of way, the subject gets
       ``conflict_with_row`` and R(X) = wait-for-oncoming (normal).
     * manoeuvres: wait-for-oncoming (normal) and proceed-turn in both modes are available.
       The aggressive proceed-turn used to be dropped here (its speed band was the normal
@@ -88,11 +91,13 @@ def test_left_turner_yields_to_the_oncoming_straight_car(builder):
     assert link.distance == pytest.approx(11.05, abs=0.01)
     # right of way: no signal, no yield element between the two, not the all-way stop
     pair = pair_predicates(imap, me, other, builder.cfg.state, link)
-    assert pair == {PairPred.ME_IN_JUNCTION, PairPred.OTHER_IN_JUNCTION, PairPred.ME_TURNING,
-                    PairPred.ME_LEFT}
-    assert scene.has_right_of_way(str(sid), str(oid)) == (True, "turning yields to straight "
-                                                                "through")
-    assert view.right_of_way == (str(oid),)
+    assert pair == {PairPred.OTHER_IN_JUNCTION, PairPred.ME_TURNING, PairPred.ME_LEFT}
+    assert scene.has_right_of_way(str(sid), str(oid)) == (True, "other already in the "
+                                                                "junction clears first")
+    # 28 follows 26 out of the upstream junction (left there, straight through 30014 here,
+    # 40 m away): at this junction it too is straight through, so it too has right of way
+    # (the table has no gap acceptance: right of way does not depend on distance)
+    assert view.right_of_way == (str(oid), "28")
     assert Pred.CONFLICT_WITH_ROW in view.predicates
     # the game
     (game,) = builder.games_at(frame, subjects=[str(sid)])
@@ -110,6 +115,12 @@ def test_left_turner_yields_to_the_oncoming_straight_car(builder):
     a0 = lat._start_accel(me.v, me.a, limits)
     assert (me.v, a0) == pytest.approx((1.70, -0.40), abs=0.01)
     assert math.sqrt(limits.jerk * me.v + 0.5 * a0 * a0) < limits.min_peak
+    # the five seconds before: 30 enters the junction 19 m before the crossing and 26 is still
+    # leaving the upstream junction on a left-turn lanelet; 26 must have right of way all
+    # along (turning, at *this* junction, yields to straight through) -- 30 is not committed
+    # to the crossing, and 26 crosses straight here whatever it did upstream
+    for earlier in range(frame - 50, frame, 10):
+        assert builder.frame_scene(earlier).has_right_of_way(str(sid), str(oid))[0], earlier
     # one second later 26 is at the conflict point, and the answer is the same
     (later,) = builder.games_at(frame + 10, subjects=[str(sid)])
     assert later.meta.rules[0] == WFO_N and {WFO_N, PT_N, PT_A} <= set(later.meta.available[0])

@@ -369,17 +369,33 @@ def collision_type(imap: IntersectionMap, a: Situation, b: Situation, lead_pair:
     return CollisionType.ANGLE
 
 
+def committed(sit: Situation, distance: float, cfg: StateConfig = StateConfig()) -> bool:
+    """Whether a vehicle ``distance`` (centre, along its route) before a conflict point can no
+    longer stop its front before it braking comfortably: it has, in effect, taken the point."""
+    stop = max(sit.v, 0.0) ** 2 / (2.0 * cfg.comfortable_decel)
+    return distance - sit.length / 2.0 <= stop + cfg.commit_margin_m
+
+
 def pair_predicates(imap: IntersectionMap, me: Situation, other: Situation,
                     cfg: StateConfig = StateConfig(), link: ConflictLink | None = None
                     ) -> frozenset:
     """The true :class:`~.rules.PairPred` of (me, other) for the right-of-way table.
 
     With the pair's ``link``, "in the junction" means inside the junction of the conflict
-    point (a vehicle still inside another junction upstream does not count).
+    point (a vehicle still inside another junction upstream does not count) and committed to
+    the conflict point (:func:`committed`); "turning" is the turn at that junction.
     """
     where = None if link is None else imap.junction_of(link.lanelet)
-    me_in = me.in_junction and (where is None or me.junction == where)
-    other_in = other.in_junction and (where is None or other.junction == where)
+    me_in = me.in_junction and (where is None or me.junction == where
+                                and committed(me, link.distance, cfg))
+    other_in = other.in_junction and (where is None or other.junction == where
+                                      and committed(other, link.other_distance, cfg))
+    # the turn each makes *at the conflict's junction* (one still in an upstream junction
+    # turns there as its conflict lanelet does, not as its current passage)
+    my_turn = me.passage_turn if where is None or me.junction == where \
+        else imap.turn(link.lanelet)
+    other_turn = other.passage_turn if where is None or other.junction == where \
+        else imap.turn(link.other_lanelet)
     other_lanes = set(other.ahead)
     my_lanes = set(me.ahead)
     same_aws = (me.all_way_stop and other.all_way_stop and me.approach is not None
@@ -396,10 +412,10 @@ def pair_predicates(imap: IntersectionMap, me: Situation, other: Situation,
         PairPred.OTHER_YIELDS: bool(other.yields_to & my_lanes),
         PairPred.BOTH_ALL_WAY_STOP: bool(same_aws),
         PairPred.OTHER_ARRIVED_FIRST: bool(same_aws and other_first),
-        PairPred.ME_TURNING: me.passage_turn in (Turn.LEFT, Turn.RIGHT),
-        PairPred.OTHER_TURNING: other.passage_turn in (Turn.LEFT, Turn.RIGHT),
-        PairPred.ME_LEFT: me.passage_turn is Turn.LEFT,
-        PairPred.OTHER_RIGHT: other.passage_turn is Turn.RIGHT,
+        PairPred.ME_TURNING: my_turn in (Turn.LEFT, Turn.RIGHT),
+        PairPred.OTHER_TURNING: other_turn in (Turn.LEFT, Turn.RIGHT),
+        PairPred.ME_LEFT: my_turn is Turn.LEFT,
+        PairPred.OTHER_RIGHT: other_turn is Turn.RIGHT,
     }
     return frozenset(p for p, v in true.items() if v)
 

@@ -122,6 +122,10 @@ class StateConfig:
     comfortable_decel: deceleration [m/s^2] for CAN_STOP (the amber dilemma): the normal-mode
         limit of DESIGN.md 5.
     default_speed_limit_mps: speed limit where the map has none (50 km/h).
+    commit_margin_m: a vehicle inside the junction takes precedence at a conflict point only
+        once committed to it: its front cannot stop before the point braking at
+        ``comfortable_decel`` (plus this margin).  A left turner that has entered a large
+        junction but is still far from the oncoming lane yields like one outside it.
     """
 
     speed_low_max: float = 8.0
@@ -135,6 +139,7 @@ class StateConfig:
     stop_zone_m: float = 6.0
     comfortable_decel: float = 2.0
     default_speed_limit_mps: float = 50.0 / 3.6
+    commit_margin_m: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0 < self.speed_low_max < self.speed_medium_max:
@@ -145,6 +150,9 @@ class StateConfig:
                 raise ValueError(f"StateConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.relev_few_max < 1:
             raise ValueError("StateConfig.relev_few_max must be >= 1")
+        if not self.commit_margin_m >= 0:
+            raise ValueError(f"StateConfig.commit_margin_m must be >= 0, got "
+                             f"{self.commit_margin_m}")
 
 
 # ----------------------------------------------------------------------------- bins
