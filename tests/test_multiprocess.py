@@ -52,6 +52,25 @@ def _pipeline(tmp_path, rate: str, end: float):
     return procs, bag, log
 
 
+def _recovered_frames(bag, tmp_path) -> int:
+    """Frames in the complete chunks of the bag being written (a recovered snapshot copy)."""
+    import shutil
+
+    file = bag / "bag_0.mcap"
+    if not file.is_file():
+        return 0
+    snap = tmp_path / "snapshot"
+    shutil.rmtree(snap, ignore_errors=True)
+    snap.mkdir()
+    shutil.copy(file, snap / "snapshot_0.mcap")
+    out = tmp_path / "snapshot_recovered"
+    shutil.rmtree(out, ignore_errors=True)
+    try:
+        return recover(snap, out).topics.get("/hiergame/agents", 0)
+    except ValueError:
+        return 0
+
+
 def _stop(procs):
     for p in procs.values():
         if p.poll() is None:
@@ -87,9 +106,8 @@ def test_sigkilled_recorder_leaves_a_recoverable_bag(tmp_path):
     procs, bag, log = _pipeline(tmp_path, "2.0", 160.0)
     try:
         deadline = time.monotonic() + 120
-        # wait until at least two chunks (about 2 s of data) are on disk, then kill
-        file = bag / "bag_0.mcap"
-        while not (file.is_file() and file.stat().st_size > 200_000):
+        # wait until complete chunks on disk hold 20 frames (recover a snapshot), then kill
+        while _recovered_frames(bag, tmp_path) < 20:
             assert time.monotonic() < deadline, (tmp_path / "nodes.log").read_text()
             assert procs["recorder"].poll() is None
             time.sleep(0.2)
@@ -102,7 +120,7 @@ def test_sigkilled_recorder_leaves_a_recoverable_bag(tmp_path):
     report = recover(bag, tmp_path / "recovered")
     assert report.messages > 0
     counts = {n: t.count for n, t in bag_info(tmp_path / "recovered").topics.items()}
-    assert counts["/hiergame/agents"] >= 10
+    assert counts["/hiergame/agents"] >= 20  # what was on disk before the kill survives
     frames = [m.decode() for m in read_bag(tmp_path / "recovered", ["/hiergame/agents"])]
     stamps = [f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 for f in frames]
     assert stamps == sorted(stamps) and abs(stamps[0] - 120.0) < 1e-6

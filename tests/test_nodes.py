@@ -154,3 +154,30 @@ def test_solver_and_recorder_reject_malformed_games_and_decisions(ros, tmp_path)
     end = tester.create_publisher(M.StreamEnd, common.TOPIC_END, common.latched_qos())
     end.publish(stream_end_to_msg("replay_node", common.TOPIC_AGENTS, 0, 0.0))
     spin_until(executor, lambda: common.TOPIC_AGENTS in recorder.ends)
+
+
+def test_replay_loops_with_time_and_ids_shifted(ros):
+    """loop: pass k replays the window k windows later, vehicle ids offset by k * 100000, so
+    the stream stays monotonic and every pass is new data for the consumers."""
+    from replay.replay_node import ReplayNode
+
+    context, executor, add = ros
+    replay = add(ReplayNode(context=context, parameter_overrides=common.overrides(
+        {"dataset": "default", "rate": "step", "start": 120.0, "end": 121.0, "loop": True,
+         "wait_for_subscribers": 1})))
+    tester = add(Node("tester", context=context))
+    got = []
+    tester.create_subscription(M.AgentStateArray, common.TOPIC_AGENTS, got.append,
+                               common.stream_qos())
+    spin_until(executor, replay.ready)
+    for _ in range(25):
+        assert replay.publish_next()
+    spin_until(executor, lambda: len(got) == 25)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in got]
+    assert all(b - a == pytest.approx(0.1, abs=1e-6) for a, b in zip(stamps, stamps[1:]))
+    assert [m.frame_number for m in got] == list(range(1200, 1225))
+    first = {a.id for a in got[0].agents if a.type == "car"}
+    again = {a.id for a in got[11].agents if a.type == "car"}  # pass 1, same data time
+    assert again == {str(int(i) + 100000) for i in first} and first
+    assert [a.x for a in got[11].agents] == [a.x for a in got[0].agents]
+    assert not replay._ended

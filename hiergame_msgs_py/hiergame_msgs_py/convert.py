@@ -351,6 +351,32 @@ def trajectory_from_msg(msg: M.Trajectory, where: _Where | None = None) -> np.nd
     return np.column_stack(cols) if n else np.zeros((0, len(STATE_FIELDS)))
 
 
+def _trajectories_from_msgs(msgs: Sequence[M.Trajectory], w: _Where, steps: list[int]
+                            ) -> np.ndarray:
+    """The (n, n_steps, 5) array of a manoeuvre's trajectories, validated as a whole: every
+    column of every trajectory has the game's ``steps[0]`` states (set by the first) and is
+    finite.  One array operation per manoeuvre instead of five per trajectory."""
+    for j, msg in enumerate(msgs):
+        n = len(msg.t)
+        for name in STATE_FIELDS[1:]:
+            if len(getattr(msg, name)) != n:
+                raise w.fail(f"trajectories[{j}].{name}",
+                             f"{len(getattr(msg, name))} values, t has {n}")
+        if not steps:
+            steps.append(n)
+        if n != steps[0] or n == 0:
+            raise w.fail(f"trajectories[{j}].t", f"{n} states; the game's trajectories have "
+                         f"{steps[0]}")
+    data = np.array([[getattr(m, name) for name in STATE_FIELDS] for m in msgs],
+                    dtype=np.float64)  # (n, 5, steps)
+    bad = ~np.isfinite(data)
+    if bad.any():
+        j, k, i = (int(v[0]) for v in np.nonzero(bad))
+        raise w.fail(f"trajectories[{j}].{STATE_FIELDS[k]}[{i}]",
+                     f"must be finite, got {data[j, k, i]}")
+    return np.ascontiguousarray(data.transpose(0, 2, 1))
+
+
 def factors_to_msg(factors: StateFactors) -> M.StateFactors:
     """X_i as a ``StateFactors`` message (the paper's level names)."""
     return M.StateFactors(segment=factors.segment.value, next_change=factors.next_change.value,
@@ -528,18 +554,11 @@ def _agent_from_msg(msg: M.AgentGame, w: _Where, steps: list[int]
         manoeuvres.append(manoeuvre_from_msg(option.manoeuvre, wo.at("manoeuvre")))
         if not option.trajectories:
             raise wo.fail("trajectories", "a manoeuvre needs at least one trajectory")
-        trajs = [trajectory_from_msg(t, wo.at(f"trajectories[{j}]"))
-                 for j, t in enumerate(option.trajectories)]
-        for j, traj in enumerate(trajs):
-            if not steps:
-                steps.append(len(traj))
-            if len(traj) != steps[0] or len(traj) == 0:
-                raise wo.fail(f"trajectories[{j}].t", f"{len(traj)} states; the game's "
-                              f"trajectories have {steps[0]}")
+        trajs = _trajectories_from_msgs(option.trajectories, wo, steps)
         if len(option.pedestrian_conflict) != len(trajs):
             raise wo.fail("pedestrian_conflict", f"{len(option.pedestrian_conflict)} flags for "
                           f"{len(trajs)} trajectories")
-        trajectories.append(np.stack(trajs))
+        trajectories.append(trajs)
         flags.append(np.array(option.pedestrian_conflict, dtype=bool))
     if len(set(manoeuvres)) != len(manoeuvres):
         raise w.fail("options", f"duplicate manoeuvres {[str(m) for m in manoeuvres]}")

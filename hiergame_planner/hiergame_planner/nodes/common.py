@@ -189,17 +189,25 @@ class PipelineNode(Node):
         for pub in self._gated:
             pub.release()
 
-    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None],
-                  qos: QoSProfile | None = None):
-        """Subscribe with a guarded callback (see the module docstring)."""
-        def guarded(msg):
+    def subscribe(self, msg_type: type, topic: str, callback: Callable[..., None],
+                  qos: QoSProfile | None = None, raw: bool = False):
+        """Subscribe with a guarded callback (see the module docstring).  ``raw``: the
+        callback gets ``(msg, cdr_bytes)``, the message and the bytes it came as."""
+        from rclpy.serialization import deserialize_message
+
+        def guarded(data):
             self.received[topic] = self.received.get(topic, 0) + 1
+            msg = None if raw else data
             try:
-                callback(msg)
+                if raw:
+                    msg = deserialize_message(data, msg_type)
+                    callback(msg, bytes(data))
+                else:
+                    callback(msg)
             except Exception as exc:  # noqa: BLE001 -- one bad message must not stop the node
                 self.reject(topic, msg, exc)
         return self.create_subscription(msg_type, topic, guarded,
-                                        qos or stream_qos(self.qos_depth))
+                                        qos or stream_qos(self.qos_depth), raw=raw)
 
     def reject(self, topic: str, msg: Any, exc: Exception) -> None:
         """Log a message that could not be used (topic, stamp, what was wrong) and count it."""

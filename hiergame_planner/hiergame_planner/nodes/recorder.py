@@ -81,28 +81,22 @@ class RecorderNode(PipelineNode):
     # ------------------------------------------------------------------ recording
     def _record(self, topic: str, msg_type: type, handler, qos) -> None:
         """Subscribe raw: write the CDR bytes as they came, then hand the message on."""
-        from rclpy.serialization import deserialize_message
-
         from hiergame_msgs_py.mcap_io import type_name_of
 
-        def callback(data: bytes) -> None:
-            self.received[topic] = self.received.get(topic, 0) + 1
-            msg = None
+        def callback(msg, data: bytes) -> None:
+            t = stamp_of(msg)
+            self._now = max(self._now, t) if t is not None else self._now
+            if not self.closed:
+                self.bag.add_topic(topic, type_name_of(msg))
+                self.bag.write(topic, data, int(round((t if t is not None else self._now)
+                                                      * 1e9)))
             try:
-                msg = deserialize_message(data, msg_type)
-                t = stamp_of(msg)
-                self._now = max(self._now, t) if t is not None else self._now
-                if not self.closed:
-                    self.bag.add_topic(topic, type_name_of(msg))
-                    self.bag.write(topic, bytes(data), int(round((t if t is not None
-                                                                 else self._now) * 1e9)))
                 if handler is not None:
                     handler(msg)
-            except Exception as exc:  # noqa: BLE001 -- one bad message must not stop the node
-                self.reject(topic, msg, exc)
-            self._check_done()
+            finally:
+                self._check_done()
 
-        self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        self.subscribe(msg_type, topic, callback, qos, raw=True)
 
     def _write(self, topic: str, msg) -> None:
         from hiergame_msgs_py.mcap_io import type_name_of
