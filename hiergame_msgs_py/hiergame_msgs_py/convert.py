@@ -343,12 +343,30 @@ def trajectory_to_msg(states: np.ndarray) -> M.Trajectory:
 def trajectory_from_msg(msg: M.Trajectory, where: _Where | None = None) -> np.ndarray:
     """The (n_steps, 5) array of a ``Trajectory``; columns must be finite and equally long."""
     w = where or _Where(_type(msg))
-    cols = [_numbers(getattr(msg, name), w, name) for name in STATE_FIELDS]
-    n = len(cols[0])
-    for name, col in zip(STATE_FIELDS[1:], cols[1:]):
-        if len(col) != n:
-            raise w.fail(name, f"{len(col)} values, t has {n}")
-    return np.column_stack(cols) if n else np.zeros((0, len(STATE_FIELDS)))
+    if not _states(msg, w):
+        return np.zeros((0, len(STATE_FIELDS)))
+    return _finite_states([msg], w, lambda j, name: name)[0]
+
+
+def _states(msg: M.Trajectory, w: _Where, prefix: str = "") -> int:
+    """Number of states of a ``Trajectory``; every column must have as many as ``t``."""
+    n = len(msg.t)
+    for name in STATE_FIELDS[1:]:
+        if len(getattr(msg, name)) != n:
+            raise w.fail(prefix + name, f"{len(getattr(msg, name))} values, t has {n}")
+    return n
+
+
+def _finite_states(msgs: Sequence[M.Trajectory], w: _Where, field) -> np.ndarray:
+    """(n, n_steps, 5) of equally long trajectories, checked finite in one array operation;
+    ``field(j, column)`` names the field of an offending value."""
+    data = np.array([[getattr(m, name) for name in STATE_FIELDS] for m in msgs],
+                    dtype=np.float64)  # (n, 5, steps)
+    bad = ~np.isfinite(data)
+    if bad.any():
+        j, k, i = (int(v[0]) for v in np.nonzero(bad))
+        raise w.fail(f"{field(j, STATE_FIELDS[k])}[{i}]", f"must be finite, got {data[j, k, i]}")
+    return np.ascontiguousarray(data.transpose(0, 2, 1))
 
 
 def _trajectories_from_msgs(msgs: Sequence[M.Trajectory], w: _Where, steps: list[int]
@@ -357,24 +375,13 @@ def _trajectories_from_msgs(msgs: Sequence[M.Trajectory], w: _Where, steps: list
     column of every trajectory has the game's ``steps[0]`` states (set by the first) and is
     finite.  One array operation per manoeuvre instead of five per trajectory."""
     for j, msg in enumerate(msgs):
-        n = len(msg.t)
-        for name in STATE_FIELDS[1:]:
-            if len(getattr(msg, name)) != n:
-                raise w.fail(f"trajectories[{j}].{name}",
-                             f"{len(getattr(msg, name))} values, t has {n}")
+        n = _states(msg, w, f"trajectories[{j}].")
         if not steps:
             steps.append(n)
         if n != steps[0] or n == 0:
             raise w.fail(f"trajectories[{j}].t", f"{n} states; the game's trajectories have "
                          f"{steps[0]}")
-    data = np.array([[getattr(m, name) for name in STATE_FIELDS] for m in msgs],
-                    dtype=np.float64)  # (n, 5, steps)
-    bad = ~np.isfinite(data)
-    if bad.any():
-        j, k, i = (int(v[0]) for v in np.nonzero(bad))
-        raise w.fail(f"trajectories[{j}].{STATE_FIELDS[k]}[{i}]",
-                     f"must be finite, got {data[j, k, i]}")
-    return np.ascontiguousarray(data.transpose(0, 2, 1))
+    return _finite_states(msgs, w, lambda j, name: f"trajectories[{j}].{name}")
 
 
 def factors_to_msg(factors: StateFactors) -> M.StateFactors:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from hiergame_planner import solution_concepts as sc
+from hiergame_planner.estimation.config import FACTORS
 from hiergame_planner.models import BehaviourModel
 from hiergame_planner.observed import LabelContext
 from hiergame_planner.spec import Manoeuvre
@@ -218,15 +219,18 @@ class EvaluationRecord:
         Uses its columns game_id, time, agent_id, observed, model, error, error_l0 and the five
         factor columns; rows keep their order within each record.
         """
+        factor_names = FACTORS
+        columns = ("game_id", "agent_id", "time", "observed", "model", "error", "error_l0")
+        groups: dict[tuple, list] = {}  # (game, agent) in order of first appearance
+        for row in table[list(columns + factor_names)].itertuples(index=False, name=None):
+            groups.setdefault((row[0], row[1]), []).append(row)
         records = []
-        for (game_id, agent_id), rows in table.groupby(["game_id", "agent_id"], sort=False):
-            first = rows.iloc[0]
-            levels = {k: str(first[k]) for k in ("SEGMENT", "NEXT_CHANGE", "SPEED",
-                                                   "PEDESTRIAN", "RELEV_VEHICLE")}
-            errors = tuple(ModelErrorRecord(str(r.model), float(r.error), float(r.error_l0))
-                           for r in rows.itertuples())
-            records.append(EvaluationRecord(str(game_id), float(first["time"]), int(agent_id),
-                                            Manoeuvre.parse(str(first["observed"])),
+        for (game_id, agent_id), rows in groups.items():
+            first = rows[0]
+            levels = {k: str(v) for k, v in zip(factor_names, first[len(columns):])}
+            errors = tuple(ModelErrorRecord(str(r[4]), float(r[5]), float(r[6])) for r in rows)
+            records.append(EvaluationRecord(str(game_id), float(first[2]), int(agent_id),
+                                            Manoeuvre.parse(str(first[3])),
                                             factors_from_levels(levels), errors))
         return records
 
