@@ -310,3 +310,15 @@ def test_raw_writing_and_recovery_need_no_rclpy(tmp_path):
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          check=True, timeout=120).stdout
     assert out.split() == ["1", "True", "1"]
+
+
+def test_module_command_reports_a_non_mcap_file_without_a_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    out = subprocess.run([sys.executable, "-m", "hiergame_msgs_py.mcap_io", "info", str(junk)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert out.stderr.startswith("error: ") and str(junk) in out.stderr

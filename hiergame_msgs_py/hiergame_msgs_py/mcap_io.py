@@ -370,8 +370,8 @@ def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[
     file = mcap_path(path)
     wanted = None if topics is None else set(topics)
     with open(file, "rb") as stream:
-        reader = make_reader(stream)
         try:
+            reader = make_reader(stream)
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 if wanted is None or channel.topic in wanted:
                     yield BagMessage(channel.topic, schema.name if schema else "",
@@ -386,8 +386,8 @@ def bag_info(path: Path | str) -> BagInfo:
     """Topics, counts, chunks and time span of a finished bag."""
     file = mcap_path(path)
     with open(file, "rb") as stream:
-        reader = make_reader(stream)
         try:
+            reader = make_reader(stream)
             header = reader.get_header()
             summary = reader.get_summary()
         except (McapError, struct.error, ValueError) as exc:
@@ -551,7 +551,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             report = command.recovery_dict(recover(args.source, args.destination))
             print(command.format_recovery(report), end="")
-    except (BagError, definitions.DefinitionError, OSError) as exc:
+    except (ValueError, OSError) as exc:  # BagError, DefinitionError (run as __main__, this
+        # module's classes are not the ones the command package raises: catch their base)
         print(f"error: {exc}", file=sys.stderr)
         return 1
     return 0
