@@ -313,9 +313,6 @@ def test_raw_writing_and_recovery_need_no_rclpy(tmp_path):
 
 
 def test_module_command_reports_a_non_mcap_file_without_a_traceback(tmp_path):
-    import subprocess
-    import sys
-
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not an mcap file at all")
     out = subprocess.run([sys.executable, "-m", "hiergame_msgs_py.mcap_io", "info", str(junk)],
