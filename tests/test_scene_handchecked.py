@@ -94,10 +94,13 @@ def test_left_turner_yields_to_the_oncoming_straight_car(builder):
     assert pair == {PairPred.OTHER_IN_JUNCTION, PairPred.ME_TURNING, PairPred.ME_LEFT}
     assert scene.has_right_of_way(str(sid), str(oid)) == (True, "other already in the "
                                                                 "junction clears first")
-    # 28 follows 26 out of the upstream junction (left there, straight through 30014 here,
-    # 40 m away): at this junction it too is straight through, so it too has right of way
-    # (the table has no gap acceptance: right of way does not depend on distance)
-    assert view.right_of_way == (str(oid), "28")
+    # 28 follows 26 out of the upstream junction (left there, straight through 30014 here):
+    # it too has right of way by the table, but it is 40 m away at 1.4 m/s, far beyond the
+    # critical gap (row_gap_s = 6 s), so 30 need not wait for it: only 26 makes it wait
+    assert scene.has_right_of_way(str(sid), "28") == (True, "turning yields to straight "
+                                                             "through")
+    assert not scene.must_yield(str(sid), "28") and scene.must_yield(str(sid), str(oid))
+    assert view.right_of_way == (str(oid),)
     assert Pred.CONFLICT_WITH_ROW in view.predicates
     # the game
     (game,) = builder.games_at(frame, subjects=[str(sid)])
@@ -121,6 +124,10 @@ def test_left_turner_yields_to_the_oncoming_straight_car(builder):
     # to the crossing, and 26 crosses straight here whatever it did upstream
     for earlier in range(frame - 50, frame, 10):
         assert builder.frame_scene(earlier).has_right_of_way(str(sid), str(oid))[0], earlier
+    # ... and it makes 30 wait once within the critical gap of 6 s: not at t = 97 s (26 is
+    # 26.8 m away at 3.85 m/s: 7.0 s), from t = 98 s on (22.1 m at 3.99 m/s: 5.5 s)
+    assert [builder.frame_scene(f).must_yield(str(sid), str(oid))
+            for f in range(frame - 50, frame + 1, 10)] == [False, True, True, True, True, True]
     # one second later 26 is at the conflict point, and the answer is the same
     (later,) = builder.games_at(frame + 10, subjects=[str(sid)])
     assert later.meta.rules[0] == WFO_N and {WFO_N, PT_N, PT_A} <= set(later.meta.available[0])

@@ -17,7 +17,7 @@ builder:
     prep_distance_m: 50.0, lookahead_m: 50.0, stopped_speed_mps: 0.5, stop_speed_mps: 1.5, stop_zone_m: 6.0,
     comfortable_decel: 2.0, default_speed_limit_mps: 13.88888888888889, commit_margin_m: 1.0}
   relevance: {passed_margin_m: 2.0, pedestrian_radius_m: 2.0, pedestrian_on_margin_m: 0.5, pedestrian_soon_s: 1.0,
-    max_players: 6, min_speed_mps: 1.0}
+    max_players: 6, min_speed_mps: 1.0, row_gap_s: 6.0}
   lattice:
     accel_normal: 2.0
     accel_aggressive: 3.6

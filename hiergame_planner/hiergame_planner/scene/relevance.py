@@ -33,7 +33,7 @@ from matplotlib.path import Path as MplPath
 from ..spec import CollisionType
 from . import geometry as geo
 from .lanelet_map import Conflict, Crosswalk, IntersectionMap
-from .rules import PairPred, other_has_right_of_way
+from .rules import PairPred, deciding_row, other_has_right_of_way
 from .state import (Situation, StateConfig, StateFactors, agent_predicates, signal_stop,
                     state_factors)
 from .tasks import Turn
@@ -59,6 +59,10 @@ class RelevanceConfig:
         junction make 20+ relevant vehicles; the lowest-priority relevant vehicles are left out
         and recorded (``FrameScene.players_of``).  None: no cap.  EP0 never exceeds 6.
     min_speed_mps: speed floor of the time-to-conflict priority (stopped vehicles).
+    row_gap_s: critical gap of the stream rules (:class:`~.rules.RowRule` ``gap``): a vehicle
+        with right of way by such a rule makes me wait only if it reaches the conflict point
+        within this time (gap acceptance at unsignalized junctions: critical gaps of left
+        turns are 4.5-6.5 s).  ``math.inf``: right of way regardless of distance.
     """
 
     passed_margin_m: float = 2.0
@@ -69,12 +73,15 @@ class RelevanceConfig:
     dt: float = 0.1
     max_players: int | None = 6
     min_speed_mps: float = 1.0
+    row_gap_s: float = 6.0
 
     def __post_init__(self) -> None:
         if self.max_players is not None and self.max_players < 1:
             raise ValueError("RelevanceConfig.max_players must be >= 1 (or None: no cap)")
         if not self.min_speed_mps > 0:
             raise ValueError("RelevanceConfig.min_speed_mps must be > 0")
+        if not self.row_gap_s > 0:
+            raise ValueError(f"RelevanceConfig.row_gap_s must be > 0, got {self.row_gap_s}")
         for name in ("passed_margin_m", "pedestrian_radius_m", "pedestrian_on_margin_m",
                      "pedestrian_soon_s"):
             if getattr(self, name) < 0:
@@ -278,6 +285,18 @@ class FrameScene:
         link = self.conflicts_of(me).get(other)
         return other_has_right_of_way(pair_predicates(self.imap, a, b, self.state_cfg, link))
 
+    def must_yield(self, me: str, other: str) -> bool:
+        """``other`` has right of way over ``me`` and, by a stream rule, arrives within the
+        critical gap (``row_gap_s``): ``me`` must let it pass."""
+        a, b = self.situations[me], self.situations[other]
+        link = self.conflicts_of(me).get(other)
+        row = deciding_row(pair_predicates(self.imap, a, b, self.state_cfg, link))
+        if row is None or not row.other_has_row:
+            return False
+        if not row.gap or link is None:
+            return True
+        return self._time_to_conflict(other, link.other_distance) <= self.cfg.row_gap_s
+
     # ------------------------------------------------------------------ pedestrians
     def pedestrians_for(self, vid: str) -> tuple[RelevantPedestrian, ...]:
         """Pedestrians on / near a crosswalk of ``vid``'s route ahead, predicted forward."""
@@ -320,7 +339,7 @@ class FrameScene:
         sit = self.situations[vid]
         lead = self.lead_of(vid)
         links = self.conflicts_of(vid)
-        row = tuple(o for o in links if self.has_right_of_way(vid, o)[0])
+        row = tuple(o for o in links if self.must_yield(vid, o))
         peds = self.pedestrians_for(vid)
         preds = agent_predicates(sit, self.situations[lead] if lead else None, tuple(links),
                                  row, bool(peds), self.state_cfg)

@@ -31,7 +31,8 @@ from ..spec import Manoeuvre, ManoeuvreKind as K, Mode
 
 __all__ = ["Pred", "PairPred", "Rule", "PriorityRule", "RowRule", "AVAILABILITY",
            "RULE_PRIORITY", "RIGHT_OF_WAY", "available_manoeuvres", "rule_manoeuvre",
-           "rule_candidates", "firing_rules", "other_has_right_of_way", "ALL_MANOEUVRES"]
+           "rule_candidates", "firing_rules", "deciding_row", "other_has_right_of_way",
+           "ALL_MANOEUVRES"]
 
 
 class Pred(str, enum.Enum):
@@ -121,12 +122,18 @@ class PriorityRule:
 
 @dataclass(frozen=True)
 class RowRule:
-    """One right-of-way row over pair predicates; ``other_has_row`` is its verdict."""
+    """One right-of-way row over pair predicates; ``other_has_row`` is its verdict.
+
+    ``gap``: a stream rule (yield sign, turning across straight traffic): the other's
+    precedence makes me wait only when it reaches the conflict point within the critical gap
+    (``RelevanceConfig.row_gap_s``) -- gap acceptance; a far-off vehicle does not.
+    """
 
     name: str
     when: frozenset
     unless: frozenset
     other_has_row: bool
+    gap: bool = False
 
     def fires(self, true: AbstractSet) -> bool:
         return self.when <= true and not (self.unless & true)
@@ -198,15 +205,15 @@ RIGHT_OF_WAY: tuple[RowRule, ...] = (
     _row(RowRule, "the other's signal shows stop", [Q.OTHER_SIGNAL_STOP], [Q.ME_SIGNAL_STOP],
          False),
     _row(RowRule, "my lane yields to the other's (right-of-way element)", [Q.ME_YIELDS],
-         [Q.OTHER_YIELDS], True),
+         [Q.OTHER_YIELDS], True, True),
     _row(RowRule, "the other's lane yields to mine", [Q.OTHER_YIELDS], [Q.ME_YIELDS], False),
     _row(RowRule, "all-way stop: the other stopped first", [Q.BOTH_ALL_WAY_STOP,
                                                             Q.OTHER_ARRIVED_FIRST], [], True),
     _row(RowRule, "all-way stop: I was not later", [Q.BOTH_ALL_WAY_STOP], [], False),
     _row(RowRule, "turning yields to straight through", [Q.ME_TURNING], [Q.OTHER_TURNING],
-         True),
+         True, True),
     _row(RowRule, "left turn yields to the other's right turn", [Q.ME_LEFT, Q.OTHER_RIGHT], [],
-         True),
+         True, True),
 )
 
 #: The 18 level-1 actions: nine kinds x {aggressive, normal} (table ``tab:l1_manvs``).
@@ -258,10 +265,15 @@ def rule_manoeuvre(predicates: Iterable) -> Manoeuvre:
     return rule_candidates(predicates)[0]
 
 
+def deciding_row(pair_predicates: Iterable) -> RowRule | None:
+    """The first :data:`RIGHT_OF_WAY` row that fires (None: no rule decides)."""
+    true = frozenset(PairPred(p) for p in pair_predicates)
+    return next((row for row in RIGHT_OF_WAY if row.fires(true)), None)
+
+
 def other_has_right_of_way(pair_predicates: Iterable) -> tuple[bool, str]:
     """Whether the other agent has right of way, and the name of the deciding row."""
-    true = frozenset(PairPred(p) for p in pair_predicates)
-    for row in RIGHT_OF_WAY:
-        if row.fires(true):
-            return row.other_has_row, row.name
-    return False, "no rule gives the other right of way"
+    row = deciding_row(pair_predicates)
+    if row is None:
+        return False, "no rule gives the other right of way"
+    return row.other_has_row, row.name
