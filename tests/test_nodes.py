@@ -181,3 +181,34 @@ def test_replay_loops_with_time_and_ids_shifted(ros):
     assert again == {str(int(i) + 100000) for i in first} and first
     assert [a.x for a in got[11].agents] == [a.x for a in got[0].agents]
     assert not replay._ended
+
+
+def test_solver_publishes_the_ego_plan_of_its_model(ros):
+    """With ``ego`` set, the decision of ``ego_model`` for that vehicle is the plan."""
+    from hiergame_msgs_py.convert import decisions_from_msg
+    from hiergame_planner.solver import solve_models
+    from hiergame_planner.models import get
+
+    context, executor, add = ros
+    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"models": ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"], "ego": 26,
+         "ego_model": "QlkR:BR-R:MX_S(1+B)", "min_subscribers": 1})))
+    tester, games = _publisher(context, M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
+    add(tester)
+    plans, decided = [], []
+    tester.create_subscription(M.AgentDecision, common.TOPIC_PLAN, plans.append, 10)
+    tester.create_subscription(M.DecisionArray, common.TOPIC_DECISIONS, decided.append,
+                               common.stream_qos())
+    spin_until(executor, lambda: games.get_subscription_count() >= 1
+               and solver.plan_pub.get_subscription_count() >= 1
+               and solver.decisions_pub.matched)
+    specs = illustrative_games()
+    games.publish(game_set_to_msg(specs, GameInfo("g1", time=3.0)))
+    spin_until(executor, lambda: plans and decided)
+    (plan,) = plans
+    want = solve_models(specs, [get("QlkR:BR-R:MX_S(1+B)")])["QlkR:BR-R:MX_S(1+B)"]
+    assert plan.agent_id == 26 and plan.has_chosen
+    assert (plan.chosen_manoeuvre, plan.chosen_sample) == want.chosen(1)
+    assert list(plan.solution) == list(want.manoeuvres(1))
+    (decisions,) = [decisions_from_msg(d) for d in decided]
+    assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"]
