@@ -195,8 +195,11 @@ def test_solver_publishes_the_ego_plan_of_its_model(ros):
          "ego_model": "QlkR:BR-R:MX_S(1+B)", "min_subscribers": 1})))
     tester, games = _publisher(context, M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
     add(tester)
-    plans, decided = [], []
+    from visualization_msgs.msg import MarkerArray
+
+    plans, decided, drawn = [], [], []
     tester.create_subscription(M.AgentDecision, common.TOPIC_PLAN, plans.append, 10)
+    tester.create_subscription(MarkerArray, common.TOPIC_PLAN_MARKERS, drawn.append, 10)
     tester.create_subscription(M.DecisionArray, common.TOPIC_DECISIONS, decided.append,
                                common.stream_qos())
     spin_until(executor, lambda: games.get_subscription_count() >= 1
@@ -204,11 +207,17 @@ def test_solver_publishes_the_ego_plan_of_its_model(ros):
                and solver.decisions_pub.matched)
     specs = illustrative_games()
     games.publish(game_set_to_msg(specs, GameInfo("g1", time=3.0)))
-    spin_until(executor, lambda: plans and decided)
+    spin_until(executor, lambda: plans and decided and drawn)
     (plan,) = plans
     want = solve_models(specs, [get("QlkR:BR-R:MX_S(1+B)")])["QlkR:BR-R:MX_S(1+B)"]
     assert plan.agent_id == 26 and plan.has_chosen
     assert (plan.chosen_manoeuvre, plan.chosen_sample) == want.chosen(1)
     assert list(plan.solution) == list(want.manoeuvres(1))
+    # the plan markers draw every player's chosen trajectory of ego_model, the ego's as well
+    (markers,) = drawn
+    assert [m.ns for m in markers.markers] == ["plans/g1", "plans/g1"]
+    line = markers.markers[1]
+    assert [(p.x, p.y) for p in line.points] == list(zip(plan.chosen_trajectory.x,
+                                                         plan.chosen_trajectory.y))
     (decisions,) = [decisions_from_msg(d) for d in decided]
     assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"]

@@ -8,6 +8,7 @@ again, each pass shifted in time and agent ids so the stream stays monotonic), `
 
 Publishes ``/clock`` (sim time), ``/hiergame/dataset`` (what is replayed; transient local),
 ``/hiergame/map_markers`` (lanelets and crosswalks for RViz/Foxglove; transient local),
+``/hiergame/agent_markers`` (a box per agent and frame),
 ``/hiergame/agents`` (one ``AgentStateArray`` per 10 Hz frame, each vehicle state with its
 dataset-derived intent: route, matched lanelet, arc length -- the same matching the batch
 builder does), ``/hiergame/signals`` (one ``TrafficSignalArray`` per frame, when the dataset
@@ -22,9 +23,10 @@ import math
 import sys
 import time
 
-from hiergame_planner.nodes.common import (TOPIC_AGENTS, TOPIC_CLOCK, TOPIC_DATASET, TOPIC_END,
-                                           TOPIC_MARKERS, TOPIC_SIGNALS, PipelineNode,
-                                           latched_qos)
+from hiergame_planner.nodes.common import (TOPIC_AGENT_MARKERS, TOPIC_AGENTS, TOPIC_CLOCK,
+                                           TOPIC_DATASET, TOPIC_END, TOPIC_MARKERS,
+                                           TOPIC_SIGNALS, PipelineNode, latched_qos)
+from hiergame_planner.nodes.markers import agent_markers, map_markers
 
 FRAME_PERIOD = 0.1
 _LOOP_ID_OFFSET = 100000
@@ -61,8 +63,10 @@ class ReplayNode(PipelineNode):
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.info_pub = self.create_publisher(M.DatasetInfo, TOPIC_DATASET, latched_qos())
         self.markers_pub = self.create_publisher(MarkerArray, TOPIC_MARKERS, latched_qos())
+        self.agent_markers_pub = self.create_publisher(MarkerArray, TOPIC_AGENT_MARKERS,
+                                                       self._stream_qos())
         self.info_pub.publish(self._info())
-        self.markers_pub.publish(self._markers())
+        self.markers_pub.publish(map_markers(self.imap))
         self.sent = 0
         self._k, self._pass, self._ended = 0, 0, False
         self._t0_wall: float | None = None
@@ -161,6 +165,7 @@ class ReplayNode(PipelineNode):
             self.signals_pub.publish(signals)
         self.clock_pub.publish(Clock(clock=agents.header.stamp))
         self.agents_pub.publish(agents)
+        self.agent_markers_pub.publish(agent_markers(agents))
         self._k += 1
         self.sent += 1
         return True
@@ -186,27 +191,6 @@ class ReplayNode(PipelineNode):
         due = int((now - self._t0_wall) * self._factor() / FRAME_PERIOD) + 1
         while self.sent < due and self.publish_next():
             pass
-
-    def _markers(self):
-        """Lanelet bounds and crosswalk outlines as LINE_LIST markers (frame ``map``)."""
-        from geometry_msgs.msg import Point
-        from visualization_msgs.msg import Marker, MarkerArray
-
-        def marker(ns: int, name: str, rings, rgb):
-            m = Marker(ns=name, id=ns, type=Marker.LINE_LIST, action=Marker.ADD)
-            m.header.frame_id = "map"
-            m.scale.x = 0.15
-            m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 1.0)
-            m.pose.orientation.w = 1.0
-            for ring in rings:
-                for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:]):
-                    m.points += [Point(x=float(x0), y=float(y0)), Point(x=float(x1), y=float(y1))]
-            return m
-
-        lanes = [list(l.polygon) + [l.polygon[0]] for l in self.imap.lanelets.values()]
-        walks = [list(c.polygon) + [c.polygon[0]] for c in self.imap.crosswalks]
-        return MarkerArray(markers=[marker(0, "lanelets", lanes, (0.6, 0.6, 0.6)),
-                                    marker(1, "crosswalks", walks, (1.0, 1.0, 1.0))])
 
 
 def _shifted(frame, intents, k: int, span: int):

@@ -31,6 +31,7 @@ class GameBuilderNode(PipelineNode):
         self.signals: dict[float, object] = {}
         self.has_signals = False
         self.frames_done = 0
+        self.last_time = 0.0  # stamp of the latest frame processed
         self.games_sent = 0
         self._end: int | None = None
         self._ended = False
@@ -79,6 +80,7 @@ class GameBuilderNode(PipelineNode):
             if self.has_signals and t not in self.signals:
                 break
             msg, signals = self.frames.pop(t), self.signals.pop(t, None)
+            self.last_time = max(self.last_time, t)
             try:
                 self._build(msg, signals)
             except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next frame
@@ -90,7 +92,7 @@ class GameBuilderNode(PipelineNode):
             self._ended = True
             self.games_pub.release()
             self.end_pub.publish(stream_end_to_msg("game_builder", TOPIC_GAMES,
-                                                   self.games_sent, 0.0))
+                                                   self.games_sent, self.last_time))
 
     def _build(self, msg, signals_msg) -> None:
         from hiergame_msgs_py.convert import (frame_from_msg, game_set_to_msg, intents_from_msg,

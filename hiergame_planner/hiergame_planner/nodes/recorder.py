@@ -20,7 +20,7 @@ import math
 import sys
 from pathlib import Path
 
-from .common import (TOPIC_AGENTS, TOPIC_CLOCK, TOPIC_DATASET, TOPIC_DECISIONS, TOPIC_END,
+from .common import (TOPIC_AGENT_MARKERS, TOPIC_PLAN_MARKERS, TOPIC_AGENTS, TOPIC_CLOCK, TOPIC_DATASET, TOPIC_DECISIONS, TOPIC_END,
                      TOPIC_EVALUATION, TOPIC_GAMES, TOPIC_MARKERS, TOPIC_PLAN, TOPIC_SIGNALS,
                      TOPIC_SUMMARY, PipelineNode, latched_qos, spin_node, stamp_of, stream_qos)
 
@@ -73,7 +73,9 @@ class RecorderNode(PipelineNode):
                                 (TOPIC_MARKERS, MarkerArray), (TOPIC_AGENTS, M.AgentStateArray),
                                 (TOPIC_SIGNALS, M.TrafficSignalArray),
                                 (TOPIC_GAMES, M.HierGameSet), (TOPIC_DECISIONS, M.DecisionArray),
-                                (TOPIC_PLAN, M.AgentDecision), (TOPIC_END, M.StreamEnd)):
+                                (TOPIC_PLAN, M.AgentDecision), (TOPIC_END, M.StreamEnd),
+                                (TOPIC_AGENT_MARKERS, MarkerArray),
+                                (TOPIC_PLAN_MARKERS, MarkerArray)):
             self._record(topic, msg_type, handlers.get(topic),
                          latched_qos() if topic in latched else latched_qos(16)
                          if topic == TOPIC_END else stream_qos(self.qos_depth))

@@ -7,14 +7,16 @@ models of parameter ``models`` (empty: all 30), and ``/hiergame/decisions`` gets
 ``DecisionArray`` per game: per model and player the solution manoeuvre set, the quantal
 (mixed) response at ``precision`` and the chosen trajectory.  With ``ego`` set to a vehicle id,
 the decision of ``ego_model`` for that vehicle, whenever it plays, is the planner's output on
-``/hiergame/plan`` (``AgentDecision``).
+``/hiergame/plan`` (``AgentDecision``).  ``/hiergame/plan_markers`` shows every player's
+chosen trajectory under ``ego_model`` (:mod:`.markers`).
 """
 from __future__ import annotations
 
 import sys
 
-from .common import TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, PipelineNode, \
-    latched_qos, spin_node
+from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
+                     PipelineNode, latched_qos, spin_node, stream_qos)
+from .markers import plan_markers
 
 DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
 
@@ -27,6 +29,7 @@ class SolverNode(PipelineNode):
     def __init__(self, **kwargs):
         super().__init__("solver", **kwargs)
         from hiergame_msgs import msg as M
+        from visualization_msgs.msg import MarkerArray
 
         from .. import models as registry
 
@@ -41,11 +44,14 @@ class SolverNode(PipelineNode):
         self.ego_model = registry.get(str(self.declare_value(
             "ego_model", DEFAULT_EGO_MODEL, "model whose decision for ego is the plan"))).name
         self.games_done = 0
+        self.last_time = 0.0  # planning time of the latest game solved
         self.decisions_sent = 0
         self._end: int | None = None
         self._ended = False
         self.decisions_pub = self.gated(M.DecisionArray, TOPIC_DECISIONS)
         self.plan_pub = self.create_publisher(M.AgentDecision, TOPIC_PLAN, 10)
+        self.markers_pub = self.create_publisher(MarkerArray, TOPIC_PLAN_MARKERS,
+                                                 stream_qos(self.qos_depth))
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
@@ -64,12 +70,14 @@ class SolverNode(PipelineNode):
         from ..solver import solve_models
 
         specs, info = game_set_from_msg(msg)
+        self.last_time = max(self.last_time, info.time)
         ids = [a.agent_id for a in next(iter(specs.values())).agents]
         solutions = solve_models(specs, self.models, self.config)
         decisions = [Decision.from_solution(sol, ids, info.game_id, self.precision)
                      for sol in solutions.values()]
         out = decisions_to_msg(decisions, specs, info.time)
         self.decisions_pub.publish(out)
+        self.markers_pub.publish(plan_markers(out, self.ego_model))
         self.decisions_sent += 1
         if self.ego in ids:
             self._plan(out, ids.index(self.ego))
@@ -91,7 +99,7 @@ class SolverNode(PipelineNode):
             self._ended = True
             self.decisions_pub.release()
             self.end_pub.publish(stream_end_to_msg("solver", TOPIC_DECISIONS,
-                                                   self.decisions_sent, 0.0))
+                                                   self.decisions_sent, self.last_time))
 
 
 def main(argv=None) -> int:
