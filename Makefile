@@ -57,8 +57,12 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q tests
 
+# Benchmarks (JSON on stdout): solver, game building and the node pipeline; the last two need
+# the shared INTERACTION sample in ../shared/data.
 bench: setup
 	$(BIN)/python bench/solve_bench.py --json
+	$(BIN)/python bench/build_bench.py --json --runs 1
+	$(BIN)/python bench/pipeline_bench.py --json --processes
 
 clean:
 	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log
