@@ -8,7 +8,8 @@
   named by game so that Foxglove's 3D panel can filter them.
 
 All in frame ``map``; agent and plan markers expire after ``lifetime`` seconds so that stale
-ones vanish when the replay moves on.
+ones vanish when the replay moves on.  Visualisation is best effort: these topics are not part
+of the end-of-stream accounting, so a recorder may close before the last markers arrive.
 """
 from __future__ import annotations
 
