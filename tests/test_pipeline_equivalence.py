@@ -19,7 +19,7 @@ from ros_env import require_interfaces
 require_interfaces()
 
 from hiergame_msgs_py.convert import decisions_from_msg, game_set_from_msg  # noqa: E402
-from hiergame_msgs_py.mcap_io import read_bag  # noqa: E402
+from hiergame_msgs_py.mcap_io import bag_info, read_bag  # noqa: E402
 from hiergame_msgs_py.records import Decision  # noqa: E402
 from hiergame_planner.config import Config  # noqa: E402
 from hiergame_planner.estimation.pipeline import errors_from_games  # noqa: E402
@@ -61,6 +61,10 @@ def _check(dataset: str, start: float, end: float, tmp_path, models=MODELS):
                        domain_id=DOMAIN, params={"report": False})
     assert run.games == len(games) > 0
     assert run.rejected == {}
+    # the harness waits for everything, visualisation included: the bag is complete
+    counts = {name: t.count for name, t in bag_info(run.bag).topics.items()}
+    assert counts["/hiergame/agents"] == counts["/hiergame/agent_markers"] == run.frames
+    assert counts["/hiergame/plan_markers"] == counts["/hiergame/decisions"] == run.games
     # every game, as recorded, equals the batch game
     recorded = [game_set_from_msg(m.decode()) for m in read_bag(run.bag, ["/hiergame/games"])]
     assert [info.game_id for _, info in recorded] == [g.meta.game_id for g in games]

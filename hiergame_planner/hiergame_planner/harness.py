@@ -96,6 +96,8 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                 "/hiergame/agents"] == replay.sent and solver.games_done == builder.games_sent
                 and recorder.seen["/hiergame/games"] == builder.games_sent
                 and recorder.seen["/hiergame/decisions"] == solver.decisions_sent
+                and recorder.received.get("/hiergame/agent_markers", 0) == replay.sent
+                and recorder.received.get("/hiergame/plan_markers", 0) == solver.decisions_sent
                 and all(n.idle() for n in nodes))
 
         latencies = []
