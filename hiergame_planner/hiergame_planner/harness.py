@@ -57,7 +57,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from replay.replay_node import ReplayNode
+    from replay.replay_node import FRAME_PERIOD, ReplayNode
 
     from .nodes.common import overrides
     from .nodes.game_builder import GameBuilderNode
@@ -113,7 +113,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
         return PipelineRun(
             bag=Path(out), frames=replay.sent, games=builder.games_sent,
             decisions=solver.decisions_sent, evaluations=recorder.evaluations,
-            seconds=seconds, data_seconds=replay.sent * 0.1, summary=recorder.summary,
+            seconds=seconds, data_seconds=replay.sent * FRAME_PERIOD, summary=recorder.summary,
             result=recorder.result,
             rejected={n.get_name(): dict(n.rejected) for n in nodes if n.rejected},
             published={"/hiergame/agents": replay.sent, "/hiergame/games": builder.games_sent,

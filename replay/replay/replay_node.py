@@ -197,11 +197,13 @@ def _shifted(frame, intents, k: int, span: int):
     """Frame and intents of loop pass ``k``: ``k * span`` frames later, vehicle ids offset."""
     import dataclasses
 
+    from .dataset import FRAME_RATE
+
     def new_id(aid: str) -> str:
         return str(int(aid) + k * _LOOP_ID_OFFSET) if aid.isdigit() else f"{aid}~{k}"
 
     frame_id = frame.frame_id + k * span
-    t = frame_id / 10
+    t = frame_id / FRAME_RATE
     agents = tuple(dataclasses.replace(a, agent_id=new_id(a.agent_id), t=t) for a in frame.agents)
     return (dataclasses.replace(frame, frame_id=frame_id, t=t, agents=agents),
             {new_id(aid): i for aid, i in intents.items()})

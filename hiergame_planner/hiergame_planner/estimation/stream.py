@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..config import Config, default
 from ..observed import observe
-from ..scene.live import LiveTracks
+from ..scene.live import FRAME_RATE, LiveTracks
 from .config import EstimationConfig, EstimationError
 from .errors import ErrorTable, ErrorTableBuilder, GameRecord
 
@@ -94,7 +94,8 @@ class EvaluationStream:
         """Label and tabulate every game at the head of the queue that can be: each with the
         errors rows it added.  ``final``: the stream has ended, the data is all there is."""
         out = []
-        now = -float("inf") if self.tracks.last_frame is None else self.tracks.last_frame / 10
+        now = -float("inf") if self.tracks.last_frame is None \
+            else self.tracks.last_frame / FRAME_RATE
         while self.pending:
             game = self.pending[0]
             if game.solutions is None or not (final or now >= game.time + self._wait - 1e-6):

@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 __all__ = ["StreamError", "Intent", "SignalState", "LiveTracks", "LiveGameBuilder",
            "track_matches", "intent_at"]
 
-_FRAME_RATE = 10
+#: Frames per second of the stream (the replay's 10 Hz, DESIGN.md 4).
+FRAME_RATE = 10
 
 
 class StreamError(ValueError):
@@ -133,11 +134,11 @@ class LiveGameBuilder(GameBuilder):
         self.live = LiveTracks()
         self._frame: "Frame | None" = None
         self._signals: SignalState | None = None
-        self._step = int(round(config.horizon.planning_period * _FRAME_RATE))
+        self._step = int(round(config.horizon.planning_period * FRAME_RATE))
 
     def is_planning_frame(self, frame_id: int) -> bool:
         """A multiple of the planning period inside the configured [start, end] window."""
-        t = frame_id / _FRAME_RATE
+        t = frame_id / FRAME_RATE
         return (frame_id % self._step == 0
                 and (self.cfg.start is None or t >= self.cfg.start - 1e-6)
                 and (self.cfg.end is None or t <= self.cfg.end + 1e-6))
