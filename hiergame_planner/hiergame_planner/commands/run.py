@@ -46,7 +46,7 @@ def run(args) -> int:
     except (ValueError, OSError, KeyError, HarnessError) as exc:
         print(f"hiergame run: error: {exc}", file=sys.stderr)
         return 2
-    print(result.text)
+    # (the recorder has logged its summary: topics, evaluations, best lambdas)
     print(f"{result.data_seconds:.1f} s of data in {result.seconds:.1f} s "
           f"({result.real_time_factor:.1f}x real time): {result.frames} frames, "
           f"{result.games} games, {result.decisions} decision sets, "
