@@ -460,6 +460,12 @@ class RoutePath:
         """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
         or past ``length`` on the extensions) and signed offset, positive to the left."""
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        shape = np.shape(x)
+        key = pts.tobytes() if len(pts) == 1 else None
+        if key is not None:
+            hit = self._dense.single.get(key)
+            if hit is not None:
+                return (np.array([hit[0]]).reshape(shape), np.array([hit[1]]).reshape(shape))
         s, d = self._dense.project(pts)
         inside = (s > 0.0) & (s < self.length)
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
@@ -471,7 +477,10 @@ class RoutePath:
             kappa = np.interp(s[inside], self.s, self.curvature)
             s[inside] += along / np.maximum(1.0 - kappa * across, 0.1)
             d[inside] = across
-        shape = np.shape(x)
+        if key is not None:
+            if len(self._dense.single) >= _SINGLE_CACHE:
+                self._dense.single.clear()
+            self._dense.single[key] = (s[0], d[0])
         return s.reshape(shape), d.reshape(shape)
 
     def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
@@ -515,6 +524,10 @@ def _route_centerline(imap, ids: list[int], config: LatticeConfig):
     return geo.dedupe(line), np.asarray(starts)
 
 
+#: Single-point projections a route path remembers (cleared when full).
+_SINGLE_CACHE = 4096
+
+
 class _DensePolyline:
     """Fast projection onto a finely sampled polyline: a KD-tree finds the two nearest vertices
     of every point, and the point is projected onto the (up to four) segments touching them.
@@ -526,7 +539,11 @@ class _DensePolyline:
         self.vec = np.diff(points, axis=0)
         self.seg_len = np.linalg.norm(self.vec, axis=1)
         self.s = s_start + np.r_[0.0, np.cumsum(self.seg_len)]
-        self.tree = cKDTree(points)
+        # leafsize 4: the same (exact) neighbours as the default, found ~30% faster
+        self.tree = cKDTree(points, leafsize=4)
+        #: single-point projections already made, by the point's bytes (the builder asks for
+        #: the same start, junction entry, lead and conflict points again and again)
+        self.single: dict[bytes, tuple[float, float]] = {}
         # components, contiguous, for the candidate segments' arithmetic
         self._px, self._py = points[:, 0].copy(), points[:, 1].copy()
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
