@@ -461,27 +461,43 @@ class RoutePath:
         or past ``length`` on the extensions) and signed offset, positive to the left."""
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
         shape = np.shape(x)
-        key = pts.tobytes() if len(pts) == 1 else None
-        if key is not None:
+        if len(pts) == 1:
+            key = pts.tobytes()
             hit = self._dense.single.get(key)
-            if hit is not None:
-                return (np.array([hit[0]]).reshape(shape), np.array([hit[1]]).reshape(shape))
+            if hit is None:
+                s, d = self._project_points(pts)
+                if len(self._dense.single) >= _SINGLE_CACHE:
+                    self._dense.single.clear()
+                hit = self._dense.single[key] = (s[0], d[0])
+            return np.array([hit[0]]).reshape(shape), np.array([hit[1]]).reshape(shape)
+        if len(pts) >= _DEDUPE_MIN:
+            # every point is projected on its own: project each distinct point once (trajectory
+            # points repeat: the common start, vehicles at rest, the schemes' shared prototype)
+            unique, inverse = _unique_points(pts)
+            if len(unique) < len(pts):
+                s, d = self._project_points(unique)
+                return s[inverse].reshape(shape), d[inverse].reshape(shape)
+        s, d = self._project_points(pts)
+        return s.reshape(shape), d.reshape(shape)
+
+    def _project_points(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project` of points (N, 2): the chord projection, then two Newton steps onto
+        the spline for the points within [0, length] (each point on its own)."""
         s, d = self._dense.project(pts)
-        inside = (s > 0.0) & (s < self.length)
+        inner = np.flatnonzero((s > 0.0) & (s < self.length))
+        if not len(inner):
+            return s, d
+        s_in, p_in = s[inner], pts[inner]
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
-            c, tan = self._spline(s[inside]), self._spline(s[inside], 1)
+            c, tan = self._spline(s_in), self._spline(s_in, 1)
             tan /= np.linalg.norm(tan, axis=1)[:, None]
-            rel = pts[inside] - c
+            rel = p_in - c
             along = (rel * tan).sum(axis=1)
             across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
-            kappa = np.interp(s[inside], self.s, self.curvature)
-            s[inside] += along / np.maximum(1.0 - kappa * across, 0.1)
-            d[inside] = across
-        if key is not None:
-            if len(self._dense.single) >= _SINGLE_CACHE:
-                self._dense.single.clear()
-            self._dense.single[key] = (s[0], d[0])
-        return s.reshape(shape), d.reshape(shape)
+            kappa = np.interp(s_in, self.s, self.curvature)
+            s_in = s_in + along / np.maximum(1.0 - kappa * across, 0.1)
+        s[inner], d[inner] = s_in, across
+        return s, d
 
     def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
         """sqrt(lateral_accel / max |kappa|) over [s_from, s_to]: the speed at which the
@@ -526,6 +542,24 @@ def _route_centerline(imap, ids: list[int], config: LatticeConfig):
 
 #: Single-point projections a route path remembers (cleared when full).
 _SINGLE_CACHE = 4096
+#: From this many points on, :meth:`RoutePath.project` projects each distinct point once.
+_DEDUPE_MIN = 64
+
+
+def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there."""
+    bits = np.ascontiguousarray(pts).view(np.int64)
+    bx, by = bits[:, 0], bits[:, 1]
+    order = np.lexsort((by, bx))
+    sx, sy = bx[order], by[order]
+    new = np.empty(len(pts), dtype=bool)
+    new[0] = True
+    np.not_equal(sx[1:], sx[:-1], out=new[1:])
+    new[1:] |= sy[1:] != sy[:-1]
+    inverse = np.empty(len(pts), dtype=np.intp)
+    inverse[order] = np.cumsum(new) - 1
+    return pts[order[new]], inverse
+
 
 
 class _DensePolyline:
