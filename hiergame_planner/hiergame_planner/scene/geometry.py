@@ -122,6 +122,10 @@ class PolylineSet:
         counts = np.array([len(p) - 1 for p in lines])
         self._bounds = np.r_[0, np.cumsum(counts)[:-1]]
         self._s0 = np.concatenate([cumulative_length(p)[:-1] for p in lines])
+        # components, contiguous, for the arithmetic of :meth:`_project_block`
+        self._sx, self._sy = self._start[:, 0].copy(), self._start[:, 1].copy()
+        self._vx, self._vy = self._vec[:, 0].copy(), self._vec[:, 1].copy()
+        self._len2 = self._len ** 2
 
     def project(self, points: np.ndarray) -> Projection:
         """Project ``points`` (N, 2) onto every polyline (see :class:`Projection`)."""
@@ -135,18 +139,27 @@ class PolylineSet:
         return Projection(*(np.concatenate([p[k] for p in parts]) for k in range(4)))
 
     def _project_block(self, pts: np.ndarray) -> tuple[np.ndarray, ...]:
-        rel = pts[:, None, :] - self._start[None, :, :]
-        t = np.clip((rel * self._vec[None]).sum(-1) / self._len ** 2, 0.0, 1.0)
-        foot = self._start[None] + t[..., None] * self._vec[None]
-        d2 = ((pts[:, None, :] - foot) ** 2).sum(-1)
-        best = np.minimum.reduceat(d2, self._bounds, axis=1)
+        # per (point, segment), in components: the foot of the perpendicular clipped to the
+        # segment and the squared distance to it
+        qx, qy = pts[:, :1], pts[:, 1:]
+        rx, ry = qx - self._sx[None], qy - self._sy[None]
+        t = np.clip((rx * self._vx + ry * self._vy) / self._len2, 0.0, 1.0)
+        ex, ey = qx - (self._sx + t * self._vx), qy - (self._sy + t * self._vy)
+        d2 = ex ** 2 + ey ** 2
         n_seg = d2.shape[1]
-        is_best = d2 <= np.repeat(best, np.diff(np.r_[self._bounds, n_seg]), axis=1)
-        rank = np.where(is_best, n_seg - np.arange(n_seg), 0)
-        seg = n_seg - np.maximum.reduceat(rank, self._bounds, axis=1)
+        if self.n == 1:  # one polyline: the first nearest segment
+            best = d2.min(axis=1, keepdims=True)
+            seg = np.argmin(d2, axis=1)[:, None]
+            if np.isnan(best).any():  # pragma: no cover - as the general case (it fails)
+                seg = np.full_like(seg, n_seg)
+        else:
+            best = np.minimum.reduceat(d2, self._bounds, axis=1)
+            is_best = d2 <= np.repeat(best, np.diff(np.r_[self._bounds, n_seg]), axis=1)
+            rank = np.where(is_best, n_seg - np.arange(n_seg), 0)
+            seg = n_seg - np.maximum.reduceat(rank, self._bounds, axis=1)
         rows = np.arange(len(pts))[:, None]
         tt = t[rows, seg]
-        cross = (self._vec[seg, 0] * rel[rows, seg, 1] - self._vec[seg, 1] * rel[rows, seg, 0])
+        cross = (self._vx[seg] * ry[rows, seg] - self._vy[seg] * rx[rows, seg])
         sign = np.where(cross >= 0, 1.0, -1.0)
         dist = np.sqrt(best)
         return dist, sign * dist, self._s0[seg] + tt * self._len[seg], self._heading[seg]
