@@ -1036,14 +1036,59 @@ def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | N
     grid_limits = limits.expanded() if isinstance(limits, _RowLimits) else limits
 
     def dist(p):
-        prof = profile(v0, a0, vt[..., None], p, grid_limits)
-        return prof.reach_distance if time_s is None else prof.at(time_s)[0]
+        return _distance(v0, a0, vt[..., None], p, grid_limits, time_s)
+
+    def excess(p):  # once per grid: the same distances either way round
+        d = dist(p)
+        return np.where(rising, d - goal, goal - d)
 
     ends = dist(np.stack([p_lo, p_hi], axis=-1))
     rising = (ends[..., 1] >= ends[..., 0])[..., None]
     goal = np.clip(target, ends.min(axis=-1), ends.max(axis=-1))[..., None]
-    return _solve_monotone(lambda p: np.where(rising, dist(p) - goal, goal - dist(p)),
-                           p_lo, p_hi)
+    return _solve_monotone(excess, p_lo, p_hi)
+
+
+def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None):
+    """``profile(v0, a0, v_target, peak, limits)``'s ``reach_distance`` (``time_s`` None) or
+    distance ``at(time_s)``: the same arithmetic, bit for bit, without assembling the phase
+    tables (the root search of :func:`_peak_for_distance` asks for nothing else)."""
+    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
+    jerk = limits.jerk
+    sign, p_tri = _direction(v0, a0, vt, jerk)
+    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
+    p = np.clip(p, 0.0, p_tri)
+    t1 = np.abs(p - sa0) / jerk
+    dv1 = 0.5 * (sa0 + p) * t1
+    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
+                  / np.maximum(p, _EPS), 0.0)
+    t3 = p / jerk
+    zero = np.zeros_like(p)
+    j0 = np.where(p >= sa0, jerk, -jerk)
+    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * j0 / 6.0))
+    v1 = sv0 + dv1
+    s2 = s1 + t2 * (v1 + 0.5 * p * t2)
+    v2 = v1 + p * t2
+    s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
+    if time_s is None:
+        return sign * s3
+    # _Profiles.at(time_s)[0]
+    t = np.asarray(time_s, dtype=float)
+    pt1 = t1
+    pt2 = t1 + t2
+    pt3 = pt2 + t3
+    k = (t >= pt1).astype(np.intp) + (t >= pt2) + (t >= pt3)
+    in1, in2, in3 = k == 1, k == 2, k == 3
+
+    def take(a_0, a_1, a_2, a_3):
+        return np.where(in3, a_3, np.where(in2, a_2, np.where(in1, a_1, a_0)))
+
+    v3 = v2 + p * t3 - 0.5 * jerk * t3 * t3
+    tau = t - take(zero, pt1, pt2, pt3)
+    v_k = take(sv0 + zero, v1, v2, v3)
+    a_k = take(sa0 + zero, p, p, zero)
+    j_k = take(j0, zero, zero - jerk, zero)
+    s = take(zero, s1, s2, s3) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
+    return sign * s
 
 
 # ----------------------------------------------------------------------------- generation
