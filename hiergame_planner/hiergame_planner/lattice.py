@@ -490,7 +490,7 @@ class RoutePath:
         s_in, p_in = s[inner], pts[inner]
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
             c, tan = self._spline(s_in), self._spline(s_in, 1)
-            tan /= np.linalg.norm(tan, axis=1)[:, None]
+            tan /= _norm2(tan)[:, None]
             rel = p_in - c
             along = (rel * tan).sum(axis=1)
             across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
@@ -538,6 +538,13 @@ def _route_centerline(imap, ids: list[int], config: LatticeConfig):
         starts.append(float(cum[-1] - blend))
         line = np.vstack([line, nxt[nxt_cum > s_on + 1e-6]])
     return geo.dedupe(line), np.asarray(starts)
+
+
+def _norm2(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of 2-vectors (..., 2), the same values bit for bit
+    (sqrt of x*x + y*y, as numpy reduces it) without its generic overhead."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
 
 
 #: Single-point projections a route path remembers (cleared when full).
@@ -1553,7 +1560,7 @@ class _Spline:
                                   bc_type=((1, d_start), (1, d_stop)))
         u = np.linspace(0.0, 1.0, config.arc_table_points)
         pts = self.spline(u)                                     # (M, n, 2)
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
+        seg = _norm2(pts[1:] - pts[:-1])
         self.u = u
         self.cum = np.vstack([np.zeros((1, n)), np.cumsum(seg, axis=0)])   # (M, n)
         self.length = self.cum[-1]
