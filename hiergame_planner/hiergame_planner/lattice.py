@@ -548,7 +548,7 @@ def _norm2(v: np.ndarray) -> np.ndarray:
 
 
 #: Single-point projections a route path remembers (cleared when full).
-_SINGLE_CACHE = 4096
+_SINGLE_CACHE = 1024
 #: From this many points on, :meth:`RoutePath.project` projects each distinct point once.
 _DEDUPE_MIN = 64
 
