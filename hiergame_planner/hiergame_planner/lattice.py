@@ -460,19 +460,44 @@ class RoutePath:
         """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
         or past ``length`` on the extensions) and signed offset, positive to the left."""
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        shape = np.shape(x)
+        if len(pts) == 1:
+            key = pts.tobytes()
+            hit = self._dense.single.get(key)
+            if hit is None:
+                s, d = self._project_points(pts)
+                if len(self._dense.single) >= _SINGLE_CACHE:
+                    self._dense.single.clear()
+                hit = self._dense.single[key] = (s[0], d[0])
+            return np.array([hit[0]]).reshape(shape), np.array([hit[1]]).reshape(shape)
+        if len(pts) >= _DEDUPE_MIN:
+            # every point is projected on its own: project each distinct point once (trajectory
+            # points repeat: the common start, vehicles at rest, the schemes' shared prototype)
+            unique, inverse = _unique_points(pts)
+            if len(unique) < len(pts):
+                s, d = self._project_points(unique)
+                return s[inverse].reshape(shape), d[inverse].reshape(shape)
+        s, d = self._project_points(pts)
+        return s.reshape(shape), d.reshape(shape)
+
+    def _project_points(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project` of points (N, 2): the chord projection, then two Newton steps onto
+        the spline for the points within [0, length] (each point on its own)."""
         s, d = self._dense.project(pts)
-        inside = (s > 0.0) & (s < self.length)
+        inner = np.flatnonzero((s > 0.0) & (s < self.length))
+        if not len(inner):
+            return s, d
+        s_in, p_in = s[inner], pts[inner]
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
-            c, tan = self._spline(s[inside]), self._spline(s[inside], 1)
-            tan /= np.linalg.norm(tan, axis=1)[:, None]
-            rel = pts[inside] - c
+            c, tan = self._spline(s_in), self._spline(s_in, 1)
+            tan /= _norm2(tan)[:, None]
+            rel = p_in - c
             along = (rel * tan).sum(axis=1)
             across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
-            kappa = np.interp(s[inside], self.s, self.curvature)
-            s[inside] += along / np.maximum(1.0 - kappa * across, 0.1)
-            d[inside] = across
-        shape = np.shape(x)
-        return s.reshape(shape), d.reshape(shape)
+            kappa = np.interp(s_in, self.s, self.curvature)
+            s_in = s_in + along / np.maximum(1.0 - kappa * across, 0.1)
+        s[inner], d[inner] = s_in, across
+        return s, d
 
     def curve_speed(self, s_from: float, s_to: float, lateral_accel: float) -> float:
         """sqrt(lateral_accel / max |kappa|) over [s_from, s_to]: the speed at which the
@@ -515,6 +540,35 @@ def _route_centerline(imap, ids: list[int], config: LatticeConfig):
     return geo.dedupe(line), np.asarray(starts)
 
 
+def _norm2(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of 2-vectors (..., 2), the same values bit for bit
+    (sqrt of x*x + y*y, as numpy reduces it) without its generic overhead."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
+#: Single-point projections a route path remembers (cleared when full).
+_SINGLE_CACHE = 1024
+#: From this many points on, :meth:`RoutePath.project` projects each distinct point once.
+_DEDUPE_MIN = 64
+
+
+def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there."""
+    bits = np.ascontiguousarray(pts).view(np.int64)
+    bx, by = bits[:, 0], bits[:, 1]
+    order = np.lexsort((by, bx))
+    sx, sy = bx[order], by[order]
+    new = np.empty(len(pts), dtype=bool)
+    new[0] = True
+    np.not_equal(sx[1:], sx[:-1], out=new[1:])
+    new[1:] |= sy[1:] != sy[:-1]
+    inverse = np.empty(len(pts), dtype=np.intp)
+    inverse[order] = np.cumsum(new) - 1
+    return pts[order[new]], inverse
+
+
+
 class _DensePolyline:
     """Fast projection onto a finely sampled polyline: a KD-tree finds the two nearest vertices
     of every point, and the point is projected onto the (up to four) segments touching them.
@@ -526,7 +580,11 @@ class _DensePolyline:
         self.vec = np.diff(points, axis=0)
         self.seg_len = np.linalg.norm(self.vec, axis=1)
         self.s = s_start + np.r_[0.0, np.cumsum(self.seg_len)]
-        self.tree = cKDTree(points)
+        # leafsize 4: the same (exact) neighbours as the default, found ~30% faster
+        self.tree = cKDTree(points, leafsize=4)
+        #: single-point projections already made, by the point's bytes (the builder asks for
+        #: the same start, junction entry, lead and conflict points again and again)
+        self.single: dict[bytes, tuple[float, float]] = {}
         # components, contiguous, for the candidate segments' arithmetic
         self._px, self._py = points[:, 0].copy(), points[:, 1].copy()
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
@@ -985,14 +1043,59 @@ def _peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | N
     grid_limits = limits.expanded() if isinstance(limits, _RowLimits) else limits
 
     def dist(p):
-        prof = profile(v0, a0, vt[..., None], p, grid_limits)
-        return prof.reach_distance if time_s is None else prof.at(time_s)[0]
+        return _distance(v0, a0, vt[..., None], p, grid_limits, time_s)
+
+    def excess(p):  # once per grid: the same distances either way round
+        d = dist(p)
+        return np.where(rising, d - goal, goal - d)
 
     ends = dist(np.stack([p_lo, p_hi], axis=-1))
     rising = (ends[..., 1] >= ends[..., 0])[..., None]
     goal = np.clip(target, ends.min(axis=-1), ends.max(axis=-1))[..., None]
-    return _solve_monotone(lambda p: np.where(rising, dist(p) - goal, goal - dist(p)),
-                           p_lo, p_hi)
+    return _solve_monotone(excess, p_lo, p_hi)
+
+
+def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None):
+    """``profile(v0, a0, v_target, peak, limits)``'s ``reach_distance`` (``time_s`` None) or
+    distance ``at(time_s)``: the same arithmetic, bit for bit, without assembling the phase
+    tables (the root search of :func:`_peak_for_distance` asks for nothing else)."""
+    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
+    jerk = limits.jerk
+    sign, p_tri = _direction(v0, a0, vt, jerk)
+    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
+    p = np.clip(p, 0.0, p_tri)
+    t1 = np.abs(p - sa0) / jerk
+    dv1 = 0.5 * (sa0 + p) * t1
+    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
+                  / np.maximum(p, _EPS), 0.0)
+    t3 = p / jerk
+    zero = np.zeros_like(p)
+    j0 = np.where(p >= sa0, jerk, -jerk)
+    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * j0 / 6.0))
+    v1 = sv0 + dv1
+    s2 = s1 + t2 * (v1 + 0.5 * p * t2)
+    v2 = v1 + p * t2
+    s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
+    if time_s is None:
+        return sign * s3
+    # _Profiles.at(time_s)[0]
+    t = np.asarray(time_s, dtype=float)
+    pt1 = t1
+    pt2 = t1 + t2
+    pt3 = pt2 + t3
+    k = (t >= pt1).astype(np.intp) + (t >= pt2) + (t >= pt3)
+    in1, in2, in3 = k == 1, k == 2, k == 3
+
+    def take(a_0, a_1, a_2, a_3):
+        return np.where(in3, a_3, np.where(in2, a_2, np.where(in1, a_1, a_0)))
+
+    v3 = v2 + p * t3 - 0.5 * jerk * t3 * t3
+    tau = t - take(zero, pt1, pt2, pt3)
+    v_k = take(sv0 + zero, v1, v2, v3)
+    a_k = take(sa0 + zero, p, p, zero)
+    j_k = take(j0, zero, zero - jerk, zero)
+    s = take(zero, s1, s2, s3) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
+    return sign * s
 
 
 # ----------------------------------------------------------------------------- generation
@@ -1457,7 +1560,7 @@ class _Spline:
                                   bc_type=((1, d_start), (1, d_stop)))
         u = np.linspace(0.0, 1.0, config.arc_table_points)
         pts = self.spline(u)                                     # (M, n, 2)
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=-1)
+        seg = _norm2(pts[1:] - pts[:-1])
         self.u = u
         self.cum = np.vstack([np.zeros((1, n)), np.cumsum(seg, axis=0)])   # (M, n)
         self.length = self.cum[-1]
