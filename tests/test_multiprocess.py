@@ -128,3 +128,14 @@ def test_sigkilled_recorder_leaves_a_recoverable_bag(tmp_path):
     frames = [m.decode() for m in read_bag(tmp_path / "recovered", ["/hiergame/agents"])]
     stamps = [f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 for f in frames]
     assert stamps == sorted(stamps) and abs(stamps[0] - 120.0) < 1e-6
+
+
+def test_a_node_started_with_a_bad_dataset_exits_with_a_message(tmp_path):
+    env = workspace.ros_environment()
+    env["ROS_DOMAIN_ID"] = str(DOMAIN)
+    missing = tmp_path / "no-such-dataset"
+    out = subprocess.run([str(workspace.executable("replay", "replay_node", env)), "--ros-args",
+                          "-p", f"dataset:=interaction:{missing}"], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"{missing}: not a directory" in out.stderr

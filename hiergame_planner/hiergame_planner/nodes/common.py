@@ -268,6 +268,12 @@ def spin_node(node_class: type, argv=None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, OSError, KeyError) as exc:  # a bad parameter, dataset, map or bag path
+        if node is not None:
+            raise
+        print(f"{node_class.__name__}: error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     finally:
         if node is not None:
             if hasattr(node, "close"):
