@@ -17,6 +17,7 @@
 """
 from __future__ import annotations
 
+import time
 import traceback
 from collections import deque
 from typing import Any, Callable, Iterable, Mapping
@@ -136,6 +137,7 @@ class PipelineNode(Node):
         self.min_subscribers = self.declare_int(
             "min_subscribers", 1, "subscribers to wait for before publishing outputs", 0, 100)
         self._gated: list[GatedPublisher] = []
+        self._warned: dict[str, float] = {}
         self._release_timer = self.create_timer(0.05, self._release)
 
     # ------------------------------------------------------------------ parameters
@@ -188,8 +190,20 @@ class PipelineNode(Node):
         return pub
 
     def _release(self) -> None:
+        """Timer: publish what waited for subscribers; say every 10 s what still waits."""
+        now = time.monotonic()
         for pub in self._gated:
             pub.release()
+            if not pub.waiting:
+                self._warned.pop(pub.topic, None)
+                continue
+            since = self._warned.setdefault(pub.topic, now)  # waiting since, or last warned
+            if now - since >= 10.0:
+                self._warned[pub.topic] = now
+                self.get_logger().warning(
+                    f"{pub.waiting} messages on {pub.topic} wait for "
+                    f"{pub.min_subscribers} subscriber(s) "
+                    f"({pub.publisher.get_subscription_count()} matched so far)")
 
     def subscribe(self, msg_type: type, topic: str, callback: Callable[..., None],
                   qos: QoSProfile | None = None, raw: bool = False):
