@@ -71,7 +71,7 @@ import hashlib
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -945,17 +945,33 @@ def _direction(v0: float, a0: float, vt: np.ndarray, jerk: float):
     return sign, p_tri
 
 
-def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
-    """Jerk-limited profiles from (v0, a0) to ``v_target`` with plateau |a| = ``peak``
-    (arrays, broadcast together).
+class _Phases(NamedTuple):
+    """Phase durations and the states at the phase starts of jerk-limited profiles, in the
+    direction-normalised frame (``sign``): what :func:`profile` tabulates and
+    :func:`_distance` integrates."""
 
-    The acceleration ramps at the jerk limit J from a0 to the plateau p (towards the target),
-    holds it, and ramps back to 0 exactly when the target speed is reached; the speed is then
-    held.  A plateau larger than the change needs is lowered to the triangular profile's peak
-    sqrt(J dv + a0^2 / 2).  ``a0`` is used as given (see :func:`_start_accel`).
-    """
+    sign: np.ndarray
+    sv0: np.ndarray
+    sa0: np.ndarray
+    p: np.ndarray
+    jerk: float
+    zero: np.ndarray
+    j0: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    t3: np.ndarray
+    s1: np.ndarray
+    v1: np.ndarray
+    s2: np.ndarray
+    v2: np.ndarray
+    s3: np.ndarray
+    v3: np.ndarray
+
+
+def _phases(v0: float, a0: float, v_target, peak, jerk: float) -> _Phases:
+    """Ramp to the plateau, hold, ramp back to 0 at the target speed (see :func:`profile`);
+    each phase integrated exactly."""
     vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
-    jerk = limits.jerk
     sign, p_tri = _direction(v0, a0, vt, jerk)
     sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
     p = np.clip(p, 0.0, p_tri)
@@ -965,17 +981,32 @@ def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
                   / np.maximum(p, _EPS), 0.0)
     t3 = p / jerk
     zero = np.zeros_like(p)
-    pt = np.stack([zero, t1, t1 + t2, t1 + t2 + t3], axis=-1)
-    pj = np.stack([np.where(p >= sa0, jerk, -jerk), zero, zero - jerk, zero], axis=-1)
-    # states at the phase starts, integrating each phase exactly
-    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * pj[..., 0] / 6.0))
+    j0 = np.where(p >= sa0, jerk, -jerk)
+    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * j0 / 6.0))
     v1 = sv0 + dv1
     s2 = s1 + t2 * (v1 + 0.5 * p * t2)
     v2 = v1 + p * t2
     s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
     v3 = v2 + p * t3 - 0.5 * jerk * t3 * t3
-    ps = np.stack([zero, s1, s2, s3], axis=-1)
-    pv = np.stack([sv0 + zero, v1, v2, v3], axis=-1)
+    return _Phases(sign, sv0, sa0, p, jerk, zero, j0, t1, t2, t3, s1, v1, s2, v2, s3, v3)
+
+
+def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> _Profiles:
+    """Jerk-limited profiles from (v0, a0) to ``v_target`` with plateau |a| = ``peak``
+    (arrays, broadcast together).
+
+    The acceleration ramps at the jerk limit J from a0 to the plateau p (towards the target),
+    holds it, and ramps back to 0 exactly when the target speed is reached; the speed is then
+    held.  A plateau larger than the change needs is lowered to the triangular profile's peak
+    sqrt(J dv + a0^2 / 2).  ``a0`` is used as given (see :func:`_start_accel`).
+    """
+    ph = _phases(v0, a0, v_target, peak, limits.jerk)
+    sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
+    t1, t2, t3 = ph.t1, ph.t2, ph.t3
+    pt = np.stack([zero, t1, t1 + t2, t1 + t2 + t3], axis=-1)
+    pj = np.stack([ph.j0, zero, zero - jerk, zero], axis=-1)
+    ps = np.stack([zero, ph.s1, ph.s2, ph.s3], axis=-1)
+    pv = np.stack([sv0 + zero, ph.v1, ph.v2, ph.v3], axis=-1)
     pa = np.stack([sa0 + zero, p, p, zero], axis=-1)
     return _Profiles(sign, pt, ps, pv, pa, pj)
 
@@ -1059,23 +1090,10 @@ def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None
     """``profile(v0, a0, v_target, peak, limits)``'s ``reach_distance`` (``time_s`` None) or
     distance ``at(time_s)``: the same arithmetic, bit for bit, without assembling the phase
     tables (the root search of :func:`_peak_for_distance` asks for nothing else)."""
-    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
-    jerk = limits.jerk
-    sign, p_tri = _direction(v0, a0, vt, jerk)
-    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
-    p = np.clip(p, 0.0, p_tri)
-    t1 = np.abs(p - sa0) / jerk
-    dv1 = 0.5 * (sa0 + p) * t1
-    t2 = np.where(p > _EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
-                  / np.maximum(p, _EPS), 0.0)
-    t3 = p / jerk
-    zero = np.zeros_like(p)
-    j0 = np.where(p >= sa0, jerk, -jerk)
-    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * j0 / 6.0))
-    v1 = sv0 + dv1
-    s2 = s1 + t2 * (v1 + 0.5 * p * t2)
-    v2 = v1 + p * t2
-    s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
+    ph = _phases(v0, a0, v_target, peak, limits.jerk)
+    sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
+    t1, t2, t3, j0 = ph.t1, ph.t2, ph.t3, ph.j0
+    s1, v1, s2, v2, s3 = ph.s1, ph.v1, ph.s2, ph.v2, ph.s3
     if time_s is None:
         return sign * s3
     # _Profiles.at(time_s)[0]
@@ -1089,9 +1107,8 @@ def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None
     def take(a_0, a_1, a_2, a_3):
         return np.where(in3, a_3, np.where(in2, a_2, np.where(in1, a_1, a_0)))
 
-    v3 = v2 + p * t3 - 0.5 * jerk * t3 * t3
     tau = t - take(zero, pt1, pt2, pt3)
-    v_k = take(sv0 + zero, v1, v2, v3)
+    v_k = take(sv0 + zero, v1, v2, ph.v3)
     a_k = take(sa0 + zero, p, p, zero)
     j_k = take(j0, zero, zero - jerk, zero)
     s = take(zero, s1, s2, s3) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
