@@ -28,6 +28,7 @@ from hiergame_planner.observed import LabelContext
 from hiergame_planner.spec import Manoeuvre
 from hiergame_planner.scene.state import (NextChange, RelevVehicle, Segment, SpeedLevel,
                                           StateFactors)
+from hiergame_planner.scene.live import Intent
 from hiergame_planner.scene.tasks import Task
 
 if TYPE_CHECKING:
@@ -40,19 +41,8 @@ __all__ = ["AgentIntent", "SignalSnapshot", "GameInfo", "Decision", "ModelErrorR
            "same_solution"]
 
 
-@dataclass(frozen=True)
-class AgentIntent:
-    """Dataset-derived intent of an agent (DESIGN.md 4); every part may be unknown (empty).
-
-    ``task`` and ``route`` (``AgentState.task`` / ``.route``) come from matching the whole
-    track; ``lanelet`` and ``lanelet_s`` are this state's matched lanelet and its arc length
-    along it (``AgentState.lanelet`` / ``.lanelet_s``).
-    """
-
-    task: Task | None = None
-    route: tuple[int, ...] = ()
-    lanelet: int | None = None
-    lanelet_s: float | None = None
+#: Dataset-derived intent of an agent state (the core's record, under the message's name).
+AgentIntent = Intent
 
 
 @dataclass(frozen=True)

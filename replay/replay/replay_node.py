@@ -25,7 +25,8 @@ import time
 
 from hiergame_planner.nodes.common import (TOPIC_AGENT_MARKERS, TOPIC_AGENTS, TOPIC_CLOCK,
                                            TOPIC_DATASET, TOPIC_END, TOPIC_MARKERS,
-                                           TOPIC_SIGNALS, PipelineNode, latched_qos)
+                                           TOPIC_SIGNALS, PipelineNode, latched_qos,
+                                           stream_qos)
 from hiergame_planner.nodes.markers import agent_markers, map_markers
 
 FRAME_PERIOD = 0.1
@@ -57,14 +58,14 @@ class ReplayNode(PipelineNode):
         self._load(None if start < 0 else start, None if end < 0 else end)
         self.clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, 10)
         self.agents_pub = self.create_publisher(M.AgentStateArray, TOPIC_AGENTS,
-                                                self._stream_qos())
+                                                stream_qos(self.qos_depth))
         self.signals_pub = self.create_publisher(M.TrafficSignalArray, TOPIC_SIGNALS,
-                                                 self._stream_qos())
+                                                 stream_qos(self.qos_depth))
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.info_pub = self.create_publisher(M.DatasetInfo, TOPIC_DATASET, latched_qos())
         self.markers_pub = self.create_publisher(MarkerArray, TOPIC_MARKERS, latched_qos())
         self.agent_markers_pub = self.create_publisher(MarkerArray, TOPIC_AGENT_MARKERS,
-                                                       self._stream_qos())
+                                                       stream_qos(self.qos_depth))
         self.info_pub.publish(self._info())
         self.markers_pub.publish(map_markers(self.imap))
         self.sent = 0
@@ -73,10 +74,6 @@ class ReplayNode(PipelineNode):
         if self.rate != "step":
             period = 0.001 if self.rate == "max" else FRAME_PERIOD / self._factor()
             self.timer = self.create_timer(period, self._tick)
-
-    def _stream_qos(self):
-        from hiergame_planner.nodes.common import stream_qos
-        return stream_qos(self.qos_depth)
 
     def _factor(self) -> float:
         try:
@@ -125,16 +122,14 @@ class ReplayNode(PipelineNode):
     def frame_messages(self, k: int, shift: int = 0):
         """The ``AgentStateArray`` (with intents) and ``TrafficSignalArray`` of frame k."""
         from hiergame_msgs_py.convert import frame_to_msg, signals_to_msg
-        from hiergame_msgs_py.records import AgentIntent, SignalSnapshot
+        from hiergame_msgs_py.records import SignalSnapshot
+
+        from hiergame_planner.scene.live import intent_at
 
         frame = self.frames[k]
-        intents = {}
-        for st in frame.agents:
-            match = self.matches.get(st.agent_id)
-            if match is not None:
-                i = self.recording.track(st.agent_id).index_of(frame.frame_id)
-                intents[st.agent_id] = AgentIntent(match.task_at(i), tuple(match.route),
-                                                   int(match.lanelet_ids[i]), float(match.s[i]))
+        intents = {st.agent_id: intent_at(self.matches[st.agent_id], self.recording.track(
+            st.agent_id).index_of(frame.frame_id)) for st in frame.agents
+            if st.agent_id in self.matches}
         if shift:
             span = self.frames[-1].frame_id - self.frames[0].frame_id + 1
             frame, intents = _shifted(frame, intents, shift, span)

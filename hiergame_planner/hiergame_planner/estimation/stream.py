@@ -11,7 +11,7 @@ the order the games were built.  For the same frames the errors table equals the
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Mapping
 
 import pandas as pd
@@ -43,7 +43,6 @@ class PendingGame:
     factors: tuple
     contexts: tuple
     solutions: Mapping | None = None
-    record: GameRecord | None = field(default=None, repr=False)
 
     @property
     def agent_ids(self) -> tuple[str, ...]:

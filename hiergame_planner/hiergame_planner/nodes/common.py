@@ -171,9 +171,7 @@ class PipelineNode(Node):
         path = self.declare_value("config", "", "hiergame YAML config file ('' = defaults)")
         base = Config.from_yaml(path) if path else Config()
         flat = base.flat()
-        for key, value in flat.items():
-            if value is None or not key.split(".")[0] in self.SECTIONS:
-                continue
+        for key, value in flat_subset(base, self.SECTIONS).items():
             descriptor = ParameterDescriptor(
                 description=f"hiergame config {key} (hiergame_planner.config; default "
                             f"{value!r})", type=parameter_type(value))

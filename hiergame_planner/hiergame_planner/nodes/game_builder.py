@@ -99,11 +99,10 @@ class GameBuilderNode(PipelineNode):
                                               signals_from_msg)
         from hiergame_msgs_py.records import GameInfo
 
-        from ..scene.live import Intent, SignalState
+        from ..scene.live import SignalState
 
         frame = frame_from_msg(msg)
-        intents = {aid: Intent(i.route, i.lanelet, i.lanelet_s)
-                   for aid, i in intents_from_msg(msg).items()}
+        intents = intents_from_msg(msg)
         signals = None
         if signals_msg is not None:
             snap = signals_from_msg(signals_msg)

@@ -189,14 +189,14 @@ class RecorderNode(PipelineNode):
         except EstimationError as exc:
             log.warning(f"no estimation: {exc}")
         self.closed = True
-        info = self.bag.close()
+        self.bag.close()
         if self.result is not None and self.write_report:
             from ..report import write_report
 
             write_report(self.result, self.out / "report", {"dataset": self.dataset})
-        log.info(self.describe(info))
+        log.info(self.describe())
 
-    def describe(self, info=None) -> str:
+    def describe(self) -> str:
         """One paragraph: counts per topic, evaluations, the best models by lambda."""
         lines = [f"recorded {self.out}: " + ", ".join(
             f"{t} {n}" for t, n in sorted(self.received.items()))]

@@ -26,6 +26,7 @@ from .lanelet_map import IntersectionMap
 from .matching import intent_match
 from .relevance import FrameScene
 from .state import Situation, TrackScene
+from .tasks import Task
 
 if TYPE_CHECKING:
     from replay.dataset import Frame, Track
@@ -43,9 +44,12 @@ class StreamError(ValueError):
 
 @dataclass(frozen=True)
 class Intent:
-    """One state's dataset-derived intent: the whole route, its matched lanelet and arc length
-    along it (any part None when the source does not know it)."""
+    """One state's dataset-derived intent (DESIGN.md 4): the task and whole route from matching
+    the whole track, this state's matched lanelet and its arc length along it (any part
+    empty/None when the source does not know it).  ``AgentState.task/route/lanelet/lanelet_s``
+    of the messages carry exactly this."""
 
+    task: Task | None = None
     route: tuple[int, ...] = ()
     lanelet: int | None = None
     lanelet_s: float | None = None
@@ -192,5 +196,5 @@ def track_matches(imap: IntersectionMap, tracks: Sequence["Track"], config=None)
 
 def intent_at(match, index: int) -> Intent:
     """The intent of point ``index`` of a matched track."""
-    return Intent(tuple(int(r) for r in match.route), int(match.lanelet_ids[index]),
-                  float(match.s[index]))
+    return Intent(match.task_at(index), tuple(int(r) for r in match.route),
+                  int(match.lanelet_ids[index]), float(match.s[index]))
