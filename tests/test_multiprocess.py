@@ -14,7 +14,6 @@ import signal
 import subprocess
 import time
 
-import pytest
 
 from ros_env import require_interfaces
 
