@@ -24,17 +24,19 @@ def test_defaults_are_the_papers():
 def test_yaml_round_trip_and_partial_files(tmp_path):
     path = tmp_path / "cfg.yaml"
     path.write_text("utility:\n  sigma: 0.5\n  weights: [0.3, 0.4, 0.3]\nsolver:\n  precision: 3\n"
-                    "builder:\n  lead_gap_m: 3\n  observed:\n    cruise_speed: .inf\n"
+                    "builder:\n  lead_gap_m: 3\nlabels:\n  cruise_speed: .inf\n"
                     "estimation:\n  splits: 5\n")
     cfg = Config.from_yaml(path)
     assert cfg.utility.sigma == 0.5 and cfg.utility.weights == (0.3, 0.4, 0.3)
     assert cfg.solver.precision == 3.0 and cfg.solver.ql1_alpha == 0.5
-    assert cfg.builder.lead_gap_m == 3.0 and math.isinf(cfg.builder.observed.cruise_speed)
+    assert cfg.builder.lead_gap_m == 3.0 and math.isinf(cfg.labels.cruise_speed)
+    assert cfg.builder.labels == cfg.labels                   # the builder's copy follows
     assert cfg.estimation.splits == 5
     assert Config.from_flat(cfg.flat()) == cfg
     assert Config.from_mapping(yaml.safe_load(yaml.safe_dump(cfg.to_dict()))) == cfg
     assert cfg.flat()["utility.sigma"] == 0.5
-    assert math.isinf(cfg.flat()["builder.observed.cruise_speed"])
+    assert math.isinf(cfg.flat()["labels.cruise_speed"])
+    assert not any(k.startswith("builder.labels.") for k in cfg.flat())
 
 
 def test_the_horizon_is_set_once():
@@ -50,7 +52,9 @@ def test_the_horizon_is_set_once():
     ("utility:\n  sigmaa: 1\n", "unknown keys"),
     ("utility:\n  sigma: abc\n", r"utility.sigma: expected float"),
     ("solver:\n  ql1_alpha: 2\n", r"ql1_alpha must lie in \[0, 1\]"),
-    ("builder:\n  observed:\n    nope: 1\n", r"builder.observed: unknown keys"),
+    ("labels:\n  nope: 1\n", r"labels: unknown keys"),
+    ("labels:\n  method: closest\n", r"labels.method must be one of"),
+    ("builder:\n  labels:\n    method: nearest\n", r"set the labeller once"),
     ("estimation:\n  splits: 2.5\n", r"estimation.splits: expected int"),
     ("- 1\n- 2\n", "top level must be a mapping"),
     ("utility: [\n", "cannot read config"),

@@ -1,5 +1,6 @@
-"""Observed actions (DESIGN.md 9): labels from synthetic speed profiles for every rule, the
-resampled observed trajectory, the horizon-past-data flag, remapping; and the EP0 sample."""
+"""Observed actions (DESIGN.md 9), speed-rule method: labels from synthetic speed profiles for
+every rule, the resampled observed trajectory, the horizon-past-data flag, remapping; and the
+EP0 sample.  The default nearest method is tested in test_labels_nearest.py."""
 from __future__ import annotations
 
 import math
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from hiergame_planner.config import HorizonConfig
-from hiergame_planner.observed import (NEIGHBOURS, LabelContext, ObservedConfig, ObservedError,
+from hiergame_planner.observed import (NEIGHBOURS, LabelContext, LabelsConfig, ObservedError,
                                        classify, closest_available, observe,
                                        observed_trajectory)
 from hiergame_planner.scene import Task
@@ -17,6 +18,8 @@ from hiergame_planner.spec import Manoeuvre, ManoeuvreKind as K, Mode
 from shared_data import EP0
 
 N, A = Mode.NORMAL, Mode.AGGRESSIVE
+#: The old 1 s speed-change rule (kept for comparison; the default is "nearest").
+SR = LabelsConfig(method="speed-rule")
 
 
 def _track(speed_fn, duration=12.0, dt=0.1, yaw=0.3, agent_id="7"):
@@ -57,7 +60,7 @@ LEFT = LabelContext(Task.LEFT_TURN)
 ])
 def test_rules_on_synthetic_profiles(v0, v1, context, expected):
     track = _track(_ramp(v0, v1, t0=4.2, dur=0.6))
-    action = observe(track, 4.0, context)
+    action = observe(track, 4.0, context, config=SR)
     assert action.manoeuvre == expected and action.raw == expected and not action.remapped
     assert action.v_start == pytest.approx(v0) and action.v_end == pytest.approx(v1)
     assert action.stationary == (v0 < 0.1 and v1 < 0.1)
@@ -66,7 +69,7 @@ def test_rules_on_synthetic_profiles(v0, v1, context, expected):
 
 
 def test_thresholds_are_strict_as_documented():
-    cfg = ObservedConfig()
+    cfg = SR
     # a rise of exactly 0.5 is not "more than 0.5"; |dv| of exactly 2 is aggressive
     assert classify(1.0, 1.5, LEFT, cfg)[0].kind is K.WAIT_FOR_ONCOMING
     assert classify(1.0, 1.5 + 1e-9, LEFT, cfg)[0].kind is K.PROCEED_TURN
@@ -74,10 +77,10 @@ def test_thresholds_are_strict_as_documented():
     assert classify(3.0, 1.0 + 1e-9, LEFT, cfg)[0].mode is N
     # cruising at constant speed is "waiting" under DESIGN.md's literal rule (cruise clause
     # off); the default cruise clause (3 m/s) counts it as proceeding
-    assert classify(8.0, 8.0, LEFT, ObservedConfig(cruise_speed=math.inf))[0].kind is \
+    assert classify(8.0, 8.0, LEFT, LabelsConfig(cruise_speed=math.inf))[0].kind is \
         K.WAIT_FOR_ONCOMING
     assert classify(8.0, 8.0, LEFT, cfg)[0].kind is K.PROCEED_TURN
-    cruise = ObservedConfig(cruise_speed=3.0)
+    cruise = LabelsConfig(cruise_speed=3.0)
     assert classify(8.0, 7.6, LEFT, cruise)[0] == Manoeuvre(K.PROCEED_TURN, N)
     assert classify(8.0, 7.4, LEFT, cruise)[0].kind is K.WAIT_FOR_ONCOMING
     assert classify(2.0, 2.0, LEFT, cruise)[0].kind is K.WAIT_FOR_ONCOMING
@@ -105,12 +108,12 @@ def test_yaw_is_interpolated_across_the_wrap():
 
 def test_horizon_past_the_data_is_flagged():
     track = _track(_ramp(0.0, 3.0), duration=8.0)
-    ok = observe(track, 3.0, LEFT)
+    ok = observe(track, 3.0, LEFT, config=SR)
     assert ok.complete and not ok.past_data
-    late = observe(track, 3.1, LEFT)       # 3.1 + 5 > 8: label exists, trajectory does not
+    late = observe(track, 3.1, LEFT, config=SR)       # 3.1 + 5 > 8: label exists, trajectory does not
     assert late.manoeuvre is not None and late.trajectory is None
     assert late.past_data and not late.complete and "track ends at 8.000 s" in late.reason
-    very_late = observe(track, 7.5, LEFT)  # even the 1 s period runs past the data
+    very_late = observe(track, 7.5, LEFT, config=SR)  # even the 1 s period runs past the data
     assert very_late.manoeuvre is None and very_late.raw is None and very_late.past_data
     assert math.isnan(very_late.v_end)
     assert observed_trajectory(track, 3.1) == (None, late.reason)
@@ -121,12 +124,12 @@ def test_long_gap_makes_the_observation_incomplete():
     keep = (track.t < 4.0) | (track.t > 5.0)
     gappy = SimpleNamespace(agent_id="9", **{k: getattr(track, k)[keep]
                                             for k in ("t", "x", "y", "yaw", "v")})
-    action = observe(gappy, 3.5, LEFT)
+    action = observe(gappy, 3.5, LEFT, config=SR)
     assert action.trajectory is None and not action.past_data and "gap of 1.20 s" in action.reason
     assert action.manoeuvre is None            # the 1 s period itself crosses the gap
     short_gap = SimpleNamespace(agent_id="9", **{k: np.delete(getattr(track, k), [41, 42])
                                                 for k in ("t", "x", "y", "yaw", "v")})
-    assert observe(short_gap, 3.5, LEFT).complete
+    assert observe(short_gap, 3.5, LEFT, config=SR).complete
 
 
 def test_remapping_to_the_closest_available():
@@ -134,7 +137,7 @@ def test_remapping_to_the_closest_available():
              Manoeuvre(K.PROCEED_TURN, A))
     track = _track(_ramp(0.0, 0.0), duration=10.0)
     ctx = LabelContext(Task.LEFT_TURN, has_lead=True, available=avail)
-    action = observe(track, 2.0, ctx)
+    action = observe(track, 2.0, ctx, config=SR)
     assert action.raw == Manoeuvre(K.WAIT_FOR_LEAD_TO_CROSS, N)
     assert action.manoeuvre == Manoeuvre(K.WAIT_FOR_ONCOMING, N) and action.remapped
     # same kind in the other mode comes first, then the neighbour list
@@ -158,23 +161,23 @@ def test_bad_tracks_are_located(field, value, match):
                             yaw=np.zeros(4), v=np.zeros(4))
     setattr(track, field, value)
     with pytest.raises(ObservedError, match=match) as info:
-        observe(track, 0.0, LEFT)
+        observe(track, 0.0, LEFT, config=SR)
     assert "track 3" in str(info.value) and isinstance(info.value, ValueError)
 
 
 def test_game_time_outside_the_track_is_an_error():
     track = _track(lambda t: 1.0, duration=3.0)
     with pytest.raises(ObservedError, match="outside the track"):
-        observe(track, -0.5, LEFT)
+        observe(track, -0.5, LEFT, config=SR)
     with pytest.raises(ObservedError, match="outside the track"):
         observed_trajectory(track, 3.5)
 
 
 def test_config_validation():
     with pytest.raises(ValueError, match="aggressive_dv"):
-        ObservedConfig(aggressive_dv=-1.0)
+        LabelsConfig(aggressive_dv=-1.0)
     with pytest.raises(ValueError, match="cruise_speed"):
-        ObservedConfig(cruise_speed=0.0)
+        LabelsConfig(cruise_speed=0.0)
 
 
 def test_real_tracks_are_labelled(ep0_dir):
@@ -184,7 +187,7 @@ def test_real_tracks_are_labelled(ep0_dir):
     past = 0
     for track in recording.vehicles()[:15]:
         for t0 in np.arange(track.t[0], track.t[-1] + 1e-9, 1.0):
-            action = observe(track, float(t0), LEFT)
+            action = observe(track, float(t0), LEFT, config=SR)
             if action.past_data:
                 past += 1
                 assert t0 + 5.0 > track.t[-1] - 1e-6

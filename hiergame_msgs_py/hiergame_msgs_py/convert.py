@@ -32,6 +32,7 @@ from hiergame_planner.estimation.config import FACTORS
 from hiergame_planner.observed import LabelContext
 from hiergame_planner.scene.state import (NextChange, RelevVehicle, Segment, SpeedLevel,
                                           StateFactors)
+from hiergame_planner.scene.rules import Pred
 from hiergame_planner.scene.tasks import Task
 from hiergame_planner.spec import (STATE_FIELDS, AgentSpec, CollisionType, GameSpec, Manoeuvre,
                                    ManoeuvreKind, Mode)
@@ -489,15 +490,19 @@ def _context_fields(context: LabelContext | None, agent: AgentSpec) -> dict:
     return {"has_label_context": True, "label_task": context.task.value,
             "has_lead": bool(context.has_lead),
             "pedestrian_relevant": bool(context.pedestrian_relevant),
-            "at_red": bool(context.at_red), "on_entry_lane": bool(context.on_entry_lane)}
+            "at_red": bool(context.at_red), "on_entry_lane": bool(context.on_entry_lane),
+            "label_predicates": list(context.predicates)}
 
 
 def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: _Where) -> LabelContext | None:
     if not msg.has_label_context:
         return None
     task = w.text(msg.label_task, "label_task", [t.value for t in Task])
+    for k, name in enumerate(msg.label_predicates):
+        w.text(name, f"label_predicates[{k}]", [p.value for p in Pred])
     return LabelContext(Task(task), bool(msg.has_lead), bool(msg.pedestrian_relevant),
-                        bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres)
+                        bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres,
+                        tuple(msg.label_predicates))
 
 
 def game_set_to_msg(specs: Mapping[str, GameSpec], info: GameInfo,

@@ -93,6 +93,7 @@ SECTIONS = {
     "map": "hiergame_planner.scene.lanelet_map:MapConfig",
     "reader": "replay.interaction:ReaderConfig",
     "estimation": "hiergame_planner.estimation.config:EstimationConfig",
+    "labels": "hiergame_planner.observed:LabelsConfig",
     "scenario": "replay.scenario.generate:ScenarioParams",
 }
 
@@ -114,7 +115,8 @@ class Config:
     Each section is its module's own frozen dataclass with documented defaults, so the
     defaults live next to the code that uses them and this class is the one place that
     assembles, loads (YAML) and flattens them (dotted names = ROS parameter names).  The
-    planning horizon is set once, in ``horizon``; the builder's copies follow it.
+    planning horizon is set once, in ``horizon``, and the labeller once, in ``labels``; the
+    builder's copies follow them.
     """
 
     utility: UtilityConfig = field(default_factory=UtilityConfig)
@@ -125,13 +127,16 @@ class Config:
     reader: Any = _section("reader")
     estimation: Any = _section("estimation")
     scenario: Any = _section("scenario")
+    labels: Any = _section("labels")
 
     def __post_init__(self) -> None:
         b, h = self.builder, self.horizon
         if b.horizon != h or (b.relevance.horizon_s, b.relevance.dt) != (h.horizon, h.dt):
             relevance = dataclasses.replace(b.relevance, horizon_s=h.horizon, dt=h.dt)
-            object.__setattr__(self, "builder",
-                               dataclasses.replace(b, horizon=h, relevance=relevance))
+            b = dataclasses.replace(b, horizon=h, relevance=relevance)
+        if b.labels != self.labels:
+            b = dataclasses.replace(b, labels=self.labels)
+        object.__setattr__(self, "builder", b)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str = "<mapping>") -> "Config":
@@ -145,6 +150,9 @@ class Config:
         if "horizon" in builder or {"horizon_s", "dt"} & set(builder.get("relevance") or {}):
             raise ValueError(f"{source}: builder: set the horizon once, in the top-level "
                              f"'horizon' section")
+        if "labels" in builder:
+            raise ValueError(f"{source}: builder: set the labeller once, in the top-level "
+                             f"'labels' section")
         return cls(**{name: _build(section_class(name), data[name] or {}, f"{source}: {name}")
                       for name in data})
 
@@ -164,6 +172,7 @@ class Config:
         """Nested plain dict (YAML-ready; ``yaml.safe_dump`` writes it)."""
         body = {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
         body["builder"].pop("horizon")
+        body["builder"].pop("labels")
         for key in ("horizon_s", "dt"):
             body["builder"]["relevance"].pop(key)
         return body

@@ -1,47 +1,80 @@
 """Observed actions: what a driver really did next, from the real track (DESIGN.md 9).
 
-For a game at time t0 and one of its vehicles:
+For a game at time t0 and one of its vehicles the labeller reads only what a recording has
+(the track, and the scene facts of :class:`LabelContext` computed from map, tracks and signals
+at game time) -- never simulator internals:
 
 * the **observed trajectory** is the real track over the horizon resampled to the game's
   ``n_steps`` states (t relative to t0, x, y, yaw, v), so it is evaluated with the same
   utilities as the lattice's samples; ``None`` with ``past_data`` set when the horizon runs past
   the end of the track (such games are excluded from estimation);
-* the **observed manoeuvre** follows DESIGN.md 9 over the next planning period (1 s):
-  - *stationary*: speed below ``stationary_speed`` (0.1 m/s) at both ends;
+* the **observed manoeuvre**, by ``LabelsConfig.method``:
+
+  ``nearest`` (default, DESIGN.md 9).  The paper's table ``tab:l1_manvs`` defines every
+  manoeuvre by the trajectories it generates (every waiting kind "generates a trajectory with
+  terminal velocity of zero"), so the label is the available manoeuvre kind whose own lattice
+  trajectories in the game (every sample the builder made for the agent, all schemes: the
+  S(1) prototypes and the S(1+B)/S(1+G) samples) come closest to the real track:
+
+  - distance of one trajectory k: D_k = sqrt(mean over the horizon's steps of
+    ((s_k - s_o) / position_scale_m)^2 + ((v_k - v_o) / speed_scale_mps)^2), where s is the
+    along-path position (distance travelled from t0: cumulative length of the x, y polyline)
+    and v the speed, o the observed track.  Normalisation: ``speed_scale_mps`` = 1 m/s and
+    ``position_scale_m`` = 2.5 m, the mean position gap that a constant 1 m/s speed offset
+    builds up over the 5 s horizon, so such an offset weighs the same in both terms; D is
+    dimensionless.  A kind's distance is the smallest D_k over its trajectories (both modes);
+  - a waiting kind (:data:`WAITING`, terminal velocity 0) is a candidate only if the track
+    really slows towards a stop: its minimum speed over the horizon is at most
+    ``wait_max_speed`` (0.5 m/s).  A moving track whose agent has only waiting kinds left is
+    not labelled (``reason`` says so);
+  - kinds within ``tie_tolerance`` of the best are ties, broken by
+    :func:`~hiergame_planner.scene.rules.priority` of the agent's predicates -- the same order
+    that gives R_i(X_i);
+  - mode: aggressive if the peak |a| over the planning period (differences of consecutive
+    track samples) is at least ``aggressive_accel`` (2 m/s^2, the table's aggressive
+    threshold), else normal; when that mode of the kind is not available, the other one.
+
+  Over an agent whose track ends inside the horizon (not the subject: its game is excluded)
+  the distance and the stop test use the covered part of the horizon.
+
+  ``speed-rule`` (the old 1 s rule, kept only for comparison; :func:`classify`):
+  - *stationary*: speed below ``stationary_speed`` (0.1 m/s) at both ends of the period;
   - *proceed* if the speed rises by more than ``proceed_rise`` (0.5 m/s) and ends above
-    ``proceed_min_speed`` (0.5 m/s), otherwise *wait*;
+    ``proceed_min_speed`` (0.5 m/s), or the cruise clause holds, otherwise *wait*;
   - waiting, by context: relevant pedestrian -> wait-for-pedestrian; stationary at red ->
     wait-on-red; lead present -> wait-for-lead-to-cross; on an entry lane and moving ->
     decelerate-to-stop; else wait-for-oncoming;
   - proceeding, by task and lead: turning -> follow-lead-into-intersection with a lead, else
     proceed-turn; straight -> follow-lead with a lead, else track-speed;
-  - *aggressive* if |dv| over the period >= ``aggressive_dv`` (2 m/s), else normal.
+  - *aggressive* if |dv| over the period >= ``aggressive_dv`` (2 m/s), else normal;
+  - a manoeuvre that is not among the agent's available ones is mapped to the closest
+    available one (:data:`NEIGHBOURS`) and flagged ``remapped``.
 
-  If that manoeuvre is not among the agent's available ones it is mapped to the closest
-  available one (:data:`NEIGHBOURS`: the same kind in the other mode first, then the kinds
-  listed for it, nearest first, each in the observed mode before the other) and flagged
-  ``remapped``.
+  Cruise clause: read literally, the 1 s rule labels a vehicle cruising at constant speed as
+  "waiting" (its speed does not rise); a vehicle at or above ``cruise_speed`` (3 m/s) at both
+  ends of the period that does not slow by more than ``proceed_rise`` is proceeding
+  (``cruise_speed=inf`` restores the literal rule).
 
-Note on the proceed rule: read literally, DESIGN.md 9 labels a vehicle cruising at constant
-speed through the junction as "waiting" (its speed does not rise), which remapped most
-straight-through labels on EP0 to manoeuvres they do not have.  So by default the cruise clause
-is on: a vehicle that stays at or above ``ObservedConfig.cruise_speed`` (3 m/s, a brisk walk
-is ~1.4 m/s) at both ends of the period without slowing by more than ``proceed_rise`` is
-proceeding.  ``cruise_speed=inf`` restores DESIGN.md's literal rule.
+Both labels are kept (``ObservedAction.nearest`` and ``.speed_rule``); ``manoeuvre`` is the one
+of the configured method, the one estimation uses.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from .config import HorizonConfig
+from .scene.rules import priority
 from .scene.tasks import Task
-from .spec import Manoeuvre, ManoeuvreKind, Mode
+from .spec import V, X, Y, Manoeuvre, ManoeuvreKind, Mode
 
-__all__ = ["ObservedConfig", "ObservedError", "LabelContext", "ObservedAction", "NEIGHBOURS",
-           "observed_trajectory", "classify", "observe", "closest_available"]
+__all__ = ["LabelsConfig", "LABEL_METHODS", "WAITING", "ObservedError", "LabelContext",
+           "ObservedAction", "NEIGHBOURS", "observed_trajectory", "classify", "observe",
+           "closest_available", "nearest", "trajectory_distances", "agent_samples",
+           "compare_labels"]
 
 K = ManoeuvreKind
 
@@ -50,19 +83,44 @@ class ObservedError(ValueError):
     """A label cannot be computed (bad track arrays, game time outside the track)."""
 
 
-@dataclass(frozen=True)
-class ObservedConfig:
-    """Thresholds of the labelling rules (DESIGN.md 9), SI units."""
+#: The labelling methods (``LabelsConfig.method``).
+LABEL_METHODS = ("nearest", "speed-rule")
 
-    #: Below this speed [m/s] at both ends of the period a vehicle is stationary.
+#: The waiting kinds: terminal velocity zero in the paper's table ``tab:l1_manvs``.
+WAITING = frozenset({K.WAIT_FOR_ONCOMING, K.DECELERATE_TO_STOP, K.WAIT_FOR_LEAD_TO_CROSS,
+                     K.WAIT_ON_RED, K.WAIT_FOR_PEDESTRIAN})
+
+
+@dataclass(frozen=True)
+class LabelsConfig:
+    """The observed-action labeller (DESIGN.md 9; module docstring), SI units.
+
+    Config section ``labels``.  ``method`` picks the label estimation uses; the other one is
+    computed too (speed-rule always, nearest when the agent's trajectories are given).
+    """
+
+    #: "nearest" (default: the available manoeuvre with the closest lattice trajectories) or
+    #: "speed-rule" (the old 1 s speed-change rule, for comparison).
+    method: str = "nearest"
+    #: nearest: position gap [m] that counts as one unit of distance (see module docstring).
+    position_scale_m: float = 2.5
+    #: nearest: speed gap [m/s] that counts as one unit of distance.
+    speed_scale_mps: float = 1.0
+    #: nearest: a waiting kind needs the minimum observed speed over the horizon <= this [m/s].
+    wait_max_speed: float = 0.5
+    #: nearest: kinds whose distance is within this of the best are ties (broken by priority).
+    tie_tolerance: float = 0.05
+    #: nearest: peak |a| [m/s^2] over the planning period from which the mode is aggressive.
+    aggressive_accel: float = 2.0
+    #: speed-rule: below this speed [m/s] at both ends of the period a vehicle is stationary.
     stationary_speed: float = 0.1
-    #: Proceeding needs a speed rise of more than this [m/s] over the period ...
+    #: speed-rule: proceeding needs a speed rise of more than this [m/s] over the period ...
     proceed_rise: float = 0.5
-    #: ... and a final speed above this [m/s].
+    #: speed-rule: ... and a final speed above this [m/s].
     proceed_min_speed: float = 0.5
-    #: |dv| over the period [m/s] from which the manoeuvre is aggressive.
+    #: speed-rule: |dv| over the period [m/s] from which the manoeuvre is aggressive.
     aggressive_dv: float = 2.0
-    #: Cruise clause [m/s] (see module docstring); inf disables it (DESIGN.md's literal rule).
+    #: speed-rule: cruise clause [m/s] (module docstring); inf disables it.
     cruise_speed: float = 3.0
     #: Largest gap [s] between two track samples that is interpolated over; a longer gap
     #: inside the window makes the observation incomplete.
@@ -71,13 +129,18 @@ class ObservedConfig:
     time_tolerance_s: float = 1e-6
 
     def __post_init__(self) -> None:
+        if self.method not in LABEL_METHODS:
+            raise ValueError(f"labels.method must be one of {LABEL_METHODS}, got "
+                             f"{self.method!r}")
         for name in ("stationary_speed", "proceed_rise", "proceed_min_speed", "aggressive_dv",
-                     "max_gap_s", "time_tolerance_s"):
+                     "max_gap_s", "time_tolerance_s", "wait_max_speed", "tie_tolerance",
+                     "aggressive_accel"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"observed.{name} must be a number >= 0, got {value!r}")
-        if not self.cruise_speed > 0:
-            raise ValueError(f"observed.cruise_speed must be positive, got {self.cruise_speed}")
+                raise ValueError(f"labels.{name} must be a number >= 0, got {value!r}")
+        for name in ("cruise_speed", "position_scale_m", "speed_scale_mps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"labels.{name} must be positive, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -87,7 +150,9 @@ class LabelContext:
     ``task``: the vehicle's task; ``has_lead``: a lead vehicle is present;
     ``pedestrian_relevant``: a relevant pedestrian (DESIGN.md 4); ``at_red``: its signal is
     red (or amber) for it; ``on_entry_lane``: on the approach lanelet before the junction;
-    ``available``: the agent's manoeuvres A_{i,1} (empty: no remapping).
+    ``available``: the agent's manoeuvres A_{i,1} (empty: no remapping); ``predicates``: the
+    agent's true predicates X_i (:class:`~hiergame_planner.scene.rules.Pred` values, sorted),
+    whose :func:`~hiergame_planner.scene.rules.priority` breaks the nearest method's ties.
     """
 
     task: Task
@@ -96,10 +161,13 @@ class LabelContext:
     at_red: bool = False
     on_entry_lane: bool = False
     available: tuple[Manoeuvre, ...] = ()
+    predicates: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "task", Task(self.task))
         object.__setattr__(self, "available", tuple(self.available))
+        names = sorted({str(getattr(p, "value", p)) for p in self.predicates})
+        object.__setattr__(self, "predicates", tuple(names))
 
 
 #: Closeness of manoeuvre kinds for remapping, nearest first (every other kind is listed, so a
@@ -141,12 +209,15 @@ NEIGHBOURS: dict[ManoeuvreKind, tuple[ManoeuvreKind, ...]] = {
 class ObservedAction:
     """The observed action of one agent in one game.
 
-    ``manoeuvre`` is the label among the available manoeuvres (``raw`` before remapping;
-    both None when the period runs past the data); ``trajectory`` (n_steps, 5) or None;
-    ``past_data`` is set when the horizon (or the period) runs past the end of the track;
-    ``reason`` says why the observation is incomplete ("" when complete; a long gap in the
-    track also makes it incomplete without ``past_data``).  ``v_start``/``v_end`` are the
-    speeds at t0 and t0 + planning period.
+    ``manoeuvre`` is the label of the configured ``method`` among the available manoeuvres
+    (``raw`` before remapping; both None when the period runs past the data or no manoeuvre
+    fits); ``trajectory`` (n_steps, 5) or None; ``past_data`` is set when the horizon (or the
+    period) runs past the end of the track; ``reason`` says why the observation is incomplete
+    ("" when complete; a long gap in the track also makes it incomplete without
+    ``past_data``).  ``v_start``/``v_end`` are the speeds at t0 and t0 + planning period.
+    Both methods' labels are kept: ``nearest`` (None without the agent's trajectories) and
+    ``speed_rule``; ``distance`` is the nearest label's distance, ``min_speed`` the minimum
+    speed over the (covered) horizon and ``peak_accel`` the peak |a| over the period.
     """
 
     manoeuvre: Manoeuvre | None
@@ -159,6 +230,12 @@ class ObservedAction:
     stationary: bool
     v_start: float
     v_end: float
+    method: str = "speed-rule"
+    nearest: Manoeuvre | None = None
+    speed_rule: Manoeuvre | None = None
+    distance: float = math.nan
+    min_speed: float = math.nan
+    peak_accel: float = math.nan
 
     @property
     def complete(self) -> bool:
@@ -187,7 +264,7 @@ def _arrays(track) -> tuple[np.ndarray, ...]:
     return tuple(arrays)
 
 
-def _window(t: np.ndarray, t0: float, span: float, config: ObservedConfig,
+def _window(t: np.ndarray, t0: float, span: float, config: LabelsConfig,
             who: str) -> tuple[str, bool]:
     """("", False) if [t0, t0 + span] is covered by the track without long gaps, else (why
     not, whether it runs past the end of the track)."""
@@ -207,25 +284,60 @@ def _window(t: np.ndarray, t0: float, span: float, config: ObservedConfig,
     return "", False
 
 
+def _resample(track, times: np.ndarray, t0: float) -> np.ndarray:
+    """The track at ``times`` as (len(times), 5) states (t relative to t0; x, y, v linear,
+    yaw on the unwrapped angle)."""
+    t, x, y, yaw, v = _arrays(track)
+    cols = [np.interp(times, t, c) for c in (x, y, np.unwrap(yaw), v)]
+    cols[2] = (cols[2] + np.pi) % (2 * np.pi) - np.pi
+    return np.column_stack([times - t0] + cols)
+
+
 def observed_trajectory(track, t0: float, horizon: HorizonConfig = HorizonConfig(),
-                        config: ObservedConfig = ObservedConfig()) -> tuple[np.ndarray | None, str]:
+                        config: LabelsConfig = LabelsConfig()) -> tuple[np.ndarray | None, str]:
     """The real track over [t0, t0 + horizon] as an (n_steps, 5) trajectory (t relative to
     t0; x, y, v interpolated linearly, yaw on the unwrapped angle), or (None, reason) when the
     horizon runs past the data or crosses a long gap."""
-    t, x, y, yaw, v = _arrays(track)
+    t = _arrays(track)[0]
     who = f"track {getattr(track, 'agent_id', '?')}"
     reason, _ = _window(t, t0, horizon.horizon, config, who)
     if reason:
         return None, reason
     rel = np.arange(horizon.n_steps) * horizon.dt
-    times = t0 + rel
-    cols = [np.interp(times, t, c) for c in (x, y, np.unwrap(yaw), v)]
-    cols[2] = (cols[2] + np.pi) % (2 * np.pi) - np.pi
-    return np.column_stack([rel] + cols), ""
+    out = _resample(track, t0 + rel, t0)
+    out[:, 0] = rel
+    return out, ""
+
+
+def _covered(track, t0: float, horizon: HorizonConfig, config: LabelsConfig) -> np.ndarray:
+    """The horizon's states up to where the track ends or first has a long gap (the whole
+    horizon for a complete observation; at least the planning period, checked before)."""
+    t = _arrays(track)[0]
+    tol = config.time_tolerance_s
+    after = np.flatnonzero(t >= t0 - tol)
+    gaps = np.flatnonzero(np.diff(t[after[0]:]) > config.max_gap_s + tol) if len(after) else []
+    end = t[after[0] + gaps[0]] if len(gaps) else t[-1]
+    rel = np.arange(horizon.n_steps) * horizon.dt
+    rel = rel[t0 + rel <= max(end, t0) + tol]
+    out = _resample(track, t0 + rel, t0)
+    out[:, 0] = rel
+    return out
+
+
+def _peak_accel(t: np.ndarray, v: np.ndarray, t0: float, period: float,
+                config: LabelsConfig) -> float:
+    """Peak |a| [m/s^2] over [t0, t0 + period]: differences of consecutive track samples in
+    the window (the mean over the period when fewer than two samples lie in it)."""
+    tol = config.time_tolerance_s
+    idx = np.flatnonzero((t >= t0 - tol) & (t <= t0 + period + tol))
+    if len(idx) < 2:
+        ends = np.interp([t0, t0 + period], t, v)
+        return float(abs(ends[1] - ends[0]) / period)
+    return float(np.max(np.abs(np.diff(v[idx]) / np.diff(t[idx]))))
 
 
 def classify(v_start: float, v_end: float, context: LabelContext,
-             config: ObservedConfig = ObservedConfig()) -> tuple[Manoeuvre, bool, bool]:
+             config: LabelsConfig = LabelsConfig()) -> tuple[Manoeuvre, bool, bool]:
     """(manoeuvre, proceeding, stationary) by DESIGN.md 9's rules, before remapping."""
     stationary = v_start < config.stationary_speed and v_end < config.stationary_speed
     rise = v_end - v_start
@@ -269,19 +381,144 @@ def closest_available(manoeuvre: Manoeuvre, available) -> Manoeuvre:
 
 def observe(track, t0: float, context: LabelContext,
             horizon: HorizonConfig = HorizonConfig(),
-            config: ObservedConfig = ObservedConfig()) -> ObservedAction:
-    """The observed action of ``track`` (arrays t, x, y, yaw, v) in the game at ``t0``."""
+            config: LabelsConfig = LabelsConfig(),
+            samples: Sequence[np.ndarray] | None = None) -> ObservedAction:
+    """The observed action of ``track`` (arrays t, x, y, yaw, v) in the game at ``t0``.
+
+    ``samples[k]`` are the agent's own lattice trajectories of ``context.available[k]``
+    (shape (n, n_steps, 5), every scheme: :func:`agent_samples`); the nearest method needs
+    them, the speed-rule method does not.
+    """
     t, _, _, _, v = _arrays(track)
     who = f"track {getattr(track, 'agent_id', '?')}"
     period_reason, period_past = _window(t, t0, horizon.planning_period, config, who)
     v_start = float(np.interp(t0, t, v))
     if period_reason:
         return ObservedAction(None, None, False, None, period_past, period_reason, False, False,
-                              v_start, math.nan)
+                              v_start, math.nan, config.method)
     horizon_reason, horizon_past = _window(t, t0, horizon.horizon, config, who)
     trajectory, _ = observed_trajectory(track, t0, horizon, config)
     v_end = float(np.interp(t0 + horizon.planning_period, t, v))
     raw, proceeding, stationary = classify(v_start, v_end, context, config)
-    label = closest_available(raw, context.available) if context.available else raw
-    return ObservedAction(label, raw, label != raw, trajectory, horizon_past, horizon_reason,
-                          proceeding, stationary, v_start, v_end)
+    rule_label = closest_available(raw, context.available) if context.available else raw
+    observed = _covered(track, t0, horizon, config)
+    peak = _peak_accel(t, v, t0, horizon.planning_period, config)
+    near = nearest(observed, context, samples, peak, config) if samples is not None else None
+    extra = dict(method=config.method, speed_rule=rule_label,
+                 min_speed=float(observed[:, V].min()), peak_accel=peak)
+    if near is not None:
+        extra.update(nearest=near.manoeuvre, distance=near.distance)
+    if config.method == "speed-rule":
+        return ObservedAction(rule_label, raw, rule_label != raw, trajectory, horizon_past,
+                              horizon_reason, proceeding, stationary, v_start, v_end, **extra)
+    if near is None:
+        raise ObservedError(f"{who}: the nearest labeller needs the agent's lattice "
+                            f"trajectories (samples)")
+    reason = horizon_reason or near.reason
+    return ObservedAction(near.manoeuvre, near.raw, near.manoeuvre != near.raw, trajectory,
+                          horizon_past, reason, proceeding, stationary, v_start, v_end, **extra)
+
+
+@dataclass(frozen=True)
+class NearestLabel:
+    """The nearest method's verdict: ``manoeuvre`` (available; None when nothing fits, with
+    ``reason``), ``raw`` (the kind in the mode the peak |a| gives), its ``distance`` and every
+    available kind's distance (``distances``, value order of ``context.available``)."""
+
+    manoeuvre: Manoeuvre | None
+    raw: Manoeuvre | None
+    distance: float
+    distances: dict
+    may_wait: bool
+    reason: str = ""
+
+
+def agent_samples(per_scheme: Iterable[Sequence[np.ndarray]]) -> tuple[np.ndarray, ...]:
+    """Per manoeuvre, the agent's trajectories of every scheme stacked ((n, n_steps, 5) each):
+    ``per_scheme`` yields one tuple per scheme, one array per manoeuvre (``AgentSpec``'s
+    ``trajectories``; the builder's own per-scheme tuples are the same arrays)."""
+    schemes = [tuple(np.asarray(a, dtype=float) for a in trajs) for trajs in per_scheme]
+    if not schemes:
+        raise ObservedError("no trajectories to label with")
+    if len({len(s) for s in schemes}) != 1:
+        raise ObservedError(f"schemes have {[len(s) for s in schemes]} manoeuvres: they must "
+                            "have the same")
+    return tuple(np.concatenate(arrays, axis=0) for arrays in zip(*schemes))
+
+
+def _along(states: np.ndarray) -> np.ndarray:
+    """Distance travelled from the first state (cumulative x, y polyline length), per step."""
+    steps = np.hypot(np.diff(states[..., X], axis=-1), np.diff(states[..., Y], axis=-1))
+    zero = np.zeros(states.shape[:-2] + (1,))
+    return np.concatenate([zero, np.cumsum(steps, axis=-1)], axis=-1)
+
+
+def trajectory_distances(observed: np.ndarray, trajectories: np.ndarray,
+                         config: LabelsConfig = LabelsConfig()) -> np.ndarray:
+    """D_k of every trajectory (module docstring) against the observed states, over the
+    observed steps (the first ``len(observed)`` states of each trajectory)."""
+    trajs = np.asarray(trajectories, dtype=float)
+    m = len(observed)
+    if trajs.ndim != 3 or trajs.shape[1] < m or trajs.shape[2] != 5:
+        raise ObservedError(f"trajectories of shape {trajs.shape} cannot be compared with "
+                            f"{m} observed states")
+    trajs = trajs[:, :m]
+    ds = (_along(trajs) - _along(observed)[None]) / config.position_scale_m
+    dv = (trajs[..., V] - observed[None, :, V]) / config.speed_scale_mps
+    return np.sqrt(np.mean(ds ** 2 + dv ** 2, axis=1))
+
+
+def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.ndarray],
+            peak_accel: float, config: LabelsConfig = LabelsConfig()) -> NearestLabel:
+    """The nearest method (module docstring) on the observed states and the agent's samples
+    (``samples[k]``: the trajectories of ``context.available[k]``)."""
+    available = context.available
+    if len(samples) != len(available) or not available:
+        raise ObservedError(f"{len(samples)} trajectory sets for {len(available)} available "
+                            "manoeuvres (need one per manoeuvre, at least one)")
+    distances: dict[ManoeuvreKind, float] = {}
+    for man, trajs in zip(available, samples):
+        d = float(trajectory_distances(observed, trajs, config).min())
+        distances[man.kind] = min(d, distances.get(man.kind, math.inf))
+    min_speed = float(observed[:, V].min())
+    may_wait = min_speed <= config.wait_max_speed
+    candidates = {k: d for k, d in distances.items() if may_wait or k not in WAITING}
+    if not candidates:
+        return NearestLabel(None, None, math.nan, distances, may_wait,
+                            f"moving track (minimum speed {min_speed:.2f} m/s) but only waiting "
+                            f"manoeuvres available")
+    best = min(candidates.values())
+    order = priority(context.predicates)
+    kind = min((k for k, d in candidates.items() if d <= best + config.tie_tolerance),
+               key=order.index)
+    mode = Mode.AGGRESSIVE if peak_accel >= config.aggressive_accel else Mode.NORMAL
+    raw = Manoeuvre(kind, mode)
+    other = Manoeuvre(kind, Mode.NORMAL if mode is Mode.AGGRESSIVE else Mode.AGGRESSIVE)
+    label = raw if raw in available else other
+    return NearestLabel(label, raw, candidates[kind], distances, may_wait)
+
+
+def _kind(label) -> str:
+    return (label if isinstance(label, Manoeuvre) else Manoeuvre.parse(str(label))).kind.value
+
+
+def compare_labels(pairs: Iterable[tuple]) -> dict:
+    """Both methods' labels side by side: ``pairs`` of (configured method's label, speed-rule label)
+    (Manoeuvre or its string; pairs with a missing label are skipped).  Returns the two
+    distributions by kind, the fraction of equal labels (manoeuvre, and kind only) and, per
+    kind of the method's label, the fraction whose speed-rule label has the same kind."""
+    pairs = [(a, b) for a, b in pairs if a not in (None, "") and b not in (None, "")]
+    kinds = [(_kind(a), _kind(b)) for a, b in pairs]
+    label, rule, same, total = {}, {}, {}, {}
+    for a, b in kinds:
+        label[a] = label.get(a, 0) + 1
+        rule[b] = rule.get(b, 0) + 1
+        total[a] = total.get(a, 0) + 1
+        same[a] = same.get(a, 0) + int(a == b)
+    n = len(pairs)
+    return {"n": n, "label": dict(sorted(label.items())),
+            "speed_rule": dict(sorted(rule.items())),
+            "fraction_equal": round(sum(str(a) == str(b) for a, b in pairs) / n, 4) if n
+            else None,
+            "fraction_equal_kind": round(sum(same.values()) / n, 4) if n else None,
+            "by_kind": {k: round(same[k] / total[k], 4) for k in sorted(total)}}

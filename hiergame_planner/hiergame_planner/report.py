@@ -9,6 +9,7 @@
 * ``confusion_<name>.csv``  one confusion matrix per predictor (file-system-safe names)
 * ``rq3.csv``, ``rq3_dunn.csv``  RQ3 (``tab:rq3``) and every Dunn pairwise comparison
 * ``errors.csv``, ``baselines.csv``  the errors table and the baseline predictions
+* ``labels.csv``            every labelled agent's label by both methods (``ErrorTable.labels``)
 * ``lambda.png`` (lambda with SE error bars, AIC labels), ``errors_box.png`` (errors sorted by
   mean, ``fig:delta_u_distr``), ``heldout_box.png`` (held-out log-likelihood over the splits),
   ``confusion.png`` (all confusion matrices)
@@ -62,7 +63,8 @@ def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
              _csv(result.rq3, out / "rq3.csv"),
              _csv(result.rq3_pairs, out / "rq3_dunn.csv"),
              _csv(result.table.errors, out / "errors.csv"),
-             _csv(result.table.baselines, out / "baselines.csv")]
+             _csv(result.table.baselines, out / "baselines.csv"),
+             _csv(result.table.labels, out / "labels.csv")]
     for name, matrix in result.confusions.items():
         files.append(_csv(matrix, out / f"confusion_{safe_name(name)}.csv", index=True))
     return files
@@ -233,6 +235,23 @@ def _pct(value: float) -> str:
     return f"{value:.0%}" if np.isfinite(value) else "-"
 
 
+def labels_section(labels: pd.DataFrame) -> list[str]:
+    """"Labels": both methods' label distributions by kind and their agreement (DESIGN.md 9)."""
+    from .observed import compare_labels
+
+    cmp = compare_labels(zip(labels["label"], labels["label_speed_rule"]))
+    lines = ["", "## Labels", "",
+             f"Observed manoeuvres of {cmp['n']} labelled agents (`labels.csv`): the label used "
+             f"(nearest lattice trajectories, unless `labels.method` says otherwise) beside the "
+             f"old 1 s speed rule. Equal labels: {_pct(cmp['fraction_equal'] or math.nan)} "
+             f"(same kind: {_pct(cmp['fraction_equal_kind'] or math.nan)}).", "",
+             "| kind | label | speed rule | same kind |", "|---|---:|---:|---:|"]
+    for kind in sorted(set(cmp["label"]) | set(cmp["speed_rule"])):
+        lines.append(f"| {kind} | {cmp['label'].get(kind, 0)} | {cmp['speed_rule'].get(kind, 0)}"
+                     f" | {_pct(cmp['by_kind'].get(kind, math.nan))} |")
+    return lines
+
+
 def report_markdown(result: EvaluationResult, info: dict) -> str:
     """The one-page report (``info``: dataset name and run options)."""
     t, cfg = result.table, result.cfg
@@ -278,6 +297,7 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
         lines.append(f"| {r['group']} | {_fmt(r['lambda_MX'])} | {_fmt(r['lambda_MM'])} | "
                      f"{_fmt(r['change_pct'], 2)} | {_fmt(r['kw_p'], 2)} | "
                      f"{_fmt(r['dunn_p_adj'], 2)} |")
+    lines += labels_section(t.labels)
     lines += ["", "## Best model by criterion, compared with the paper", ""]
     lines += comparison(result)
     if cfg.ql1_method == "paper":

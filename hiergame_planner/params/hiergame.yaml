@@ -46,8 +46,6 @@ builder:
     speed_band_min: 1.0
     turn_lateral_accel: 2.5
     aggressive_peak_margin: 0.2
-  observed: {stationary_speed: 0.1, proceed_rise: 0.5, proceed_min_speed: 0.5, aggressive_dv: 2.0, cruise_speed: 3.0,
-    max_gap_s: 0.5, time_tolerance_s: 1.0e-06}
   match: {candidate_radius_m: 6.0, sigma_offset_m: 1.5, heading_kappa: 4.0, outside_penalty: 6.0, successor_cost: 0.5,
     lane_change_cost: 4.0, max_skip_length_m: 2.0, default_half_width_m: 0.9, heading_agreement_deg: 30.0}
   stop_margin_m: 0.5
@@ -167,3 +165,17 @@ scenario:
     pedestrian: 0.03
     frequency: [0.02, 0.1]
     components: 2
+labels:
+  method: nearest
+  position_scale_m: 2.5
+  speed_scale_mps: 1.0
+  wait_max_speed: 0.5
+  tie_tolerance: 0.05
+  aggressive_accel: 2.0
+  stationary_speed: 0.1
+  proceed_rise: 0.5
+  proceed_min_speed: 0.5
+  aggressive_dv: 2.0
+  cruise_speed: 3.0
+  max_gap_s: 0.5
+  time_tolerance_s: 1.0e-06

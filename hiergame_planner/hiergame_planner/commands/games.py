@@ -23,6 +23,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..config import Config
+from ..observed import compare_labels
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
@@ -102,6 +103,7 @@ class GameSummary:
             "observed_manoeuvres", "observed_kinds", "dropped", "dropped_reasons")}
         self.totals = Counter()
         self.factors: dict[str, Counter] = {}
+        self.label_pairs: list[tuple] = []  # (label, speed-rule label) of every labelled agent
 
     def add(self, game: BuiltGame) -> None:
         """Count one game."""
@@ -123,6 +125,7 @@ class GameSummary:
                 c["observed_manoeuvres"][str(obs)] += 1
                 c["observed_kinds"][obs.kind.value] += 1
                 self.totals["observed_remapped"] += int(rem)
+        self.label_pairs += list(zip(m.observed_manoeuvres, m.observed_speed_rule))
         for d in m.dropped:
             c["dropped"][str(d.manoeuvre)] += 1
             c["dropped_reasons"]["+".join(d.codes) or "unknown"] += 1
@@ -139,6 +142,7 @@ class GameSummary:
                                           "rule_manoeuvres", "observed_manoeuvres",
                                           "observed_kinds")},
             "observed_remapped": t["observed_remapped"],
+            "label_method_agreement": compare_labels(self.label_pairs),
             "horizon_past_data": t["horizon_past_data"],
             "dropped": _sorted(c["dropped"]),
             "dropped_reasons": _sorted(c["dropped_reasons"]),

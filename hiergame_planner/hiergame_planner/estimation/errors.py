@@ -31,6 +31,11 @@ Excluded (and counted in ``ErrorTable.counts``): games whose horizon runs past t
 data (DESIGN.md 9), agents without an observed manoeuvre, and, with ``subjects_only``, every
 agent but the subject.
 
+``ErrorTable.labels`` has one row per game (not past the horizon) and labelled agent with
+columns game_id, time, agent, agent_id, label (the configured method's, the one ``observed``
+holds), label_speed_rule (the speed-rule label, kept for comparison; DESIGN.md 9) and rule
+(R_i(X_i)); ``hiergame evaluate`` writes it as ``labels.csv``.
+
 ``ErrorTable.baselines`` has one row per (game, agent, baseline) with columns game_id, time,
 agent, agent_id, predictor, observed, predicted, solution_set, status:
 
@@ -66,6 +71,7 @@ from .config import FACTORS, EstimationConfig, EstimationError
 ERROR_COLUMNS = ("game_id", "time", "subject_id", "agent", "agent_id", "n_agents", "model",
                  "metamodel", "g1", "g2", "sampling", "error", "error_l0") + FACTORS + (
                  "observed", "predicted", "solution_set", "rule", "note")
+LABEL_COLUMNS = ("game_id", "time", "agent", "agent_id", "label", "label_speed_rule", "rule")
 BASELINE_COLUMNS = ("game_id", "time", "agent", "agent_id", "predictor", "observed",
                     "predicted", "solution_set", "status")
 RULE_BASELINE = "R(X)"
@@ -81,6 +87,7 @@ class GameRecord:
     ``observed[i]`` is agent i's observed manoeuvre (None: not observed).  ``specs`` are the
     game per sampling scheme and ``solutions`` the ``solve_models`` result (may be empty for a
     game whose horizon runs past the data: such games are excluded anyway).
+    ``observed_speed_rule[i]`` is agent i's speed-rule label (empty: not known).
     """
 
     game_id: str
@@ -92,6 +99,7 @@ class GameRecord:
     specs: Mapping[str, GameSpec]
     solutions: Mapping[str, ModelSolution] = field(default_factory=dict)
     past_horizon: bool = False
+    observed_speed_rule: tuple[Manoeuvre | None, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.agent_ids)
@@ -115,11 +123,13 @@ class GameRecord:
 
 @dataclass(frozen=True)
 class ErrorTable:
-    """The errors table, the baseline predictions and the exclusion counts."""
+    """The errors table, the baseline predictions, the exclusion counts and the labels."""
 
     errors: pd.DataFrame
     baselines: pd.DataFrame
     counts: dict[str, int]
+    labels: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(
+        columns=list(LABEL_COLUMNS)))
 
     def model_rows(self, model: str) -> pd.DataFrame:
         """Rows of one model (a view of ``errors``)."""
@@ -149,6 +159,7 @@ class ErrorTableBuilder:
         self.cfg, self.core = cfg, core or default()
         self._rows: list[tuple] = []
         self._baselines: list[tuple] = []
+        self._labels: list[tuple] = []
         self._seen: dict[tuple[str, int], Manoeuvre] = {}
         self.counts = {"games": 0, "games_past_horizon": 0, "games_used": 0,
                        "agents_unobserved": 0, "agents_not_subject": 0, "rows": 0}
@@ -167,6 +178,7 @@ class ErrorTableBuilder:
         if record.past_horizon:
             self.counts["games_past_horizon"] += 1
             return
+        self._add_labels(record)
         agents = self._agents(record)
         if not agents:
             return
@@ -184,6 +196,18 @@ class ErrorTableBuilder:
         keep = [i for i in candidates if record.observed[i] is not None]
         self.counts["agents_unobserved"] += len(candidates) - len(keep)
         return keep
+
+    def _add_labels(self, record: GameRecord) -> None:
+        """One ``labels`` row per labelled agent of the game (both methods' labels)."""
+        if not record.specs:
+            return
+        agents = next(iter(record.specs.values())).agents
+        speed_rule = record.observed_speed_rule or (None,) * len(record.agent_ids)
+        for i, (aid, obs) in enumerate(zip(record.agent_ids, record.observed)):
+            if obs is not None:
+                other = "" if speed_rule[i] is None else str(speed_rule[i])
+                self._labels.append((record.game_id, float(record.time), i, aid, str(obs),
+                                     other, str(agents[i].rule)))
 
     def _add_rows(self, record: GameRecord, i: int) -> None:
         obs = record.observed[i]
@@ -260,7 +284,8 @@ class ErrorTableBuilder:
         """The accumulated table (rows in arrival order)."""
         errors = pd.DataFrame(self._rows, columns=list(ERROR_COLUMNS))
         baselines = pd.DataFrame(self._baselines, columns=list(BASELINE_COLUMNS))
-        return ErrorTable(errors, baselines, dict(self.counts))
+        labels = pd.DataFrame(self._labels, columns=list(LABEL_COLUMNS))
+        return ErrorTable(errors, baselines, dict(self.counts), labels)
 
 
 def map_by_kind(manoeuvre: Manoeuvre, available: Sequence[Manoeuvre]) -> int | None:

@@ -32,6 +32,7 @@ def record_from_built(built: "BuiltGame", solutions) -> GameRecord:
         agent_ids=tuple(str(a) for a in meta.agent_ids),
         factors=tuple(f.as_dict() if f is not None else None for f in meta.factors),
         observed=tuple(meta.observed_manoeuvres), specs=built.specs, solutions=solutions,
+        observed_speed_rule=tuple(meta.observed_speed_rule),
         past_horizon=bool(meta.horizon_past_data))
 
 

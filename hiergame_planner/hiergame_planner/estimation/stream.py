@@ -3,8 +3,9 @@
 DESIGN.md 1 (recorder) and 9.  The recorder node feeds the frames it sees, the games of the
 game builder and the decisions of the solver into an :class:`EvaluationStream`; a game is
 labelled -- every player's observed action from its real track, with
-:func:`hiergame_planner.observed.observe` and the label context the builder computed at game
-time -- as soon as the data reaches ``planning period + horizon`` past its time (or the stream
+:func:`hiergame_planner.observed.observe`, the label context the builder computed at game
+time and the player's own trajectories in the game (``specs``, every scheme: what the batch
+builder labels against) -- as soon as the data reaches ``planning period + horizon`` past its time (or the stream
 ends), and then goes into the same :class:`~.errors.ErrorTableBuilder` as the batch path, in
 the order the games were built.  For the same frames the errors table equals the batch one
 (:func:`~.pipeline.errors_from_recording`); a test checks it.
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING, Mapping
 import pandas as pd
 
 from ..config import Config, default
-from ..observed import observe
+from ..observed import agent_samples, observe
 from ..scene.live import FRAME_RATE, LiveTracks
 from .config import EstimationConfig, EstimationError
 from .errors import ErrorTable, ErrorTableBuilder, GameRecord
@@ -108,15 +109,18 @@ class EvaluationStream:
         return out
 
     def _record(self, game: PendingGame) -> GameRecord:
-        horizon, observed_cfg = self.core.builder.horizon, self.core.builder.observed
-        actions = [observe(self.tracks.track(aid), game.time, ctx, horizon, observed_cfg)
-                   for aid, ctx in zip(game.agent_ids, game.contexts)]
+        horizon, labels = self.core.builder.horizon, self.core.labels
+        actions = [observe(self.tracks.track(aid), game.time, ctx, horizon, labels,
+                           agent_samples(spec.agents[i].trajectories
+                                         for spec in game.specs.values()))
+                   for i, (aid, ctx) in enumerate(zip(game.agent_ids, game.contexts))]
         ids = game.agent_ids
         past = bool(actions[0].past_data)
         return GameRecord(
             game_id=game.game_id, time=float(game.time), subject_id=ids[0], agent_ids=ids,
             factors=tuple(f.as_dict() if f is not None else None for f in game.factors),
             observed=tuple(a.manoeuvre for a in actions), specs=game.specs,
+            observed_speed_rule=tuple(a.speed_rule for a in actions),
             solutions={} if past else game.solutions, past_horizon=past)
 
     def result(self) -> ErrorTable:

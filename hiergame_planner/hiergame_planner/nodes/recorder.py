@@ -31,7 +31,7 @@ _ENDS = {"replay_node": TOPIC_AGENTS, "game_builder": TOPIC_GAMES, "solver": TOP
 class RecorderNode(PipelineNode):
     """Thin adapter: messages in, ``EvaluationStream`` and ``BagWriter`` do the work."""
 
-    SECTIONS = ("estimation", "builder", "horizon", "utility", "solver")
+    SECTIONS = ("estimation", "builder", "horizon", "utility", "solver", "labels")
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)

@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import lattice as lat
 from ..config import HorizonConfig
-from ..observed import LabelContext, ObservedAction, ObservedConfig, observe
+from ..observed import LabelContext, LabelsConfig, ObservedAction, agent_samples, observe
 from ..spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind as K
 from . import geometry as geo
 from .lanelet_map import IntersectionMap
@@ -75,7 +75,8 @@ class BuilderConfig:
     relevance: RelevanceConfig = field(default_factory=RelevanceConfig)
     lattice: lat.LatticeConfig = field(default_factory=lat.LatticeConfig)
     horizon: HorizonConfig = field(default_factory=HorizonConfig)
-    observed: ObservedConfig = field(default_factory=ObservedConfig)
+    #: the labeller (a copy of the top-level ``labels`` section, which ``Config`` sets)
+    labels: LabelsConfig = field(default_factory=LabelsConfig)
     match: MatchConfig = field(default_factory=MatchConfig)
     stop_margin_m: float = 0.5
     conflict_clearance_m: float = 2.0
@@ -148,6 +149,9 @@ class GameMeta:
     pedestrians: tuple[tuple[str, ...], ...] = ()
     #: per agent, the scene facts its observed action is labelled with (DESIGN.md 9)
     label_contexts: tuple[LabelContext, ...] = ()
+    #: per agent, the speed-rule label (kept for comparison; ``observed_manoeuvres`` holds the
+    #: configured method's label, ``labels.method``)
+    observed_speed_rule: tuple[Manoeuvre | None, ...] = ()
 
     @property
     def subject_factors(self) -> StateFactors:
@@ -326,7 +330,8 @@ class GameBuilder:
             left_out=tuple(int(v) for v in left_out),
             pedestrians=tuple(tuple(dict.fromkeys(p.pedestrian_id for p in b.view.pedestrians))
                               for b in builds),
-            label_contexts=tuple(b.context for b in builds))
+            label_contexts=tuple(b.context for b in builds),
+            observed_speed_rule=tuple(o.speed_rule for o in observed))
         return BuiltGame(meta, specs)
 
     # ------------------------------------------------------------------ one agent
@@ -359,7 +364,8 @@ class GameBuilder:
         rule = next((m for m in rule_candidates(view.predicates) if m in kept), kept[0])
         manoeuvres = tuple(kept)
         context = label_context(view, manoeuvres)
-        observed = self._observe(vid, sit.t, context)
+        samples = agent_samples(trajs[s] for s in self.cfg.schemes)
+        observed = self._observe(vid, sit.t, context, samples)
         return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, context,
                            observed)
 
@@ -416,9 +422,12 @@ class GameBuilder:
             self._paths[key] = base.with_vehicle_width(sit.width)
         return self._paths[key]
 
-    def _observe(self, vid: str, t: float, context: LabelContext) -> ObservedAction:
-        """The observed action from the agent's real track (a live builder defers it)."""
-        return observe(self.scenes[vid].track, t, context, self.cfg.horizon, self.cfg.observed)
+    def _observe(self, vid: str, t: float, context: LabelContext,
+                 samples: tuple[np.ndarray, ...]) -> ObservedAction:
+        """The observed action from the agent's real track, against its own trajectories in
+        the game (``samples``, every scheme; a live builder defers it)."""
+        return observe(self.scenes[vid].track, t, context, self.cfg.horizon, self.cfg.labels,
+                       samples)
 
     # ------------------------------------------------------------------ targets
     def _target(self, view: AgentView, path: lat.RoutePath, s0: float,
@@ -554,13 +563,14 @@ def _build_frame(frame_id: int) -> tuple[list[BuiltGame], dict[str, int]]:
 
 def label_context(view: AgentView, manoeuvres: tuple[Manoeuvre, ...]) -> LabelContext:
     """The scene facts an agent's observed action is labelled with (DESIGN.md 9), at game
-    time: its task while turning, lead, relevant pedestrian, red light ahead, entry lane."""
+    time: its task while turning, lead, relevant pedestrian, red light ahead, entry lane, and
+    its predicates (the tie-break priority of the nearest labeller)."""
     sit, preds = view.situation, view.predicates
     return LabelContext(
         task=sit.task if sit.segment.turning else Task.STRAIGHT,
         has_lead=Pred.HAS_LEAD in preds, pedestrian_relevant=Pred.PEDESTRIAN in preds,
         at_red=sit.signal_colour in ("red", "amber") and Pred.STOP_LINE_AHEAD in preds,
-        on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres)
+        on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres, predicates=preds)
 
 
 def _reason(results: Mapping[str, lat.LatticeResult]) -> str:

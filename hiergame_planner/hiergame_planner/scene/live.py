@@ -179,7 +179,8 @@ class LiveGameBuilder(GameBuilder):
         scene = TrackScene(self.imap, track, self.limits, self.cfg.state, self.cfg.match, match)
         return scene.situation(len(track) - 1, self._signals)
 
-    def _observe(self, vid: str, t: float, context: LabelContext) -> ObservedAction:
+    def _observe(self, vid: str, t: float, context: LabelContext,
+                 samples: tuple[np.ndarray, ...]) -> ObservedAction:
         """Not yet observable: the recorder labels it once the horizon has passed."""
         return ObservedAction(None, None, False, None, True, "labelled after the horizon",
                               False, False, math.nan, math.nan)

@@ -10,7 +10,9 @@ rule-following manoeuvre.  Everything here is *data*:
   of ``when`` hold and none of ``unless``; f_{i,1}(X_i) is the union of the manoeuvre kinds of
   every firing row, each in both modes (the 18 level-1 actions).
 * :data:`RULE_PRIORITY` -- rows ``PriorityRule(when, unless, manoeuvre)`` in priority order;
-  R_i(X_i) is the manoeuvre of the first firing row, in normal mode (QlkR's level-0).  Every
+  R_i(X_i) is the manoeuvre of the first firing row, in normal mode (QlkR's level-0).
+  :func:`priority` is the one ranking of kinds derived from it, shared by R_i(X_i) and the
+  observed-action labeller's tie-break.  Every
   row's conditions imply an availability row of its manoeuvre, so R_i(X_i) is in A_{i,1}
   for every combination of predicates (tests enumerate all of them).
 * :data:`RIGHT_OF_WAY` -- rows over *pair* predicates (this agent vs one conflicting agent),
@@ -31,7 +33,7 @@ from ..spec import Manoeuvre, ManoeuvreKind as K, Mode
 
 __all__ = ["Pred", "PairPred", "Rule", "PriorityRule", "RowRule", "AVAILABILITY",
            "RULE_PRIORITY", "RIGHT_OF_WAY", "available_manoeuvres", "rule_manoeuvre",
-           "rule_candidates", "firing_rules", "deciding_row", "other_has_right_of_way",
+           "rule_candidates", "priority", "firing_rules", "deciding_row", "other_has_right_of_way",
            "ALL_MANOEUVRES"]
 
 
@@ -245,19 +247,30 @@ def available_manoeuvres(predicates: Iterable) -> tuple[Manoeuvre, ...]:
     return tuple(m for m in ALL_MANOEUVRES if m.kind in kinds)
 
 
+def priority(predicates: Iterable, firing_only: bool = False) -> tuple[K, ...]:
+    """Manoeuvre kinds best first: the one priority order of R_i(X_i) and of the labeller.
+
+    The kinds of the :data:`RULE_PRIORITY` rows that fire, in row order (the first is R_i's
+    kind); then, unless ``firing_only``, every other kind in the order of its first row, so
+    that any two kinds can be ranked.  Both :func:`rule_candidates` and the observed-action
+    labeller's tie-break (:mod:`hiergame_planner.observed`, DESIGN.md 9) use it.
+    """
+    true = _true_set(predicates)
+    firing = tuple(dict.fromkeys(row.manoeuvre for row in RULE_PRIORITY if row.fires(true)))
+    if firing_only:
+        return firing
+    rest = tuple(k for k in dict.fromkeys(row.manoeuvre for row in RULE_PRIORITY)
+                 if k not in firing)
+    return firing + rest
+
+
 def rule_candidates(predicates: Iterable) -> tuple[Manoeuvre, ...]:
     """Normal-mode manoeuvres of every firing priority row, best first (no duplicates).
 
     The first is R_i(X_i); the builder falls back to the next one when a manoeuvre had to be
-    dropped for lack of a feasible trajectory.
+    dropped for lack of a feasible trajectory.  The order is :func:`priority`'s.
     """
-    true = _true_set(predicates)
-    out: list[Manoeuvre] = []
-    for row in RULE_PRIORITY:
-        man = Manoeuvre(row.manoeuvre, Mode.NORMAL)
-        if row.fires(true) and man not in out:
-            out.append(man)
-    return tuple(out)
+    return tuple(Manoeuvre(k, Mode.NORMAL) for k in priority(predicates, firing_only=True))
 
 
 def rule_manoeuvre(predicates: Iterable) -> Manoeuvre:

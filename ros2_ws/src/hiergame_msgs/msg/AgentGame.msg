@@ -26,3 +26,6 @@ bool has_lead
 bool pedestrian_relevant
 bool at_red
 bool on_entry_lane
+# The player's true predicates X_i (hiergame_planner.scene.rules.Pred values, sorted): the
+# nearest labeller breaks ties with their priority, the order R_i(X_i) uses.
+string[] label_predicates
