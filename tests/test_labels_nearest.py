@@ -344,3 +344,37 @@ def test_default_scenario_waiting_labels_are_hand_checked(default_scene, window,
     assert label.kind is kind and speed_rule.kind is old and rule.kind is kind
     assert why <= {Pred(p) for p in ctx.predicates}
     assert traj[:, 4].min() <= 0.1
+
+
+def test_games_cli_prints_both_label_distributions(ep0_dir, capsys):
+    import json
+
+    from hiergame_planner.cli import main as cli_main
+    name = f"interaction:{ep0_dir}"
+    assert cli_main(["games", "--dataset", name, "--json", "--start", "46", "--end", "50",
+                     "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)["label_method_agreement"]
+    assert out["n"] == sum(out["label"].values()) == sum(out["speed_rule"].values()) > 0
+    assert 0.0 <= out["fraction_equal"] <= out["fraction_equal_kind"] <= 1.0
+    assert out["label"].get("decelerate-to-stop", 0) >= 1          # 14 at t=46, above
+    assert cli_main(["games", "--dataset", name, "--start", "46", "--end", "46",
+                     "--workers", "1"]) == 0
+    assert "label method agreement" in capsys.readouterr().out
+
+
+def test_report_labels_section_is_hand_checkable():
+    import pandas as pd
+
+    from hiergame_planner.estimation.errors import LABEL_COLUMNS
+    from hiergame_planner.report import labels_section
+    rows = [("g1", 1.0, 0, "4", "proceed-turn (normal)", "proceed-turn (normal)",
+             "proceed-turn (normal)"),
+            ("g2", 2.0, 0, "4", "proceed-turn (normal)", "wait-for-oncoming (normal)",
+             "proceed-turn (normal)"),
+            ("g3", 3.0, 0, "4", "wait-for-oncoming (normal)", "wait-for-oncoming (aggressive)",
+             "wait-for-oncoming (normal)")]
+    text = "\n".join(labels_section(pd.DataFrame(rows, columns=list(LABEL_COLUMNS))))
+    assert "## Labels" in text and "of 3 labelled agents" in text
+    assert "Equal labels: 33% (same kind: 67%)" in text
+    assert "| proceed-turn | 2 | 1 | 50% |" in text
+    assert "| wait-for-oncoming | 1 | 2 | 100% |" in text

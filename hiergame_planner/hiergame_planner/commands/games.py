@@ -185,7 +185,9 @@ def format_text(out: dict) -> str:
     """Plain-text rendering of the summary (nested counts indented one level)."""
     lines = [f"{'dataset':<28} {out.get('dataset', '')}"]
 
-    def flat(value: dict) -> str:
+    def flat(value) -> str:
+        if not isinstance(value, dict):
+            return str(value)
         return ", ".join(f"{k} {v}" for k, v in value.items()) or "-"
 
     for key, value in out.items():
