@@ -230,6 +230,7 @@ def test_compare_labels_counts_by_kind():
 
 
 def test_labels_config_is_checked():
+    assert LabelsConfig().method == "nearest" == Config().labels.method  # the default
     with pytest.raises(ValueError, match="labels.method"):
         LabelsConfig(method="closest")
     with pytest.raises(ValueError, match="labels.position_scale_m"):

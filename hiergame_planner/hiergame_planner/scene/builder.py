@@ -19,7 +19,9 @@ Per agent and planning step (cached: an agent shared by several games is built o
    :func:`~hiergame_planner.lattice.fallback` keeps one (prototype only);
 4. R_i(X_i): the first rule candidate that survived;
 5. the pedestrian-conflict flag of every trajectory (:func:`~.relevance.pedestrian_conflicts`);
-6. the observed action from the real track (:func:`hiergame_planner.observed.observe`).
+6. the observed action from the real track (:func:`hiergame_planner.observed.observe`), against
+   the agent's own trajectories of step 3 (every scheme; ``labels.method`` nearest) -- the
+   recorder's streaming labeller uses the same trajectories from the game's specs.
 
 Map matching runs once per track (:class:`~.state.TrackScene`); route paths are cached per
 remaining route.  Everything is deterministic: S(1+G) draws are seeded from (dataset tag,
