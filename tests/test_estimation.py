@@ -22,6 +22,7 @@ from hiergame_planner import solution_concepts as sc
 from hiergame_planner.examples import illustrative_games
 from hiergame_planner.models import BY_NAME, MODELS, S1_MODELS
 from hiergame_planner.report import safe_name, write_report, write_tables
+from hiergame_planner.report_paper import paper_vs_here
 from hiergame_planner.estimation import (
     BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, accuracy_table,
     confusion, dunn, errors_table, exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
@@ -170,7 +171,7 @@ def test_unseen_test_levels_are_counted_not_scored():
     frame.loc[0, "SPEED"] = "HIGH"  # one game at a level only it has
     frame["error"], frame["error_l0"] = rng.exponential(0.1, 200), math.nan
     table = ErrorTable(table_of(frame), pd.DataFrame(), {})
-    cfg = EstimationConfig(splits=12)
+    cfg = EstimationConfig(splits=12, min_cell_rows=1)  # keep the 1-row level unmerged
     held = heldout(table, fit_models(table, cfg), cfg)
     in_test = [("g00000" in set(t)) for t in split_games(table.errors["game_id"], cfg)]
     assert held["n_unseen"].tolist() == [int(x) for x in in_test]
@@ -404,18 +405,22 @@ def test_rq3_detects_higher_lambda_under_maxmax():
     for model in MODELS:
         if model.g2 is None:
             continue
-        frame = factor_frame(150, rng)
+        frame = factor_frame(600, rng)
         scale = 1.3 if model.g2 == "MX" else 1.0
         frame["error"] = rng.exponential(1.0 / (scale * true_lambda(frame)))
-        frame["error_l0"] = rng.exponential(0.1, 150)
+        frame["error_l0"] = rng.exponential(0.1, 600)
         frames.append(table_of(frame, model.name))
     table = ErrorTable(pd.concat(frames, ignore_index=True), pd.DataFrame(), {})
-    summary, pairs = rq3(fit_models(table))
-    pooled = summary[summary["sampling"] == "pooled"].set_index("group")
+    result = rq3(fit_models(table))
+    detail = result.detail
+    pooled = detail[detail["sampling"] == "pooled"].set_index("g1_group")
     assert list(pooled.index) == ["Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR"]
-    assert (pooled["change_pct"] > 10).all() and (pooled["dunn_p_adj"] < 0.05).all()
-    assert (pooled["dunn_z"] > 0).all() and (pooled["kw_p"] < 0.05).all()
-    assert len(pairs) == 6 * 6
+    assert (pooled["delta_lambda"] > 0).all() and (pooled["p_value"] < 0.05).all()
+    assert (pooled["kw_p_errors"] < 0.05).all()
+    # smaller errors under MX: MX ranks lower in Dunn's test of each sampling
+    per = detail[detail["sampling"] != "pooled"]
+    assert (per["dunn_z"] < 0).all() and (per["dunn_p_adj"] < 0.05).all()
+    assert len(result.dunn) == 6 * 6
 
 
 def test_lambda_by_factor_means_per_level(simulated):
@@ -446,7 +451,20 @@ def test_report_files_are_byte_identical(solved, tmp_path):
     assert len(lam) == 30 and list(lam.columns[:6]) == ["model", "lambda", "se", "aic", "n",
                                                         "zeros"]
     assert set(lam["model"]) == set(BY_NAME)
-    assert "## Best model by criterion" in (tmp_path / "a" / "report.md").read_text()
+    assert lam.columns[6] == "aic_per_1000"
+    assert np.allclose(lam["aic_per_1000"], lam["aic"] / 1000.0, rtol=1e-9, equal_nan=True)
+    text = (tmp_path / "a" / "report.md").read_text()
+    assert "## Paper vs here" in text and "| AIC | AIC/1000 |" in text
+    assert "mean over games" not in text
+    rq3_csv = pd.read_csv(tmp_path / "a" / "rq3.csv")
+    assert list(rq3_csv.columns) == ["group", "delta_lambda", "se", "p_value", "kw_p_errors"]
+    rows = paper_vs_here(evaluate_table(table, cfg), {"dataset": "default"})
+    quantity = {r.quantity: r for r in rows}
+    assert "simulated signalized" in quantity["dataset"].note
+    assert quantity["lowest AIC/1000"].paper.endswith("-195.6")
+    best = lam.loc[lam["aic_per_1000"].idxmin()]
+    assert quantity["lowest AIC/1000"].here.startswith(
+        f"{best['model']} {best['aic_per_1000']:.3f}")
 
 
 def test_safe_names_are_unique_and_portable():

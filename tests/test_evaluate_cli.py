@@ -55,12 +55,14 @@ def test_all_models_write_every_file(full_run):
         matrix = pd.read_csv(out / f"confusion_{safe_name(predictor)}.csv", index_col=0)
         assert matrix.shape[0] == matrix.shape[1] and matrix.to_numpy().sum() > 0
     rq3 = pd.read_csv(out / "rq3.csv")
-    assert set(rq3["group"]) <= {"Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR"}
+    assert list(rq3.columns) == ["group", "delta_lambda", "se", "p_value", "kw_p_errors"]
+    assert {g.split("/")[0] for g in rq3["group"]} <= {"Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM",
+                                                       "PNE-QE", "QlkR"}
     errors = pd.read_csv(out / "errors.csv")
     assert len(errors) == 30 * errors["game_id"].nunique()
     report = (out / "report.md").read_text()
     for section in ("## Data", "## Fit and prediction per model", "## Pure-strategy accuracy",
-                    "## RQ3", "## Best model by criterion"):
+                    "## RQ3", "## Paper vs here"):
         assert section in report
 
 

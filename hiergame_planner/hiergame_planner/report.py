@@ -2,18 +2,20 @@
 
 ``write_report(result, out_dir)`` writes (DESIGN.md 10; the paper's figures and tables):
 
-* ``lambda.csv``            per model: lambda, se, aic, n, zeros, ... (``lambda_table``)
+* ``lambda.csv``            per model: model, lambda, se, aic, n, zeros, aic_per_1000, ...
+                            (``lambda_table``; lambda = the headline, ``estimation.headline``)
 * ``lambda_by_factor.csv``  mean lambda per state-factor level per model (``tab:x_l_table1/2``)
 * ``loglik_splits.csv``     held-out log-likelihood per split and model (``fig:lambda_chart``b)
 * ``accuracy.csv``          pure-strategy accuracy of the S(1) models and the baselines
 * ``confusion_<name>.csv``  one confusion matrix per predictor (file-system-safe names)
-* ``rq3.csv``, ``rq3_dunn.csv``  RQ3 (``tab:rq3``) and every Dunn pairwise comparison
+* ``rq3.csv``               RQ3 (``tab:rq3``): group, delta_lambda, se, p_value, kw_p_errors
+* ``rq3_detail.csv``, ``rq3_dunn.csv``  RQ3 details and every Dunn pairwise comparison
 * ``errors.csv``, ``baselines.csv``  the errors table and the baseline predictions
 * ``lambda.png`` (lambda with SE error bars, AIC labels), ``errors_box.png`` (errors sorted by
   mean, ``fig:delta_u_distr``), ``heldout_box.png`` (held-out log-likelihood over the splits),
   ``confusion.png`` (all confusion matrices)
-* ``report.md``             data summary, per-model table, best model by each criterion and
-  how that compares with the paper's findings.
+* ``report.md``             data summary, per-model table, accuracy, RQ3 and a "Paper vs here"
+  table (``paper_vs_here``: the paper's figures beside ours, same units).
 
 CSV floats are written with 10 significant digits and "\\n" line ends, PNGs without a
 software/date stamp: the same input and seed give byte-identical files.
@@ -29,19 +31,10 @@ import pandas as pd
 
 from .estimation.errors import BASELINES, PREVIOUS_BASELINE, RULE_BASELINE
 from .estimation.results import EvaluationResult
+from .report_paper import HEADLINE_TEXT, PAPER, paper_section, paper_vs_here  # noqa: F401
 
 FLOAT_FORMAT = "%.10g"
 DPI = 110
-#: The paper's headline numbers the report compares with (section "Experiment and evaluation").
-PAPER = {
-    "best_lambda": ("QlkR:BR-R:MX_S(1+B)", 22.1),
-    "best_aic": ("QlkR:BR-R:MM_S(1+B)", -225.3),
-    "accuracy": {RULE_BASELINE: 0.78, "QlkR:MX_S(1)": 0.75},
-    "rq3_change_pct": {"Ql0:MX": 5.5, "Ql0:MM": 4.5, "Ql1:MX": 4.9, "Ql1:MM": 4.9,
-                       "PNE-QE": 3.9, "QlkR": 6.3},
-}
-
-
 def safe_name(name: str) -> str:
     """A file-system-safe version of a model name: ``Ql0:MX_S(1+B)`` -> ``Ql0-MX_S1pB``."""
     text = name.replace(":", "-").replace("+", "p")
@@ -60,6 +53,7 @@ def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
              _csv(result.heldout, out / "loglik_splits.csv"),
              _csv(result.accuracy, out / "accuracy.csv"),
              _csv(result.rq3, out / "rq3.csv"),
+             _csv(result.rq3_detail, out / "rq3_detail.csv"),
              _csv(result.rq3_pairs, out / "rq3_dunn.csv"),
              _csv(result.table.errors, out / "errors.csv"),
              _csv(result.table.baselines, out / "baselines.csv")]
@@ -84,7 +78,8 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_lambda(result: EvaluationResult, path: Path) -> Path:
-    """Mean lambda per model with its standard error; AIC in brackets (``fig:lambda_chart``a)."""
+    """Headline lambda per model with its standard error; AIC/1000 (the paper's unit) in
+    brackets (``fig:lambda_chart``a)."""
     plt = _pyplot()
     lam = result.lambdas.sort_values("lambda", na_position="first")
     fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(lam) + 1.5))
@@ -93,13 +88,14 @@ def plot_lambda(result: EvaluationResult, path: Path) -> Path:
     for k, (_, row) in enumerate(lam.iterrows()):
         if np.isfinite(row["lambda"]):
             right = row["lambda"] + (row["se"] if np.isfinite(row["se"]) else 0.0)
-            ax.annotate(f"({row['aic']:.1f})", (right, k), xytext=(4, 0),
+            ax.annotate(f"({row['aic_per_1000']:.3f})", (right, k), xytext=(4, 0),
                         textcoords="offset points", va="center", fontsize=7)
     ax.set_yticks(y, lam["model"], fontsize=7)
     finite = lam["lambda"][np.isfinite(lam["lambda"]) & (lam["lambda"] > 0)]
     if len(finite) and finite.max() / max(finite.min(), 1e-300) > 100:
         ax.set_xscale("log")
-    ax.set_xlabel("precision parameter lambda (mean over games, +- SE); AIC in brackets")
+    ax.set_xlabel(f"precision parameter lambda ({HEADLINE_TEXT[result.cfg.headline]}, +- SE); "
+                  "AIC/1000 in brackets")
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
@@ -184,48 +180,59 @@ def _fmt(value, digits: int = 3) -> str:
     return f"{value:.{digits}g}" if abs(value) >= 1e4 else f"{value:.{digits}f}"
 
 
-def _best(frame: pd.DataFrame, column: str, largest: bool) -> pd.Series | None:
-    valid = frame[np.isfinite(frame[column].astype(float))]
-    if valid.empty:
-        return None
-    return valid.loc[valid[column].idxmax() if largest else valid[column].idxmin()]
+def lambda_section(result: EvaluationResult) -> list[str]:
+    """The per-model table: headline lambda, the authors' pooled recipe, AIC raw and /1000."""
+    cfg = result.cfg
+    lines = ["## Fit and prediction per model", "",
+             f"Sorted by lambda = {HEADLINE_TEXT[cfg.headline]} (zero policy "
+             f"`{cfg.zero_policy}`), SE from the inverse Fisher information; *pooled* = "
+             f"{HEADLINE_TEXT['pooled'] if cfg.headline != 'pooled' else 'the same'}; AIC of the "
+             f"factor GLM, raw and /1000 (the paper's unit). Factor levels with fewer than "
+             f"{cfg.min_cell_rows} rows are merged into the factor's most frequent level "
+             f"(`merged_levels` in lambda.csv); *zero cells*: GLM cells whose errors are all 0.",
+             "",
+             "| model | lambda | SE | pooled | AIC | AIC/1000 | held-out mean (sd) | n | zeros "
+             "| zero cells | note |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for _, r in result.lambdas.sort_values("lambda", ascending=False).iterrows():
+        note = ("alpha=" + _fmt(r["alpha"]) + "; " if np.isfinite(r["alpha"]) else "") + (
+            "intercept-only fallback" if r["fallback"] else "")
+        lines.append(f"| {r['model']} | {_fmt(r['lambda'])} | {_fmt(r['se'])} | "
+                     f"{_fmt(r['lambda_pooled'])} | {_fmt(r['aic'], 4)} | "
+                     f"{_fmt(r['aic_per_1000'], 3)} | "
+                     f"{_fmt(r.get('heldout_mean'), 4)} ({_fmt(r.get('heldout_sd'), 3)}) | "
+                     f"{r['n']} | {r['zeros']} | {r['zero_cells']} | {note.rstrip('; ')} |")
+    merged = sorted({m for v in result.lambdas["merged_levels"] for m in str(v).split("; ") if m})
+    if merged:
+        lines += ["", "Merged rare levels (level(rows)>into, over the models): "
+                  + ", ".join(merged) + "."]
+    return lines
 
 
-def _meta(name: str) -> str:
-    return name.split(":")[0].split("_")[0]
-
-
-def comparison(result: EvaluationResult) -> list[str]:
-    """Bullet lines: the best model by each criterion and the paper's finding next to it."""
-    lam, acc = result.lambdas, result.accuracy
-    lines = []
-    best_l = _best(lam, "lambda", True)
-    best_a = _best(lam, "aic", False)
-    best_h = _best(lam, "heldout_mean", True) if "heldout_mean" in lam else None
-    for title, row, key in (("highest lambda", best_l, "lambda"), ("lowest AIC", best_a, "aic"),
-                            ("best held-out log-likelihood", best_h, "heldout_mean")):
-        if row is None:
-            lines.append(f"- {title}: no valid estimate")
-            continue
-        verdict = "agrees" if _meta(row["model"]) == "QlkR" else "differs"
-        lines.append(f"- {title}: **{row['model']}** ({_fmt(row[key])}); the paper finds QlkR "
-                     f"best at the manoeuvre level: this {verdict}.")
-    lines.append(f"- paper: highest lambda {PAPER['best_lambda'][0]} = {PAPER['best_lambda'][1]}"
-                 f", lowest AIC {PAPER['best_aic'][0]} = {PAPER['best_aic'][1]}.")
-    scored = acc[np.isfinite(acc["accuracy"])]
-    if not scored.empty:
-        top = scored.loc[scored["accuracy"].idxmax()]
-        mine = {p: scored.set_index("predictor")["accuracy"].get(p, math.nan)
-                for p in PAPER["accuracy"]}
-        lines.append(f"- pure-strategy accuracy: best **{top['predictor']}** "
-                     f"({top['accuracy']:.0%}); rule-based R(X) {_pct(mine[RULE_BASELINE])}, "
-                     f"QlkR:MX_S(1) {_pct(mine['QlkR:MX_S(1)'])} (paper: 78% and 75%, "
-                     f"rule-based best).")
-    pooled = result.rq3[result.rq3["sampling"] == "pooled"]
-    if not pooled.empty:
-        higher = int((pooled["change_pct"] > 0).sum())
-        lines.append(f"- RQ3: maxmax in G2 gives a higher lambda than maxmin in {higher} of "
-                     f"{len(pooled)} G1 groups (paper: all six, +3.9% to +6.3%).")
+def rq3_section(result: EvaluationResult) -> list[str]:
+    """RQ3 in lambda units: Delta lambda = lambda_MX - lambda_MM per G1 group (``tab:rq3``)."""
+    detail = result.rq3_detail
+    lines = ["## RQ3: Delta lambda = lambda_MX - lambda_MM by G2 response", "",
+             "Gamma GLM (inverse link, scale 1) of the errors on the G2 response per G1 group; "
+             "Wald p; Kruskal-Wallis on the errors (pooled: over the group's four models; Dunn "
+             "pairs in rq3_dunn.csv).", "",
+             "| G1 group | Delta lambda pooled (SE) | p | KW p (errors) | S(1+B) | S(1+G) "
+             "| paper |", "|---|---:|---:|---:|---:|---:|---:|"]
+    if detail.empty:
+        return lines + ["| - | - | - | - | - | - | - |"]
+    by = detail.set_index(["g1_group", "sampling"])
+    for group in dict.fromkeys(detail["g1_group"]):
+        cell = {s: by.loc[(group, s)] if (group, s) in by.index else None
+                for s in ("pooled", "S(1+B)", "S(1+G)")}
+        pooled = cell["pooled"]
+        side = [_fmt(cell[s]["delta_lambda"], 2) if cell[s] is not None else "-"
+                for s in ("S(1+B)", "S(1+G)")]
+        paper = PAPER["rq3_delta_lambda"].get(group)
+        lines.append(f"| {group} | {_fmt(pooled['delta_lambda'], 2)} ({_fmt(pooled['se'], 2)}) "
+                     f"| {_fmt(pooled['p_value'], 2)} | {_fmt(pooled['kw_p_errors'], 2)} | "
+                     f"{side[0]} | {side[1]} | {'-' if paper is None else f'{paper:+.1f}'} |"
+                     if pooled is not None else f"| {group} | - | - | - | {side[0]} | "
+                     f"{side[1]} | - |")
     return lines
 
 
@@ -249,21 +256,8 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
              f"- models: {n_models}; zero policy `{cfg.zero_policy}`; held-out: {cfg.splits} "
              f"splits, test fraction {cfg.test_fraction}, seed {cfg.seed}; "
              f"Ql1 alpha: `{cfg.ql1_method}`"] + (
-                [f"- {info['window']}"] if info.get("window") else []) + ["",
-             "## Fit and prediction per model", "",
-             "Sorted by lambda (mean over games of the fitted lambda-hat_i). *zero cells*: state "
-             "cells whose errors are all 0; their lambda is 1/mean of the zero replacements and "
-             "dominates the mean, so the median over games is shown too.", "",
-             "| model | lambda | SE | median | AIC | held-out mean (sd) | n | zeros | zero cells "
-             "| note |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
-    for _, r in result.lambdas.sort_values("lambda", ascending=False).iterrows():
-        note = ("alpha=" + _fmt(r["alpha"]) + "; " if np.isfinite(r["alpha"]) else "") + (
-            "intercept-only fallback" if r["fallback"] else "")
-        lines.append(f"| {r['model']} | {_fmt(r['lambda'])} | {_fmt(r['se'])} | "
-                     f"{_fmt(r['lambda_median'])} | {_fmt(r['aic'], 4)} | "
-                     f"{_fmt(r.get('heldout_mean'), 4)} ({_fmt(r.get('heldout_sd'), 3)}) | "
-                     f"{r['n']} | {r['zeros']} | {r['zero_cells']} | {note.rstrip('; ')} |")
+                [f"- {info['window']}"] if info.get("window") else []) + [""]
+    lines += lambda_section(result)
     lines += ["", f"## Pure-strategy accuracy (by {result.confusion_by})", "",
               "| predictor | n | accuracy | strict (first solution) | balanced | no prediction |",
               "|---|---:|---:|---:|---:|---:|"]
@@ -271,17 +265,10 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
         lines.append(f"| {r['predictor']} | {r['n']} | {_pct(r['accuracy'])} | "
                      f"{_pct(r['strict_accuracy'])} | {_pct(r['balanced_accuracy'])} | "
                      f"{r['missing']} |")
-    lines += ["", "## RQ3: lambda by G2 response (pooled over S(1+B) and S(1+G))", "",
-              "| G1 group | lambda MX | lambda MM | change % | Kruskal-Wallis p | Dunn p (adj.) |",
-              "|---|---:|---:|---:|---:|---:|"]
-    for _, r in result.rq3[result.rq3["sampling"] == "pooled"].iterrows():
-        lines.append(f"| {r['group']} | {_fmt(r['lambda_MX'])} | {_fmt(r['lambda_MM'])} | "
-                     f"{_fmt(r['change_pct'], 2)} | {_fmt(r['kw_p'], 2)} | "
-                     f"{_fmt(r['dunn_p_adj'], 2)} |")
-    lines += ["", "## Best model by criterion, compared with the paper", ""]
-    lines += comparison(result)
+    lines += [""] + rq3_section(result)
+    lines += [""] + paper_section(result, info)
     if cfg.ql1_method == "paper":
-        lines.append("- Ql1 alpha by the paper's two steps (lambda_0, lambda_1 from GLMs on all "
+        lines.append("\nQl1 alpha by the paper's two steps (lambda_0, lambda_1 from GLMs on all "
                      "rows, then alpha): each GLM also fits the other component's games, which "
                      "can bias alpha; `--ql1-method em` gives the joint maximum likelihood.")
     lines += ["", f"Baselines: `{RULE_BASELINE}` predicts the rule manoeuvre R_i(X_i); "
@@ -307,5 +294,6 @@ def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | Non
     return files
 
 
-__all__ = ["write_report", "write_tables", "report_markdown", "comparison", "safe_name",
+__all__ = ["write_report", "write_tables", "report_markdown", "lambda_section", "rq3_section",
+           "paper_vs_here", "paper_section", "safe_name",
            "plot_lambda", "plot_errors", "plot_heldout", "plot_confusions", "BASELINES"]

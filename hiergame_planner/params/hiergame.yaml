@@ -85,7 +85,7 @@ reader:
 estimation: {splits: 30, test_fraction: 0.25, seed: 0, zero_policy: replace_uniform, zero_tolerance: 1.0e-12,
   zero_low: 1.0e-09, zero_high: 1.0e-07, negative_tolerance: 1.0e-09, subjects_only: true, ql1_method: paper,
   em_tolerance: 1.0e-08, em_max_iter: 200, alpha_tolerance: 1.0e-08, lambda_floor: 1.0e-06, glm_max_iter: 100,
-  heldout_solver: newton, dunn_adjust: holm, alpha_level: 0.05}
+  heldout_solver: newton, dunn_adjust: holm, alpha_level: 0.05, headline: mle, min_cell_rows: 10}
 scenario:
   seed: 0
   duration: 600.0

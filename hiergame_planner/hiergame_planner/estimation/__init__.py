@@ -6,8 +6,9 @@ and "Experiment and evaluation", DESIGN.md 10).  No ROS imports.
                   and the rule-based / best-response-to-previous-step baselines.
 - ``precision``   lambda: Gamma GLM, inverse link, scale 1, on the five state factors.
 - ``mixture``     the Ql1 mixture weight alpha by maximum likelihood.
-- ``evaluation``  per-model fits (lambda, SE, AIC), held-out log-likelihood over random
-                  splits, lambda by factor level, RQ3 with Kruskal-Wallis and Dunn's test.
+- ``evaluation``  per-model fits (headline lambda, SE, AIC), held-out log-likelihood over
+                  random splits, lambda by factor level.
+- ``rq3``         Delta lambda (MX - MM) by Gamma GLM, Kruskal-Wallis and Dunn on the errors.
 - ``accuracy``    confusion matrices and pure-strategy accuracies.
 - ``stats``       Kruskal-Wallis and Dunn's test with tie correction and Holm/Bonferroni.
 - ``pipeline``    dataset -> games -> solutions -> errors table (the builder adapter).
@@ -19,7 +20,9 @@ from .errors import (BASELINES, ERROR_COLUMNS, PREVIOUS_BASELINE, RULE_BASELINE,
 from .evaluation import (ModelFit, fit_model, fit_models, heldout, lambda_by_factor,
                          lambda_table, rq3, split_games)
 from .mixture import Ql1Fit, fit_alpha, fit_ql1, mixture_loglik
-from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
+from .precision import (PrecisionFit, PreparedErrors, exp_loglik, fisher_cov, fit_precision,
+                        prepare_errors)
+from .rq3 import RQ3Result, delta_lambda
 from .stats import dunn, kruskal
 
 __all__ = ["FACTORS", "EstimationConfig", "EstimationError", "BASELINES", "ERROR_COLUMNS",
@@ -28,4 +31,5 @@ __all__ = ["FACTORS", "EstimationConfig", "EstimationError", "BASELINES", "ERROR
            "fit_models", "heldout", "lambda_by_factor", "lambda_table", "rq3", "split_games",
            "Ql1Fit", "fit_alpha", "fit_ql1", "mixture_loglik", "PrecisionFit",
            "PreparedErrors", "exp_loglik", "fit_precision", "prepare_errors", "dunn",
+           "fisher_cov", "RQ3Result", "delta_lambda",
            "kruskal", "accuracy_table", "confusion"]

@@ -24,6 +24,12 @@ QL1_METHODS = ("paper", "em")
 #: (the same maximum likelihood estimate by Newton's method on the concave log-likelihood).
 GLM_SOLVERS = ("statsmodels", "newton")
 
+#: Headline lambda of a model (``lambda.csv``'s ``lambda``/``se``): ``mle`` = the maximum
+#: likelihood exponential rate over all its rows (intercept-only fit, lambda = n / sum eps,
+#: SE = lambda / sqrt(n)); ``pooled`` = the authors' recipe, the mean over its rows of the
+#: factor GLM's fitted lambda-hat_i (fragile: a rare all-zero state cell dominates it).
+HEADLINES = ("mle", "pooled")
+
 
 class EstimationError(ValueError):
     """Bad input to estimation: names the model, game or column that is wrong."""
@@ -89,6 +95,12 @@ class EstimationConfig:
     dunn_adjust: str = "holm"
     #: Significance level used in report wording.
     alpha_level: float = 0.05
+    #: One of ``HEADLINES`` (DESIGN.md 10: the intercept-only maximum likelihood by default).
+    headline: str = "mle"
+    #: A state-factor level with fewer usable rows than this (per model and error column) is
+    #: merged into the factor's most frequent level before the factor GLM is fitted, so that
+    #: no rare cell gets its own coefficient (``precision.merge_rare_levels``); 1 disables.
+    min_cell_rows: int = 10
 
     def __post_init__(self) -> None:
         if self.zero_policy not in ZERO_POLICIES:
@@ -97,6 +109,10 @@ class EstimationConfig:
         if self.ql1_method not in QL1_METHODS:
             raise EstimationError(f"ql1_method must be one of {QL1_METHODS}, "
                                   f"got {self.ql1_method!r}")
+        if self.headline not in HEADLINES:
+            raise EstimationError(f"headline must be one of {HEADLINES}, got {self.headline!r}")
+        if self.min_cell_rows < 1:
+            raise EstimationError(f"min_cell_rows must be >= 1, got {self.min_cell_rows}")
         if self.heldout_solver not in GLM_SOLVERS:
             raise EstimationError(f"heldout_solver must be one of {GLM_SOLVERS}, "
                                   f"got {self.heldout_solver!r}")

@@ -1,16 +1,27 @@
 """Model fit and predictive evaluation of the behaviour models (paper RQ1-RQ3, DESIGN.md 10).
 
 * ``fit_models``: per model the lambda GLM on the full data (Ql1: lambda_0, lambda_1 and
-  alpha), giving the paper's figure ``fig:lambda_chart``(a) numbers: mean lambda with its
-  standard error, and AIC (-2 loglik + 2 k with the scale-1 likelihood; for Ql1 the mixture
-  likelihood with k = k_0 + k_1 + 1).  The model-level lambda of Ql1 is its level-1 lambda.
+  alpha) and the headline rate.  AIC is the factor GLM's (-2 loglik + 2 k with the scale-1
+  likelihood; for Ql1 the mixture likelihood with k = k_0 + k_1 + 1), also as AIC/1000, the
+  unit of the paper's figure ``fig:lambda_chart``(a) (its -225.3 is AIC/1000).
+* Headline lambda (``lambda.csv``'s ``lambda``, ``se``; ``EstimationConfig.headline``):
+  ``mle`` (default) is the maximum likelihood exponential rate over all the model's rows, the
+  intercept-only fit lambda = n / sum eps with SE = lambda / sqrt(n) (inverse Fisher
+  information), under the zero policy; ``pooled`` is the authors' recipe, the mean over rows
+  of the factor GLM's lambda-hat_i with the SE of that linear combination.  Ql1's headline
+  is its level-1 rate: lambda_0 and lambda_1 are the intercept-only rates of the level-0 and
+  level-1 errors and alpha the maximum likelihood mixture weight given them (the paper's two
+  steps, or EM with ``ql1_method="em"``); ``alpha`` and ``lambda_l0`` in ``lambda.csv`` come
+  from the same fit as the headline (``pooled``: from the factor GLMs; ``alpha_glm`` is
+  always the factor-GLM mixture's alpha).
 * ``heldout``: ``splits`` seeded random splits of the games; fit on train, score test by
   sum log(lambda-hat e^{-lambda-hat Delta u}) (Ql1: the mixture density), ``fig:lambda_chart``(b).
 * ``lambda_table``, ``lambda_by_factor``: the per-model table and the paper's
-  ``tab:x_l_table1/2`` (mean fitted lambda per state-factor level, each factor in isolation).
-* ``rq3``: relative change of lambda by G_2 response (MX vs MM) within each G_1
-  metamodel/response (table ``tab:rq3``) with Kruskal-Wallis over the group's models and
-  Dunn's pairwise test, on the per-game fitted lambdas.
+  ``tab:x_l_table1/2`` (mean fitted lambda per state-factor level, each factor in isolation;
+  levels with fewer than ``min_cell_rows`` rows are merged into the factor's most frequent
+  level before the fit, ``precision.merge_rare_levels``, and appear under that level).
+* ``rq3`` (module ``rq3``): Delta lambda = lambda_MX - lambda_MM in lambda units per G_1
+  group and sampling from a Gamma GLM on the G_2 response, rank tests on the errors.
 """
 from __future__ import annotations
 
@@ -22,14 +33,11 @@ import numpy as np
 import pandas as pd
 
 from ..models import BY_NAME, BehaviourModel
-from . import stats
 from .config import FACTORS, EstimationConfig, EstimationError
 from .errors import ErrorTable
 from .mixture import Ql1Fit, fit_ql1, paired_positions
 from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
-
-#: The G_1 metamodel/response groups of table ``tab:rq3``, in its order.
-RQ3_GROUPS = ("Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR")
+from .rq3 import RQ3_GROUPS, RQ3Result, rq3, rq3_group  # noqa: F401  (re-exported)
 
 
 @dataclass(frozen=True)
@@ -38,7 +46,8 @@ class ModelFit:
 
     ``prep`` is the model's error column, ``fit`` its lambda GLM (for Ql1 the level-1 GLM;
     ``prep_l0``, ``ql1`` and ``pairing`` hold the level-0 column, the mixture fit and the rows
-    usable in both columns).
+    usable in both columns).  ``rate`` is the intercept-only fit of the headline (Ql1: the
+    level-1 component of ``ql1_rate``, the intercept-only mixture).
     """
 
     model: BehaviourModel
@@ -47,6 +56,8 @@ class ModelFit:
     prep_l0: PreparedErrors | None = None
     ql1: Ql1Fit | None = None
     pairing: tuple[np.ndarray, np.ndarray] | None = None
+    rate: PrecisionFit | None = None
+    ql1_rate: Ql1Fit | None = None
 
     @property
     def name(self) -> str:
@@ -67,6 +78,22 @@ class ModelFit:
     @property
     def rank(self) -> int:
         return self.ql1.rank if self.ql1 is not None else self.fit.rank
+
+    def headline(self, how: str = "mle") -> tuple[float, float]:
+        """(lambda, SE) of the model: ``mle`` or ``pooled`` (module docstring)."""
+        if how == "pooled" or self.rate is None:
+            return self.fit.mean_lambda()
+        if not self.rate.ok or self.rate.n == 0:
+            return math.nan, math.nan
+        return float(self.rate.lam[0]), float(self.rate.se[0])
+
+    def mixture(self, how: str = "mle") -> tuple[float, float]:
+        """(alpha, lambda_0) of a Ql1 model fitted like its ``headline`` (NaN otherwise)."""
+        ql1 = self.ql1_rate if how == "mle" and self.ql1_rate is not None else self.ql1
+        if ql1 is None or not ql1.ok:
+            return math.nan, math.nan
+        lam0 = float(ql1.level0.lam[0]) if ql1 is self.ql1_rate else ql1.level0.mean_lambda()[0]
+        return float(ql1.alpha), lam0
 
     def row_lambda(self) -> pd.Series:
         """Fitted lambda-hat per errors-table row (the model's, level-1 for Ql1)."""
@@ -93,11 +120,13 @@ def fit_model(rows: pd.DataFrame, name: str, cfg: EstimationConfig = EstimationC
     model = _model(name)
     prep = prepare_errors(rows, "error", cfg, name)
     if model.metamodel != "Ql1":
-        return ModelFit(model, prep, fit_precision(prep, cfg=cfg))
+        return ModelFit(model, prep, fit_precision(prep, cfg=cfg),
+                        rate=fit_precision(prep, cfg=cfg, intercept_only=True))
     prep0 = prepare_errors(rows, "error_l0", cfg, name)
     pairing = paired_positions(prep0, prep)
     ql1 = fit_ql1(prep0, prep, cfg, pairing)
-    return ModelFit(model, prep, ql1.level1, prep0, ql1, pairing)
+    rate = fit_ql1(prep0, prep, cfg, pairing, intercept_only=True)
+    return ModelFit(model, prep, ql1.level1, prep0, ql1, pairing, rate.level1, rate)
 
 
 def fit_models(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
@@ -184,31 +213,51 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
 
 # ----------------------------------------------------------------------------- tables
 
-def lambda_table(fits: dict[str, ModelFit], held: pd.DataFrame | None = None) -> pd.DataFrame:
-    """One row per model: lambda, se, aic, n, zeros (the ``lambda.csv`` of a run) and more."""
+def lambda_table(fits: dict[str, ModelFit], held: pd.DataFrame | None = None,
+                 cfg: EstimationConfig = EstimationConfig()) -> pd.DataFrame:
+    """One row per model (the ``lambda.csv`` of a run): first model, lambda, se, aic, n,
+    zeros, aic_per_1000 (lambda/se = the ``cfg.headline``; AIC/1000 is the paper's unit), then
+    the details: both headlines (``lambda_mle``, ``lambda_pooled``), the Ql1 mixture, counts,
+    the merged rare levels, notes and the held-out summary."""
     out = []
     for name, mf in fits.items():
-        lam, se = mf.fit.mean_lambda()
+        lam, se = mf.headline(cfg.headline)
+        mle, pooled = mf.headline("mle"), mf.headline("pooled")
+        alpha, lam0 = mf.mixture(cfg.headline)
         row = {"model": name, "lambda": lam, "se": se, "aic": mf.aic, "n": mf.fit.n,
-               "zeros": mf.prep.zeros, "loglik": mf.loglik, "k": mf.rank,
+               "zeros": mf.prep.zeros, "aic_per_1000": mf.aic / 1000.0,
+               "loglik": mf.loglik, "k": mf.rank,
                "lambda_median": float(np.median(mf.fit.lam)) if mf.fit.ok and mf.fit.n
                else math.nan, "zero_cells": zero_cells(mf.fit),
                "metamodel": mf.model.metamodel, "g1": mf.model.g1 or "",
                "g2": mf.model.g2 or "", "sampling": mf.model.sampling,
-               "alpha": mf.ql1.alpha if mf.ql1 is not None else math.nan,
-               "lambda_l0": mf.ql1.level0.mean_lambda()[0] if mf.ql1 is not None else math.nan,
+               "alpha": alpha, "lambda_l0": lam0,
                "zeros_l0": mf.prep_l0.zeros if mf.prep_l0 is not None else 0,
                "no_solution": mf.prep.counts["no_solution"],
                "nan_factor": mf.prep.counts["nan_factor"],
                "zero_dropped": mf.prep.counts["zero_dropped"],
                "factors": " + ".join(mf.fit.coding.factors),
-               "fallback": mf.fit.fallback, "notes": mf.notes()}
+               "fallback": mf.fit.fallback, "headline": cfg.headline,
+               "lambda_mle": mle[0], "se_mle": mle[1],
+               "lambda_pooled": pooled[0], "se_pooled": pooled[1],
+               "alpha_glm": mf.ql1.alpha if mf.ql1 is not None else math.nan,
+               "merged_levels": merged_levels(mf), "notes": mf.notes()}
         if held is not None:
             mine = held.loc[(held["model"] == name) & held["ok"], "loglik"]
             row["heldout_mean"] = float(mine.mean()) if len(mine) else math.nan
             row["heldout_sd"] = float(mine.std(ddof=1)) if len(mine) > 1 else math.nan
         out.append(row)
     return pd.DataFrame(out)
+
+
+def merged_levels(mf: ModelFit) -> str:
+    """The rare levels merged before the model's GLM(s): ``FACTOR=level(n)>into``, "; "-joined
+    (level-0 column of Ql1 prefixed ``l0:`` where it differs)."""
+    own = [f"{f}={lv}({n})>{into}" for f, lv, into, n in mf.prep.merged]
+    l0 = [f"l0:{f}={lv}({n})>{into}" for f, lv, into, n in
+          (mf.prep_l0.merged if mf.prep_l0 is not None else ())
+          if (f, lv, into, n) not in mf.prep.merged]
+    return "; ".join(own + l0)
 
 
 def zero_cells(fit: PrecisionFit) -> int:
@@ -227,7 +276,12 @@ def zero_cells(fit: PrecisionFit) -> int:
 def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
     """Mean fitted lambda per state-factor level (rows) per model (columns), each factor in
     isolation (tables ``tab:x_l_table1/2``); ``n`` counts the fitted rows at that level (the
-    largest count over the models: models without a solution in some games fit fewer)."""
+    largest count over the models: models without a solution in some games fit fewer).
+
+    Levels with fewer than ``min_cell_rows`` rows were merged into the factor's most frequent
+    level before the fit (``lambda.csv``'s ``merged_levels``): their rows count, and their
+    fitted lambda is averaged, under that level, so a rare level never gets a row of its own in this table nor in the recorder's
+    ``by_state`` (built from it); only a factor's most frequent level can have fewer rows."""
     records: dict[tuple[str, str], dict] = {}
     for name, mf in fits.items():
         lam = pd.Series(mf.fit.lam, index=mf.fit.index)
@@ -244,64 +298,3 @@ def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
     keys = sorted(records, key=lambda fl: (order[fl[0]], fl[1]))
     return pd.DataFrame([records[k] for k in keys],
                         columns=["factor", "level", "n"] + list(fits))
-
-
-def rq3_group(model: BehaviourModel) -> str | None:
-    """The ``tab:rq3`` group of a model with a G_2 response (None for S(1) models)."""
-    if model.g2 is None:
-        return None
-    return f"{model.metamodel}:{model.g1}" if model.metamodel in ("Ql0", "Ql1") \
-        else model.metamodel
-
-
-def rq3(fits: dict[str, ModelFit], cfg: EstimationConfig = EstimationConfig()
-        ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(summary, pairwise) of RQ3.
-
-    summary: per group and sampling (S(1+B), S(1+G), pooled): mean lambda under MX and MM,
-    change_pct = 100 (lambda_MX - lambda_MM) / lambda_MM, Kruskal-Wallis H and p over the
-    group's four models, and Dunn's z and adjusted p of the MX-vs-MM comparison (pooled: the
-    two pooled samples).  pairwise: Dunn's test of every pair of the group's models.
-    """
-    groups: dict[str, dict[str, np.ndarray]] = {}
-    for name, mf in fits.items():
-        group = rq3_group(mf.model)
-        if group is not None and mf.fit.ok:
-            groups.setdefault(group, {})[f"{mf.model.sampling}:{mf.model.g2}"] = mf.fit.lam
-    summary, pairwise = [], []
-    for group in [g for g in RQ3_GROUPS if g in groups] + sorted(set(groups) - set(RQ3_GROUPS)):
-        samples = groups[group]
-        h, p = stats.kruskal(samples)
-        d = stats.dunn(samples, cfg.dunn_adjust)
-        pairwise.append(d.assign(group=group))
-        for sampling in ("S(1+B)", "S(1+G)", "pooled"):
-            if sampling == "pooled":
-                mx = _concat(v for k, v in samples.items() if k.endswith(":MX"))
-                mm = _concat(v for k, v in samples.items() if k.endswith(":MM"))
-                pair = stats.dunn({"MX": mx, "MM": mm}, cfg.dunn_adjust)
-            else:
-                mx = samples.get(f"{sampling}:MX", np.empty(0))
-                mm = samples.get(f"{sampling}:MM", np.empty(0))
-                pair = d[(d["a"] == f"{sampling}:MX") & (d["b"] == f"{sampling}:MM") |
-                         (d["a"] == f"{sampling}:MM") & (d["b"] == f"{sampling}:MX")]
-            if not (len(mx) and len(mm)):
-                continue
-            sign = 1.0 if pair.empty or pair["a"].iloc[0].endswith("MX") else -1.0
-            lmx, lmm = float(np.mean(mx)), float(np.mean(mm))
-            summary.append({"group": group, "sampling": sampling, "lambda_MX": lmx,
-                            "lambda_MM": lmm, "change_pct": 100.0 * (lmx - lmm) / lmm,
-                            "n_MX": len(mx), "n_MM": len(mm), "kw_H": h, "kw_p": p,
-                            "dunn_z": sign * float(pair["z"].iloc[0]) if len(pair) else math.nan,
-                            "dunn_p_adj": float(pair["p_adj"].iloc[0]) if len(pair)
-                            else math.nan})
-    pair_cols = ["group", "a", "b", "mean_rank_a", "mean_rank_b", "z", "p", "p_adj"]
-    pairs = pd.concat(pairwise, ignore_index=True)[pair_cols] if pairwise \
-        else pd.DataFrame(columns=pair_cols)
-    return pd.DataFrame(summary, columns=["group", "sampling", "lambda_MX", "lambda_MM",
-                                          "change_pct", "n_MX", "n_MM", "kw_H", "kw_p",
-                                          "dunn_z", "dunn_p_adj"]), pairs
-
-
-def _concat(arrays) -> np.ndarray:
-    arrays = list(arrays)
-    return np.concatenate(arrays) if arrays else np.empty(0)

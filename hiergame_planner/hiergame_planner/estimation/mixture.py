@@ -96,20 +96,22 @@ def paired_positions(prep0: PreparedErrors, prep1: PreparedErrors
 def fit_ql1(prep0: PreparedErrors, prep1: PreparedErrors, cfg: EstimationConfig,
             pairing: tuple[np.ndarray, np.ndarray] | None = None,
             subset: np.ndarray | None = None, start: "Ql1Fit | None" = None,
-            solver: str = "statsmodels") -> Ql1Fit:
+            solver: str = "statsmodels", intercept_only: bool = False) -> Ql1Fit:
     """Fit lambda_0, lambda_1 and alpha on the rows usable in both columns.
 
     ``pairing`` is ``paired_positions(prep0, prep1)`` (computed if not given) and ``subset``
     selects pairs (indices into it; all by default), e.g. a training set; ``start`` an earlier
     fit whose GLM estimates start the iterations; ``solver`` the GLM solver.
+    ``intercept_only`` fits one rate per level (lambda_0, lambda_1 constant over the rows) in
+    place of the factor GLMs: the mixture behind Ql1's headline lambda (``evaluation``).
     """
     p0, p1 = pairing if pairing is not None else paired_positions(prep0, prep1)
     if subset is not None:
         p0, p1 = p0[subset], p1[subset]
     fit0 = fit_precision(prep0, p0, cfg=cfg, start=start.level0 if start else None,
-                         solver=solver)
+                         solver=solver, intercept_only=intercept_only)
     fit1 = fit_precision(prep1, p1, cfg=cfg, start=start.level1 if start else None,
-                         solver=solver)
+                         solver=solver, intercept_only=intercept_only)
     if not (fit0.ok and fit1.ok):
         return Ql1Fit(fit0, fit1, math.nan, math.nan, 0, cfg.ql1_method)
     logf0, logf1 = exp_loglik(fit0.lam, fit0.y), exp_loglik(fit1.lam, fit1.y)
@@ -119,9 +121,10 @@ def fit_ql1(prep0: PreparedErrors, prep1: PreparedErrors, cfg: EstimationConfig,
         while iterations < cfg.em_max_iter:
             iterations += 1
             r = responsibilities(alpha, logf0, logf1)
-            new0 = fit_precision(prep0, p0, weights=r, cfg=cfg, start=fit0, solver=solver)
+            new0 = fit_precision(prep0, p0, weights=r, cfg=cfg, start=fit0, solver=solver,
+                                 intercept_only=intercept_only)
             new1 = fit_precision(prep1, p1, weights=1.0 - r, cfg=cfg, start=fit1,
-                                 solver=solver)
+                                 solver=solver, intercept_only=intercept_only)
             if not (new0.ok and new1.ok):
                 break
             new_alpha = float(np.mean(r))

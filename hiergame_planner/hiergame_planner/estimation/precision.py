@@ -25,6 +25,17 @@ link is the Gamma family's canonical link, so the log-likelihood is concave in b
 Newton's method with step halving (keeping every cell's lambda > 0) converges to the same
 optimum in a few vectorised iterations; the tests check both solvers agree.
 
+Standard errors: ``cov`` is the inverse Fisher information (X^T W X)^-1 with
+W = w / eta^2 evaluated at the final estimate eta = X beta-hat, for both solvers (statsmodels'
+``cov_params()`` comes from the weights of the previous IRLS iterate; it is not used).
+
+Rare levels: a factor level with fewer than ``EstimationConfig.min_cell_rows`` usable rows is
+merged into that factor's most frequent level when the errors are prepared
+(``merge_rare_levels``; listed in ``PreparedErrors.merged``), so no rare state cell gets a
+coefficient of its own: a 2-row level whose errors are all zero would otherwise get
+lambda ~ 1e7 from the zero replacements and dominate every mean over rows.  Merged rows keep
+their errors; new rows at a merged level are encoded as the level they were merged into.
+
 Documented fallbacks (never a traceback):
 * a factor with a single level in the fitted rows is dropped from the formula (it is
   collinear with the intercept); factor levels absent from the rows simply get no column;
@@ -66,9 +77,10 @@ class PreparedErrors:
 
     ``y`` holds the values to fit for the usable rows ``index`` (labels of the errors table);
     ``codes[:, f]`` is the position of each row's level of factor ``factors[f]`` in
-    ``levels[f]`` (the sorted levels of that factor among the usable rows).  ``is_zero`` marks
-    rows whose error was zero before the zero policy; ``counts`` says how many rows were left
-    out and why.
+    ``levels[f]`` (the sorted levels of that factor among the usable rows, rare levels merged).
+    ``is_zero`` marks rows whose error was zero before the zero policy; ``counts`` says how
+    many rows were left out and why; ``merged`` lists (factor, level, merged into, rows) of
+    the rare levels merged (module docstring).
     """
 
     model: str
@@ -81,17 +93,26 @@ class PreparedErrors:
     is_zero: np.ndarray
     counts: dict[str, int]
     notes: tuple[str, ...] = ()
+    merged: tuple[tuple[str, str, str, int], ...] = ()
 
     @property
     def zeros(self) -> int:
         """Zero errors in the column (before the zero policy; ``drop`` removed them)."""
         return self.counts["zeros"]
 
+    @property
+    def raw(self) -> np.ndarray:
+        """The errors as observed (zeros before the zero policy put back to 0)."""
+        return np.where(self.is_zero, 0.0, self.y)
+
     def encode(self, frame: pd.DataFrame) -> np.ndarray:
-        """Codes of new rows (-1 for a level these rows never had)."""
+        """Codes of new rows (-1 for a level these rows never had; merged levels map to the
+        level they were merged into)."""
         out = np.empty((len(frame), len(self.factors)), dtype=np.intp)
         for f, (name, lv) in enumerate(zip(self.factors, self.levels)):
-            out[:, f] = pd.Categorical(frame[name].astype(str), categories=lv).codes
+            into = {level: target for factor, level, target, _ in self.merged if factor == name}
+            values = frame[name].astype(str).replace(into) if into else frame[name].astype(str)
+            out[:, f] = pd.Categorical(values, categories=lv).codes
         return out
 
     def factor_frame(self, positions: np.ndarray | None = None) -> pd.DataFrame:
@@ -147,13 +168,39 @@ def prepare_errors(rows: pd.DataFrame, column: str, cfg: EstimationConfig,
         notes.append(f"{counts['nan_factor']} rows with NaN in {bad_factors} left out")
     if counts["no_solution"]:
         notes.append(f"{counts['no_solution']} rows without a model solution left out")
-    levels, codes = [], np.empty((int(usable.sum()), len(factors)), dtype=np.intp)
+    levels, codes, merged = [], np.empty((int(usable.sum()), len(factors)), dtype=np.intp), []
     for f, name in enumerate(factors):
-        cat = pd.Categorical(rows.loc[usable, name].astype(str))
+        values, rare = merge_rare_levels(rows.loc[usable, name].astype(str), cfg.min_cell_rows)
+        cat = pd.Categorical(values)
         levels.append(tuple(str(c) for c in cat.categories))
         codes[:, f] = cat.codes
+        merged += [(name, level, into, n) for level, into, n in rare]
+    if merged:
+        notes.append("rare levels merged: " + ", ".join(
+            f"{f}={lv} ({n} rows) into {into}" for f, lv, into, n in merged))
     return PreparedErrors(model, column, rows.index[usable], y[usable], tuple(factors),
-                          tuple(levels), codes, zero[usable], counts, tuple(notes))
+                          tuple(levels), codes, zero[usable], counts, tuple(notes),
+                          tuple(merged))
+
+
+def merge_rare_levels(values: pd.Series, min_rows: int
+                      ) -> tuple[pd.Series, list[tuple[str, str, int]]]:
+    """Levels with fewer than ``min_rows`` rows relabelled as the most frequent level.
+
+    Returns the relabelled values and (level, merged into, rows) per merged level.  The most
+    frequent level (ties: the first in sorted order) is never merged, so a factor whose every
+    level is rare collapses to one level and drops out of the formula.
+    """
+    counts = values.value_counts()
+    if counts.empty:
+        return values, []
+    counts = counts.sort_index(kind="stable").sort_values(ascending=False, kind="stable")
+    target = str(counts.index[0])
+    rare = [(str(level), target, int(n)) for level, n in counts.items()
+            if n < min_rows and str(level) != target]
+    if not rare:
+        return values, []
+    return values.replace({level: target for level, _, _ in rare}), sorted(rare)
 
 
 # ---------------------------------------------------------------------------- design
@@ -322,9 +369,11 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
                   weights: np.ndarray | None = None,
                   cfg: EstimationConfig = EstimationConfig(),
                   start: PrecisionFit | None = None,
-                  solver: str = "statsmodels") -> PrecisionFit:
+                  solver: str = "statsmodels", intercept_only: bool = False) -> PrecisionFit:
     """Fit lambda on ``prep`` (all its rows, or the ``positions`` into it) with the GLM.
 
+    ``intercept_only`` fits one rate for all rows instead (closed form lambda = sum w /
+    sum w eps, SE = lambda / sqrt(sum w)): the headline maximum likelihood rate of DESIGN.md 10.
     ``weights`` are frequency weights (used by the Ql1 EM; 1 by default).  ``start`` is an
     earlier fit (e.g. on all rows) whose estimates start IRLS when it has the same design
     columns: a split's fit then converges in a few iterations to the same optimum.  ``solver``
@@ -342,6 +391,8 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
                             np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, nan,
                             nan.copy(), math.nan, 0, {}, notes=prep.notes + ("no rows to fit",))
     coding, dropped = Coding.from_codes(prep, codes)
+    if intercept_only:
+        coding, dropped = coding.intercept_only(), {}
     notes = list(prep.notes)
     if dropped:
         notes.append("factors dropped: " + ", ".join(f"{f} ({why})" for f, why in dropped.items()))
@@ -419,12 +470,25 @@ def _statsmodels(cells: np.ndarray, weight: np.ndarray, mean: np.ndarray,
             res = sm.GLM(mean, cells, family=gamma_family(), freq_weights=weight).fit(
                 start_params=start, scale=1.0, maxiter=max_iter, tol=GLM_TOLERANCE)
             params = np.asarray(res.params, dtype=float)
-            cov = np.asarray(res.cov_params(), dtype=float)
     except (ValueError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
         return f"{type(exc).__name__}: {exc}"
     if not res.converged:
         return f"IRLS did not converge in {max_iter} iterations"
-    return params, cov, int(round(res.df_model)) + 1
+    eta = cells @ params
+    if np.any(eta <= 0):
+        return "fitted lambda <= 0 for some rows"
+    return params, fisher_cov(cells, weight, eta), int(round(res.df_model)) + 1
+
+
+def fisher_cov(cells: np.ndarray, weight: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """(X^T W X)^-1 with W = weight / eta^2: the inverse Fisher information of the
+    exponential GLM with inverse link at the linear predictor ``eta`` (= lambda).
+
+    Computed as pinv(A) pinv(A)^T with A = diag(sqrt(W)) X, which stays accurate when the
+    cells' lambdas span many orders of magnitude (replaced zeros next to ordinary cells).
+    """
+    pinv = np.linalg.pinv(cells * (np.sqrt(weight) / eta)[:, None])
+    return pinv @ pinv.T
 
 
 def _cell_loglik(eta: np.ndarray, weight: np.ndarray, mean: np.ndarray) -> float:
@@ -440,7 +504,7 @@ def _newton(cells: np.ndarray, weight: np.ndarray, mean: np.ndarray,
     solution of A step = b (well conditioned where A^T A is not, e.g. a cell of replaced zeros
     with lambda ~ 1e7 next to cells with lambda ~ 10).  The objective is concave, so halving a
     step until the likelihood does not drop and every eta stays positive converges to the
-    maximum.  Returns (beta, Cov = pinv(A) pinv(A)^T, rank) or the reason it failed.
+    maximum.  Returns (beta, Cov = ``fisher_cov`` at beta, rank) or the reason it failed.
     """
     beta = np.zeros(cells.shape[1])
     beta[0] = float(np.sum(weight) / np.sum(weight * mean))  # intercept-only start: eta > 0
@@ -465,8 +529,7 @@ def _newton(cells: np.ndarray, weight: np.ndarray, mean: np.ndarray,
             return "Newton step found no ascent with lambda > 0"
         beta, eta, gain, ll = trial, eta_t, ll_t - ll, ll_t
         if t == 1.0 and abs(gain) <= GLM_TOLERANCE * 1e-4 * (1.0 + abs(ll)):
-            pinv = np.linalg.pinv(cells * (root / eta)[:, None])
-            return beta, pinv @ pinv.T, int(np.linalg.matrix_rank(cells))
+            return beta, fisher_cov(cells, weight, eta), int(np.linalg.matrix_rank(cells))
     return f"Newton did not converge in {max_iter} iterations"
 
 

@@ -29,6 +29,9 @@ class EvaluationResult:
     rq3_pairs: pd.DataFrame
     confusion_by: str = "kind"
     info: dict = field(default_factory=dict)
+    #: ``rq3.csv`` has exactly ``rq3.RQ3_COLUMNS``; this is ``rq3_detail.csv`` (lambda_MX,
+    #: lambda_MM, CI, counts, Kruskal-Wallis H, Dunn's MX-vs-MM pair, ...).
+    rq3_detail: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @property
     def predictors(self) -> list[str]:
@@ -60,7 +63,8 @@ def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig()
     predictions = table.predictions(s1)
     labels = labels_of(scored(predictions, confusion_by), confusion_by)
     confusions = {p: confusion(predictions, p, confusion_by, labels) for p in predictors}
-    summary, pairs = rq3(fits, cfg)
-    return EvaluationResult(table, cfg, fits, lambda_table(fits, held), lambda_by_factor(fits),
-                            held, accuracy_table(predictions, predictors, confusion_by),
-                            confusions, summary, pairs, confusion_by)
+    rq = rq3(fits, cfg)
+    return EvaluationResult(table, cfg, fits, lambda_table(fits, held, cfg),
+                            lambda_by_factor(fits), held,
+                            accuracy_table(predictions, predictors, confusion_by),
+                            confusions, rq.table, rq.dunn, confusion_by, rq3_detail=rq.detail)
