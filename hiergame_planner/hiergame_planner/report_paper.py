@@ -110,9 +110,13 @@ def aic_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:
     here = "; ".join(f"{r['model']} {r['aic_per_1000']:.3f}" for _, r in best.iterrows()) or "-"
     paper = "; ".join(f"{m} {v}" for m, v in PAPER["best_aic_per_1000"])
     n = int(lam["n"].max()) if len(lam) else 0
+    per_row = (f"{best['aic'].iloc[0] / best['n'].iloc[0]:.2f}" if len(best) and
+               best["n"].iloc[0] > 0 else "-")
     return [PaperRow("lowest AIC/1000", paper, here,
-                     f"AIC grows with the rows: paper {PAPER['games']} games, here {n} rows "
-                     f"per model (raw AIC in lambda.csv)")]
+                     f"AIC grows with the rows: paper {PAPER['games']} games "
+                     f"({PAPER['best_aic_per_1000'][0][1] * 1000 / PAPER['games']:.2f} per "
+                     f"game), here {n} rows per model ({per_row} per row; raw AIC in "
+                     f"lambda.csv)")]
 
 
 def rq3_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:

@@ -262,8 +262,8 @@ def merged_levels(mf: ModelFit) -> str:
 
 def zero_cells(fit: PrecisionFit) -> int:
     """Design cells (factor combinations of the fitted model) whose errors are all zero: their
-    lambda is 1 / mean of the zero replacements (~1e7 with the default policy), which
-    dominates a model's mean lambda."""
+    lambda is 1 / mean of the zero replacements (~1e7 with the default policy), which would
+    dominate the ``pooled`` headline (a mean over rows); rare levels are merged against it."""
     if not fit.ok or fit.n == 0:
         return 0
     x, _ = fit.coding.matrix(fit.prep.codes[fit.positions])
