@@ -280,8 +280,9 @@ def lambda_by_factor(fits: dict[str, ModelFit]) -> pd.DataFrame:
 
     Levels with fewer than ``min_cell_rows`` rows were merged into the factor's most frequent
     level before the fit (``lambda.csv``'s ``merged_levels``): their rows count, and their
-    fitted lambda is averaged, under that level, so a rare level never gets a row of its own in this table nor in the recorder's
-    ``by_state`` (built from it); only a factor's most frequent level can have fewer rows."""
+    fitted lambda is averaged, under that level, so a rare level never gets a row of its own
+    in this table nor in the recorder's ``by_state`` (built from it); only a factor's most
+    frequent level can have fewer rows."""
     records: dict[tuple[str, str], dict] = {}
     for name, mf in fits.items():
         lam = pd.Series(mf.fit.lam, index=mf.fit.index)
