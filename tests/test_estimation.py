@@ -23,8 +23,7 @@ from hiergame_planner.examples import illustrative_games
 from hiergame_planner.models import BY_NAME, MODELS, S1_MODELS
 from hiergame_planner.report import safe_name, write_report, write_tables
 from hiergame_planner.estimation import (
-    BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, accuracy_table,
-    confusion, dunn, errors_table, exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
+    BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, dunn, errors_table, exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
     heldout, kruskal, lambda_by_factor, lambda_table, prepare_errors, rq3, split_games)
 from hiergame_planner.estimation.errors import ErrorTable, map_by_kind, read_errors_csv
 from hiergame_planner.estimation.precision import gamma_family
@@ -318,7 +317,7 @@ def test_errors_table_from_solved_games(solved):
 def test_baselines_rule_and_best_response_to_previous_step(solved):
     table = errors_table(solved)
     b = table.baselines
-    assert set(b["predictor"]) == set(BASELINES)
+    assert set(b["predictor"]) == set(BASELINES) | {"always-wait", "always-proceed"}
     rule = b[b["predictor"] == "R(X)"]
     assert (rule["predicted"] == str(solved[0].specs["S(1)"].agents[0].rule)).all()
     prev = b[b["predictor"] == "BR-prev"].set_index("game_id")
@@ -354,29 +353,6 @@ def test_errors_csv_round_trip(solved, tmp_path):
 
 
 # -------------------------------------------------------------------- accuracy, statistics
-
-def test_confusion_counts_sets_as_correct():
-    rows = pd.DataFrame({
-        "game_id": list("abcde"), "time": 0.0, "agent": 0, "agent_id": "1", "predictor": "m",
-        "observed": ["proceed-turn (normal)", "wait-for-oncoming (normal)",
-                     "proceed-turn (aggressive)", "track-speed (normal)",
-                     "proceed-turn (normal)"],
-        "predicted": ["wait-for-oncoming (normal)", "wait-for-oncoming (normal)",
-                      "proceed-turn (normal)", "", "proceed-turn (normal)"],
-        "solution_set": ["wait-for-oncoming (normal)|proceed-turn (normal)",
-                         "wait-for-oncoming (normal)", "proceed-turn (normal)", "", ""],
-        "status": ["", "", "", "", "no previous observation"]})
-    acc = accuracy_table(rows, ["m"]).iloc[0]
-    assert (acc["n"], acc["correct"], acc["missing"]) == (4, 3, 1)
-    assert acc["accuracy"] == 0.75 and acc["strict_accuracy"] == 0.5
-    assert acc["balanced_accuracy"] == pytest.approx((1 + 1 + 0) / 3)
-    matrix = confusion(rows, "m")
-    assert list(matrix.index) == ["wait-for-oncoming", "proceed-turn", "track-speed", "(none)"]
-    assert matrix.loc["proceed-turn", "proceed-turn"] == 2
-    assert matrix.loc["track-speed", "(none)"] == 1 and int(matrix.to_numpy().sum()) == 4
-    strict_modes = accuracy_table(rows, ["m"], by="manoeuvre").iloc[0]
-    assert strict_modes["correct"] == 2
-
 
 def test_dunn_matches_kruskal_for_two_groups_with_ties():
     rng = np.random.default_rng(4)

@@ -87,6 +87,8 @@ def _check(dataset: str, start: float, end: float, tmp_path, models=MODELS):
     assert table is not None and table.counts == batch.counts
     _numeric_equal(table.errors, batch.errors)
     _numeric_equal(table.baselines, batch.baselines)
+    _numeric_equal(table.trajectories, batch.trajectories)
+    assert len(batch.trajectories) > 0
     evaluations = list(read_bag(run.bag, ["/hiergame/evaluation"]))
     assert len(evaluations) == run.evaluations == batch.errors.groupby(
         ["game_id", "agent_id"]).ngroups

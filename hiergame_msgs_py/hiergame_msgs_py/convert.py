@@ -608,7 +608,8 @@ def decision_to_msg(decision: Decision, spec: GameSpec) -> M.ModelDecision:
             level0_profiles=_profiles_to_msg(sol.level0) if sol.level0 is not None else []))
     return M.ModelDecision(model=decision.model.name, game_id=decision.game_id,
                            precision=float(decision.precision), note=decision.note,
-                           agents=agents)
+                           precision_l0=math.nan if decision.precision_l0 is None
+                           else float(decision.precision_l0), agents=agents)
 
 
 def decision_from_msg(msg: M.ModelDecision, where: _Where | None = None) -> Decision:
@@ -619,6 +620,8 @@ def decision_from_msg(msg: M.ModelDecision, where: _Where | None = None) -> Deci
     except KeyError as exc:
         raise w.fail("model", str(exc.args[0])) from None
     w.positive(msg.precision, "precision")
+    precision_l0 = None if math.isnan(msg.precision_l0) else \
+        w.positive(msg.precision_l0, "precision_l0")
     sizes = [int(a.n_options) for a in msg.agents]
     if not sizes or min(sizes) == 0:
         raise w.fail("agents", "every player needs n_options >= 1")
@@ -650,7 +653,8 @@ def decision_from_msg(msg: M.ModelDecision, where: _Where | None = None) -> Deci
         chosen.append((int(agent.chosen_manoeuvre), int(agent.chosen_sample))
                       if agent.has_chosen else None)
     return Decision(model, msg.game_id, tuple(int(a.agent_id) for a in msg.agents),
-                    tuple(solutions), tuple(chosen), float(msg.precision), msg.note)
+                    tuple(solutions), tuple(chosen), float(msg.precision), msg.note,
+                    precision_l0)
 
 
 def _solution_from_msg(i: int, profiles: Sequence[M.SolutionProfile], sizes: Sequence[int],
@@ -753,7 +757,7 @@ def summary_to_msg(record: EvaluationSummaryRecord) -> M.EvaluationSummary:
                                    precision=float(b.precision), n=int(b.n))
                   for b in record.by_state],
         confusions=[M.ConfusionMatrix(predictor=c.predictor, labels=list(c.labels),
-                                      counts=array("I", [v for row in c.counts for v in row]))
+                                      counts=array("d", [v for row in c.counts for v in row]))
                     for c in record.confusions])
 
 
@@ -791,7 +795,10 @@ def summary_from_msg(msg: M.EvaluationSummary) -> EvaluationSummaryRecord:
         if len(c.counts) != size * size:
             raise wc.fail("counts", f"{len(c.counts)} counts for {size} labels (need "
                           f"{size * size})")
-        counts = list(c.counts)
+        counts = [float(v) for v in c.counts]
+        _numbers(c.counts, wc, "counts")
+        if any(v < 0 for v in counts):
+            raise wc.fail("counts", "tie-broken counts are >= 0")
         confusions.append(Confusion(c.predictor, tuple(c.labels), tuple(
             tuple(counts[r * size:(r + 1) * size]) for r in range(size))))
     return EvaluationSummaryRecord(msg.dataset, t, int(msg.games), int(msg.splits),

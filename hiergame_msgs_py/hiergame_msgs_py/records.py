@@ -126,7 +126,9 @@ class Decision:
     ``agents[i]`` is agent i's ``AgentSolution`` (profiles and the model's evaluations U_b, so
     ``error`` and ``mixed`` work exactly as on the ``ModelSolution``); ``chosen[i]`` the
     (manoeuvre, trajectory sample) it plays under its first solution profile, ``None`` without
-    a solution.  ``precision`` is the lambda of the mixed responses the message publishes.
+    a solution.  ``precision`` is the lambda of the mixed responses the message publishes (Ql1:
+    of the level-1 part); ``precision_l0`` Ql1's level-0 lambda (None: the same), eq.
+    ``eqn:ql1_g1``.
     """
 
     model: BehaviourModel
@@ -136,14 +138,16 @@ class Decision:
     chosen: tuple[tuple[int, int] | None, ...]
     precision: float = 1.0
     note: str = ""
+    precision_l0: float | None = None
 
     @classmethod
     def from_solution(cls, solution: "ModelSolution", agent_ids: Sequence[int], game_id: str,
-                      precision: float = 1.0) -> "Decision":
+                      precision: float = 1.0, precision_l0: float | None = None) -> "Decision":
         """The decision of a ``solver.ModelSolution`` (drops the payoff tensor)."""
         n = len(solution.agents)
         return cls(solution.model, game_id, tuple(int(a) for a in agent_ids), solution.agents,
-                   tuple(solution.chosen(i) for i in range(n)), float(precision), solution.note)
+                   tuple(solution.chosen(i) for i in range(n)), float(precision), solution.note,
+                   None if precision_l0 is None else float(precision_l0))
 
     def manoeuvres(self, i: int) -> tuple[int, ...]:
         """Agent i's solution manoeuvre set (indices into A_{i,1})."""
@@ -154,8 +158,11 @@ class Decision:
         return self.agents[i].error(observed)
 
     def mixed(self, i: int, precision: float | None = None) -> np.ndarray:
-        """Agent i's quantal response at ``precision`` (default: the decision's)."""
-        return self.agents[i].mixed(self.precision if precision is None else precision)
+        """Agent i's quantal response at ``precision`` (default: the decision's, and then Ql1's
+        level-0 part at ``precision_l0``)."""
+        if precision is not None:
+            return self.agents[i].mixed(precision)
+        return self.agents[i].mixed(self.precision, self.precision_l0)
 
     def __eq__(self, other: Any) -> bool:
         if not isinstance(other, Decision):
@@ -163,6 +170,7 @@ class Decision:
         return (self.model == other.model and self.game_id == other.game_id
                 and self.agent_ids == other.agent_ids and self.chosen == other.chosen
                 and self.precision == other.precision and self.note == other.note
+                and same_float(self.precision_l0, other.precision_l0)
                 and len(self.agents) == len(other.agents)
                 and all(same_solution(a, b) for a, b in zip(self.agents, other.agents)))
 
@@ -289,11 +297,12 @@ class StatePrecision:
 
 @dataclass(frozen=True)
 class Confusion:
-    """A predictor's confusion matrix: ``counts[r][c]`` rows observed, columns predicted."""
+    """A predictor's confusion matrix: ``counts[r][c]`` rows observed, columns predicted
+    (tie-broken counts: a game with several solutions spreads 1 over them)."""
 
     predictor: str
     labels: tuple[str, ...]
-    counts: tuple[tuple[int, ...], ...]
+    counts: tuple[tuple[float, ...], ...]
 
 
 @dataclass(frozen=True)
@@ -313,7 +322,8 @@ class EvaluationSummaryRecord:
     @classmethod
     def from_result(cls, result, dataset: str, time: float) -> "EvaluationSummaryRecord":
         """The summary of an ``estimation.results.EvaluationResult``."""
-        accuracy = dict(zip(result.accuracy["predictor"], result.accuracy["accuracy"]))
+        accuracy = dict(zip(result.accuracy["predictor"],
+                            result.accuracy["expected_accuracy"]))
         base = cls.from_rows(dataset, time, result.table.counts.get("games_used", 0),
                              result.cfg.splits, result.cfg.seed,
                              result.lambdas.to_dict("records"), accuracy)
@@ -324,7 +334,7 @@ class EvaluationSummaryRecord:
             for row in result.by_factor.to_dict("records") for m in models)
         confusions = tuple(
             Confusion(name, tuple(str(c) for c in table.columns),
-                      tuple(tuple(int(v) for v in r) for r in table.to_numpy()))
+                      tuple(tuple(float(v) for v in r) for r in table.to_numpy()))
             for name, table in result.confusions.items())
         return dataclasses.replace(base, by_state=by_state, confusions=confusions)
 

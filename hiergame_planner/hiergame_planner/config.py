@@ -61,12 +61,23 @@ class SolverConfig:
     precision: float = 10.0
     #: alpha, the level-0 share of the Ql1 mixture (equation ``eqn:ql1_g1``).
     ql1_alpha: float = 0.5
+    #: Ql1 mixture (``eqn:ql1_g1``): lambda of the level-0 part pi^QL0; None: ``precision``
+    #: (the solver node: its ``precision`` parameter).  A study's estimate: node ``study``.
+    ql1_precision_l0: float | None = None
+    #: Ql1 mixture: lambda of the level-1 part pi^QBR; None: as for ``ql1_precision_l0``.
+    ql1_precision_l1: float | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.ql1_alpha <= 1.0:
             raise ValueError(f"solver.ql1_alpha must lie in [0, 1], got {self.ql1_alpha}")
         if self.precision < 0 or self.tie_tolerance < 0:
             raise ValueError("solver.precision and solver.tie_tolerance must be >= 0")
+        for name in ("ql1_precision_l0", "ql1_precision_l1"):
+            value = getattr(self, name)
+            if value is not None:
+                if isinstance(value, bool) or not float(value) > 0:
+                    raise ValueError(f"solver.{name} must be > 0 or null, got {value!r}")
+                object.__setattr__(self, name, float(value))
 
 
 @dataclass(frozen=True)

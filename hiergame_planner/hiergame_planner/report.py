@@ -5,8 +5,13 @@
 * ``lambda.csv``            per model: lambda, se, aic, n, zeros, ... (``lambda_table``)
 * ``lambda_by_factor.csv``  mean lambda per state-factor level per model (``tab:x_l_table1/2``)
 * ``loglik_splits.csv``     held-out log-likelihood per split and model (``fig:lambda_chart``b)
-* ``accuracy.csv``          pure-strategy accuracy of the S(1) models and the baselines
-* ``confusion_<name>.csv``  one confusion matrix per predictor (file-system-safe names)
+* ``accuracy.csv``          pure-strategy accuracy of the S(1) models, R(X) and the baselines
+                            (``estimation.accuracy.ACCURACY_COLUMNS``: expected, balanced and
+                            set accuracy; kind model / rule / baseline)
+* ``confusion_<name>.csv``  one confusion matrix per predictor (file-system-safe names); the
+                            counts are tie-broken (fractions, 6 decimals)
+* ``trajectory_errors.csv`` ADE / FDE at 3 s and 5 s per model and trajectory baseline
+                            (``estimation.trajectory_errors.SUMMARY_COLUMNS``)
 * ``rq3.csv``, ``rq3_dunn.csv``  RQ3 (``tab:rq3``) and every Dunn pairwise comparison
 * ``errors.csv``, ``baselines.csv``  the errors table and the baseline predictions
 * ``lambda.png`` (lambda with SE error bars, AIC labels), ``errors_box.png`` (errors sorted by
@@ -27,7 +32,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .estimation.errors import BASELINES, PREVIOUS_BASELINE, RULE_BASELINE
+from .estimation.accuracy import CONFUSION_DECIMALS, MAJORITY_BASELINE
+from .estimation.errors import (BASELINES, PREVIOUS_BASELINE, PROCEED_BASELINE, RULE_BASELINE,
+                                WAIT_BASELINE)
+from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE
 from .estimation.results import EvaluationResult
 
 FLOAT_FORMAT = "%.10g"
@@ -48,8 +56,9 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "", text)
 
 
-def _csv(frame: pd.DataFrame, path: Path, index: bool = False) -> Path:
-    frame.to_csv(path, index=index, float_format=FLOAT_FORMAT, lineterminator="\n")
+def _csv(frame: pd.DataFrame, path: Path, index: bool = False,
+         float_format: str = FLOAT_FORMAT) -> Path:
+    frame.to_csv(path, index=index, float_format=float_format, lineterminator="\n")
     return path
 
 
@@ -59,12 +68,14 @@ def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
              _csv(result.by_factor, out / "lambda_by_factor.csv"),
              _csv(result.heldout, out / "loglik_splits.csv"),
              _csv(result.accuracy, out / "accuracy.csv"),
+             _csv(result.trajectory_errors, out / "trajectory_errors.csv"),
              _csv(result.rq3, out / "rq3.csv"),
              _csv(result.rq3_pairs, out / "rq3_dunn.csv"),
              _csv(result.table.errors, out / "errors.csv"),
              _csv(result.table.baselines, out / "baselines.csv")]
     for name, matrix in result.confusions.items():
-        files.append(_csv(matrix, out / f"confusion_{safe_name(name)}.csv", index=True))
+        files.append(_csv(matrix, out / f"confusion_{safe_name(name)}.csv", index=True,
+                          float_format=f"%.{CONFUSION_DECIMALS}f"))
     return files
 
 
@@ -144,7 +155,8 @@ def plot_heldout(result: EvaluationResult, path: Path) -> Path:
 
 
 def plot_confusions(result: EvaluationResult, path: Path) -> Path:
-    """Every predictor's confusion matrix (colours: row-normalised, numbers: counts)."""
+    """Every predictor's confusion matrix (colours: row-normalised, numbers: tie-broken
+    counts); the title gives the expected accuracy."""
     plt = _pyplot()
     names = result.predictors
     cols = min(4, len(names))
@@ -155,20 +167,22 @@ def plot_confusions(result: EvaluationResult, path: Path) -> Path:
                              squeeze=False, layout="constrained")
     for ax in axes.flat[len(names):]:
         ax.axis("off")
-    acc = result.accuracy.set_index("predictor")["accuracy"]
+    acc = result.accuracy.set_index("predictor")["expected_accuracy"]
     for ax, name in zip(axes.flat, names):
         counts = result.confusions[name].to_numpy()
         totals = counts.sum(axis=1, keepdims=True)
         share = np.divide(counts, totals, out=np.zeros(counts.shape), where=totals > 0)
         ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
         for (r, c), v in np.ndenumerate(counts):
-            if v:
-                ax.text(c, r, str(v), ha="center", va="center", fontsize=6,
+            if v > 0:
+                ax.text(c, r, f"{v:.0f}" if float(v).is_integer() else f"{v:.1f}",
+                        ha="center", va="center", fontsize=6,
                         color="white" if share[r, c] > 0.6 else "black")
         ax.set_xticks(range(len(labels)), labels, rotation=90, fontsize=6)
         ax.set_yticks(range(len(labels)), labels, fontsize=6)
         a = acc.get(name, math.nan)
-        ax.set_title(f"{name}\naccuracy {a:.0%}" if np.isfinite(a) else name, fontsize=8)
+        ax.set_title(f"{name}\nexpected accuracy {a:.0%}" if np.isfinite(a) else name,
+                     fontsize=8)
         ax.set_xlabel("predicted", fontsize=7)
         ax.set_ylabel("observed", fontsize=7)
     return _save(fig, path)
@@ -212,13 +226,13 @@ def comparison(result: EvaluationResult) -> list[str]:
                      f"best at the manoeuvre level: this {verdict}.")
     lines.append(f"- paper: highest lambda {PAPER['best_lambda'][0]} = {PAPER['best_lambda'][1]}"
                  f", lowest AIC {PAPER['best_aic'][0]} = {PAPER['best_aic'][1]}.")
-    scored = acc[np.isfinite(acc["accuracy"])]
+    scored = acc[np.isfinite(acc["expected_accuracy"])]
     if not scored.empty:
-        top = scored.loc[scored["accuracy"].idxmax()]
-        mine = {p: scored.set_index("predictor")["accuracy"].get(p, math.nan)
+        top = scored.loc[scored["expected_accuracy"].idxmax()]
+        mine = {p: scored.set_index("predictor")["expected_accuracy"].get(p, math.nan)
                 for p in PAPER["accuracy"]}
-        lines.append(f"- pure-strategy accuracy: best **{top['predictor']}** "
-                     f"({top['accuracy']:.0%}); rule-based R(X) {_pct(mine[RULE_BASELINE])}, "
+        lines.append(f"- pure-strategy expected accuracy: best **{top['predictor']}** "
+                     f"({top['expected_accuracy']:.0%}); rule-based R(X) {_pct(mine[RULE_BASELINE])}, "
                      f"QlkR:MX_S(1) {_pct(mine['QlkR:MX_S(1)'])} (paper: 78% and 75%, "
                      f"rule-based best).")
     pooled = result.rq3[result.rq3["sampling"] == "pooled"]
@@ -231,6 +245,57 @@ def comparison(result: EvaluationResult) -> list[str]:
 
 def _pct(value: float) -> str:
     return f"{value:.0%}" if np.isfinite(value) else "-"
+
+
+_KIND_BASELINES = {
+    MAJORITY_BASELINE: "the most frequent observed label, counted in sample (on the rows it "
+                       "is scored on)",
+    WAIT_BASELINE: "uniform over the agent's available waiting kinds (normal mode where "
+                   "available)",
+    PROCEED_BASELINE: "uniform over the agent's available proceeding kinds (normal mode where "
+                      "available)"}
+
+
+def accuracy_section(result: EvaluationResult) -> list[str]:
+    """Markdown lines: the accuracy table (expected, balanced, set, strict) and its legend."""
+    lines = ["", f"## Pure-strategy accuracy (by {result.confusion_by})", "",
+             "*expected*: ties in a solution set broken uniformly (a row scores the share of its "
+             "solutions with the observed label); *balanced*: mean over observed classes of the "
+             "per-class expected recall; *set*: the observed label anywhere in the solution set "
+             "(optimistic: a predictor returning every manoeuvre scores 100%); *strict*: the "
+             "first solution only.  Confusion matrices spread each row's 1 over its solution "
+             "set.", "",
+             "| predictor | kind | n | expected | balanced | set | strict | no prediction |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for _, r in result.accuracy.iterrows():
+        lines.append(f"| {r['predictor']} | {r['kind']} | {r['n']} | "
+                     f"{_pct(r['expected_accuracy'])} | {_pct(r['balanced_accuracy'])} | "
+                     f"{_pct(r['set_accuracy'])} | {_pct(r['strict_accuracy'])} | "
+                     f"{r['missing']} |")
+    lines += ["", "Trivial baselines: " + "; ".join(
+        f"`{name}` {text}" for name, text in _KIND_BASELINES.items()) + "."]
+    return lines
+
+
+def trajectory_section(result: EvaluationResult) -> list[str]:
+    """Markdown lines: ADE / FDE at 3 s and 5 s per model and trajectory baseline."""
+    frame = result.trajectory_errors
+    lines = ["", "## Trajectory errors (beyond the paper)", ""]
+    if frame.empty:
+        return lines + ["No observed tracks in this run (no trajectory errors)."]
+    lines += ["Each model's chosen level-2 trajectory (its first solution profile) against "
+              "the observed track, per scored agent [m]: ADE = mean distance over 0 < t <= T, "
+              f"FDE = distance at T.  `{CONSTANT_VELOCITY}` extrapolates the observed state at "
+              f"t0; `{NEAREST_PROTOTYPE}` is, per row and column, the best any available "
+              "trajectory of any sampling scheme achieves (a lower bound).  Sorted by mean ADE "
+              "at 5 s.", "",
+              "| predictor | n | ADE 3 s | FDE 3 s | ADE 5 s | FDE 5 s | median ADE 5 s "
+              "| median FDE 5 s |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for _, r in frame.sort_values("ade_5s", na_position="last", kind="stable").iterrows():
+        lines.append(f"| {r['predictor']} | {r['n']} | {_fmt(r['ade_3s'], 2)} | "
+                     f"{_fmt(r['fde_3s'], 2)} | {_fmt(r['ade_5s'], 2)} | {_fmt(r['fde_5s'], 2)} "
+                     f"| {_fmt(r['ade_5s_median'], 2)} | {_fmt(r['fde_5s_median'], 2)} |")
+    return lines
 
 
 def report_markdown(result: EvaluationResult, info: dict) -> str:
@@ -264,13 +329,8 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
                      f"{_fmt(r['lambda_median'])} | {_fmt(r['aic'], 4)} | "
                      f"{_fmt(r.get('heldout_mean'), 4)} ({_fmt(r.get('heldout_sd'), 3)}) | "
                      f"{r['n']} | {r['zeros']} | {r['zero_cells']} | {note.rstrip('; ')} |")
-    lines += ["", f"## Pure-strategy accuracy (by {result.confusion_by})", "",
-              "| predictor | n | accuracy | strict (first solution) | balanced | no prediction |",
-              "|---|---:|---:|---:|---:|---:|"]
-    for _, r in result.accuracy.iterrows():
-        lines.append(f"| {r['predictor']} | {r['n']} | {_pct(r['accuracy'])} | "
-                     f"{_pct(r['strict_accuracy'])} | {_pct(r['balanced_accuracy'])} | "
-                     f"{r['missing']} |")
+    lines += accuracy_section(result)
+    lines += trajectory_section(result)
     lines += ["", "## RQ3: lambda by G2 response (pooled over S(1+B) and S(1+G))", "",
               "| G1 group | lambda MX | lambda MM | change % | Kruskal-Wallis p | Dunn p (adj.) |",
               "|---|---:|---:|---:|---:|---:|"]
@@ -308,4 +368,5 @@ def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | Non
 
 
 __all__ = ["write_report", "write_tables", "report_markdown", "comparison", "safe_name",
+           "accuracy_section", "trajectory_section",
            "plot_lambda", "plot_errors", "plot_heldout", "plot_confusions", "BASELINES"]

@@ -104,13 +104,14 @@ class AgentSolution:
         """eps_{i,b} for the observed manoeuvre index (NaN when there is no solution)."""
         return float(self.regrets()[observed])
 
-    def mixed(self, precision: float) -> np.ndarray:
+    def mixed(self, precision: float, precision_l0: float | None = None) -> np.ndarray:
         """The quantal response over A_{i,1} with precision lambda.
 
         pi(a_i) proportional to exp(-lambda * min_r [U_b(a*_i; r) - U_b(a_i; r)]): with a single
         belief this is exactly the logit responses of eqs. ``ns_mbr``, ``ns_mmm`` and
         ``qlkr_model_eqn``; with several it is eq. ``ns_mne`` of PNE-QE.  Ql1 mixes in level-0
-        with weight alpha (eq. ``eqn:ql1_g1``).
+        with weight alpha (eq. ``eqn:ql1_g1``): pi = alpha pi^QL0(lambda_0) + (1 - alpha)
+        pi^QBR(lambda), lambda_0 = ``precision_l0`` (None: the same ``precision``).
         """
         regret = self.regrets()
         if not self.exists:
@@ -119,7 +120,8 @@ class AgentSolution:
         pi = np.exp(logits)
         pi /= pi.sum()
         if self.level0 is not None:
-            pi = self.alpha * self.level0.mixed(precision) + (1.0 - self.alpha) * pi
+            lam0 = precision if precision_l0 is None else precision_l0
+            pi = self.alpha * self.level0.mixed(lam0) + (1.0 - self.alpha) * pi
         return pi
 
 

@@ -4,16 +4,25 @@ The batch CLI, the demo and the ROS solver node all go through ``solve_models``:
 sampling scheme's ``IntersectionGame`` once (utilities and distance tensors computed once per
 game), solves G_2 once per (sampling, G_2 response), finds pure Nash equilibria once per G_1,
 and then applies each model's G_1 concept.
+
+``Precisions`` are the lambdas of a model's mixed (quantal) response and, for Ql1, the mixture
+of eq. ``eqn:ql1_g1``: pi^QL1 = alpha pi^QL0(lambda_0) + (1 - alpha) pi^QBR(lambda_1).  They
+come from the configuration (``Precisions.from_config``: ``solver.precision``,
+``solver.ql1_alpha``, ``solver.ql1_precision_l0`` / ``_l1``) or from a study's ``lambda.csv``
+(``Precisions.from_study``: its columns ``lambda`` (level-1 for Ql1), ``lambda_l0``, ``alpha``);
+``solve_models(..., precisions=...)`` then gives each Ql1 model its own alpha.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from . import solution_concepts as sc
-from .config import Config, default
+from .config import Config, SolverConfig, default
 from .game import IntersectionGame, Level1Game
 from .models import MODELS, BehaviourModel
 from .spec import GameSpec
@@ -45,9 +54,95 @@ class ModelSolution:
         """eps_{i,b} for agent i's observed manoeuvre (NaN if unobserved or no solution)."""
         return float("nan") if observed is None else self.agents[i].error(observed)
 
-    def mixed(self, i: int, precision: float) -> np.ndarray:
-        """Agent i's quantal response over its manoeuvres with precision lambda."""
-        return self.agents[i].mixed(precision)
+    def mixed(self, i: int, precision: float, precision_l0: float | None = None) -> np.ndarray:
+        """Agent i's quantal response over its manoeuvres with precision lambda (Ql1: level-1
+        lambda, and ``precision_l0`` that of level-0; None: the same)."""
+        return self.agents[i].mixed(precision, precision_l0)
+
+
+#: Columns of a study's ``lambda.csv`` that ``Precisions.from_study`` reads.
+STUDY_COLUMNS = ("model", "lambda", "alpha", "lambda_l0")
+
+
+@dataclass(frozen=True)
+class Precisions:
+    """A model's mixed-response parameters (eq. ``eqn:ql1_g1`` for Ql1).
+
+    ``precision`` is lambda (for Ql1 lambda_1, of the level-1 part); ``precision_l0`` lambda_0
+    of Ql1's level-0 part (None: the same as ``precision``); ``alpha`` Ql1's level-0 share
+    (None: ``solver.ql1_alpha``).  Other metamodels use ``precision`` only.
+    """
+
+    precision: float
+    precision_l0: float | None = None
+    alpha: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("precision", "precision_l0"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        if self.alpha is not None and not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must lie in [0, 1], got {self.alpha}")
+
+    @classmethod
+    def from_config(cls, model: BehaviourModel, solver: SolverConfig,
+                    precision: float | None = None) -> "Precisions":
+        """From the configuration; ``precision`` (default ``solver.precision``) is the lambda
+        of every model and the default of Ql1's two components."""
+        lam = solver.precision if precision is None else float(precision)
+        if model.metamodel != "Ql1":
+            return cls(lam)
+        l1 = lam if solver.ql1_precision_l1 is None else solver.ql1_precision_l1
+        l0 = solver.ql1_precision_l0
+        if l0 is None and solver.ql1_precision_l1 is not None:
+            l0 = lam
+        return cls(l1, l0, solver.ql1_alpha)
+
+    @classmethod
+    def from_study(cls, path: str | Path, model: str) -> "Precisions":
+        """The estimates of ``model`` in a study's ``lambda.csv`` (``path``: the file or the
+        study's directory); Ql1 needs finite ``lambda_l0`` and ``alpha`` too."""
+        return study_precisions(path, [model])[model]
+
+
+def study_precisions(path: str | Path, models: Iterable[str]) -> dict[str, Precisions]:
+    """``Precisions.from_study`` of several models, reading the file once."""
+    import csv
+
+    path = Path(path)
+    path = path / "lambda.csv" if path.is_dir() else path
+    try:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the study's lambda table: {exc}") from exc
+    missing = [c for c in STUDY_COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing} (need {list(STUDY_COLUMNS)})")
+    by_model = {r["model"]: (line, r) for line, r in enumerate(rows, start=2)}
+    out = {}
+    for name in models:
+        if name not in by_model:
+            raise ValueError(f"{path}: no row for model {name!r}")
+        line, row = by_model[name]
+        ql1 = name.startswith("Ql1")
+        values = {}
+        for column in ("lambda",) + (("lambda_l0", "alpha") if ql1 else ()):
+            try:
+                values[column] = float(row[column])
+            except ValueError:
+                values[column] = math.nan
+            if not math.isfinite(values[column]):
+                raise ValueError(f"{path}:{line}: model {name!r}, column {column!r}: no "
+                                 f"finite estimate ({row[column]!r})")
+        try:
+            out[name] = Precisions(values["lambda"], values.get("lambda_l0"), values.get("alpha"))
+        except ValueError as exc:
+            raise ValueError(f"{path}:{line}: model {name!r}: {exc}") from None
+    return out
 
 
 def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> dict[str, IntersectionGame]:
@@ -64,14 +159,20 @@ def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> 
 
 
 def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel] = MODELS,
-                 cfg: Config | None = None) -> dict[str, ModelSolution]:
-    """Solve the game (given per sampling scheme) with every requested model, by name."""
+                 cfg: Config | None = None,
+                 precisions: Mapping[str, Precisions] | None = None) -> dict[str, ModelSolution]:
+    """Solve the game (given per sampling scheme) with every requested model, by name.
+
+    ``precisions`` (by model name) may give a Ql1 model its own alpha (else
+    ``solver.ql1_alpha``); the lambdas only matter for mixed responses (``ModelSolution.mixed``).
+    """
     games = sampling_games(specs, cfg)
-    return solve_prepared(games, models, cfg)
+    return solve_prepared(games, models, cfg, precisions)
 
 
 def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[BehaviourModel] = MODELS,
-                   cfg: Config | None = None) -> dict[str, ModelSolution]:
+                   cfg: Config | None = None,
+                   precisions: Mapping[str, Precisions] | None = None) -> dict[str, ModelSolution]:
     """``solve_models`` on games whose utilities are already computed."""
     cfg = cfg or default()
     cache: dict[tuple, object] = {}
@@ -83,7 +184,9 @@ def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[Behav
         game = games[model.sampling]
         level1 = game.level1(model.g2_for_solving)
         shared = _Shared(cache, (model.sampling, model.g2_for_solving), level1, cfg)
-        agents = tuple(_agent_solution(model, shared, game.spec.rule_profile(), i)
+        given = (precisions or {}).get(model.name)
+        alpha = given.alpha if given is not None and given.alpha is not None else shared.alpha
+        agents = tuple(_agent_solution(model, shared, game.spec.rule_profile(), i, alpha)
                        for i in range(game.spec.n_agents))
         note = ("no pure Nash equilibrium" if model.metamodel == "PNE-QE"
                 and not shared.equilibria() else "")
@@ -114,11 +217,11 @@ class _Shared:
 
 
 def _agent_solution(model: BehaviourModel, shared: _Shared, rules: Sequence[int],
-                    i: int) -> sc.AgentSolution:
+                    i: int, alpha: float) -> sc.AgentSolution:
     if model.metamodel == "Ql0":
         return shared.level0(model.g1)[i]
-    if model.metamodel == "Ql1":
-        return sc.ql1(shared.payoffs, i, shared.level0(model.g1), shared.alpha, shared.tol)
+    if model.metamodel == "Ql1":  # eq. eqn:ql1_g1: level-0 share alpha
+        return sc.ql1(shared.payoffs, i, shared.level0(model.g1), alpha, shared.tol)
     if model.metamodel == "QlkR":
         return sc.qlkr(shared.payoffs, i, rules, shared.tol)
     return sc.pne_qe(shared.payoffs, i, shared.equilibria())

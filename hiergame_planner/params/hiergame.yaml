@@ -10,7 +10,8 @@ utility:
   safe_gap_angle: 3.0
   sigma: 1.0
   min_discs: 1
-solver: {tie_tolerance: 1.0e-09, precision: 10.0, ql1_alpha: 0.5}
+solver: {tie_tolerance: 1.0e-09, precision: 10.0, ql1_alpha: 0.5, ql1_precision_l0: null,
+  ql1_precision_l1: null}
 horizon: {planning_period: 1.0, horizon: 5.0, dt: 0.1}
 builder:
   state: {speed_low_max: 8.0, speed_medium_max: 14.0, next_change_threshold_s: 10.0, relev_few_max: 2,

@@ -2,26 +2,58 @@
 
 Paper, RQ1 (figure ``fig:ch-oneshot-l1_accu``): the G_1 pure-strategy solutions of the five
 S(1) models, the rule-based model and the "best response to observed action" baseline, each
-compared with the observed manoeuvre.  Labels are manoeuvre kinds (``by="kind"``, the
-default) or kind and mode (``by="manoeuvre"``).
+compared with the observed manoeuvre; DESIGN.md 10.  Labels are manoeuvre kinds (``by="kind"``,
+the default) or kind and mode (``by="manoeuvre"``).
 
-With several solutions a prediction is *correct* when the observed label is among the solution
-set's labels; the confusion matrix then puts the row on the diagonal, otherwise in the column
-of the first solution.  ``strict_accuracy`` counts only the first solution.  A model without a
-solution predicts ``(none)`` (wrong); baseline rows with a ``status`` (no prediction possible,
-e.g. no previous observation) are left out of that predictor and counted as ``missing``.
-``accuracy`` is the fraction of correct rows; ``balanced_accuracy`` the mean over observed
-labels of the per-label accuracy (the diagonal of the row-normalised matrix).
+A predictor's row (one game and agent) has a *solution set* (multiple solutions are sets).
+Ties are broken uniformly over that set, so a row scores
+
+* ``expected`` -- the share of its solutions whose label equals the observed label (the
+  accuracy expected when one solution is drawn at random: ties 1/2, 1/3, ...);
+* ``in_set``   -- 1 when the observed label is anywhere in the set (*set accuracy*, the old and
+  optimistic measure: a predictor that returns every manoeuvre scores 1);
+* ``strict``   -- 1 when the first solution's label is the observed one.
+
+Per predictor (``accuracy_table``): ``expected_accuracy`` (mean of ``expected``),
+``balanced_accuracy`` (mean over the observed classes of the per-class expected recall, so a
+predictor that always names the most frequent class scores 1 / number of classes),
+``set_accuracy``, ``strict_accuracy``, ``n`` rows scored and ``missing`` rows without a
+prediction.  A model without a solution, and a baseline row with a ``status`` (e.g. no previous
+observation), have no prediction: left out of that predictor and counted as ``missing``.
+
+The confusion matrices use the same tie-breaking: each row spreads 1 over its solution set's
+labels (a set {wait, proceed, proceed} gives wait 1/3 and proceed 2/3); the diagonal sum over
+the total is the expected accuracy.
+
+Trivial baselines (``kind == "baseline"`` beside ``BR-prev``; ``errors.py`` builds the last
+two with the agents' available manoeuvres):
+
+* ``majority``       -- the most frequent observed label of the scored rows, *in sample* (the
+  class is counted on the same rows it is scored on: an optimistic baseline); ties go to the
+  first label in the manoeuvre table's order;
+* ``always-wait``    -- uniform over the agent's available waiting kinds (``errors.WAITING``);
+* ``always-proceed`` -- uniform over the agent's available proceeding kinds.
 """
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from ..spec import Manoeuvre, ManoeuvreKind, Mode
 from .config import EstimationError
+from .errors import (BASELINE_COLUMNS, PREVIOUS_BASELINE, PROCEED_BASELINE, RULE_BASELINE,
+                     WAIT_BASELINE)
 
 NONE_LABEL = "(none)"
 GRANULARITIES = ("kind", "manoeuvre")
+MAJORITY_BASELINE = "majority"
+#: The trivial baselines, in report order (after the paper's R(X) and BR-prev).
+TRIVIAL_BASELINES = (MAJORITY_BASELINE, WAIT_BASELINE, PROCEED_BASELINE)
+#: Columns of ``accuracy_table`` (and ``accuracy.csv``).
+ACCURACY_COLUMNS = ("predictor", "kind", "n", "expected_accuracy", "balanced_accuracy",
+                    "set_accuracy", "strict_accuracy", "missing")
+#: Decimals of the tie-broken confusion counts written to CSV (1/3 -> 0.333333).
+CONFUSION_DECIMALS = 6
 
 
 def label(text: str, by: str = "kind") -> str:
@@ -35,58 +67,98 @@ def label(text: str, by: str = "kind") -> str:
     return Manoeuvre.parse(text).kind.value
 
 
+def predictor_kind(name: str) -> str:
+    """``rule`` for R(X), ``baseline`` for BR-prev and the trivial baselines, else ``model``."""
+    if name == RULE_BASELINE:
+        return "rule"
+    return "baseline" if name in (PREVIOUS_BASELINE,) + TRIVIAL_BASELINES else "model"
+
+
 def _order(by: str) -> list[str]:
     if by == "kind":
         return [k.value for k in ManoeuvreKind]
     return [str(Manoeuvre(k, m)) for k in ManoeuvreKind for m in (Mode.NORMAL, Mode.AGGRESSIVE)]
 
 
+def _set_labels(solution_set: str, by: str) -> tuple[str, ...]:
+    """The labels of a ``|``-separated solution set, one per solution (with repeats)."""
+    return tuple(label(x, by) for x in solution_set.split("|")) if solution_set else ()
+
+
 def scored(predictions: pd.DataFrame, by: str = "kind") -> pd.DataFrame:
-    """Usable prediction rows with ``obs``, ``pred`` (matrix column), ``correct``, ``strict``."""
+    """Usable prediction rows: ``predictor``, ``obs``, ``labels`` (one per solution),
+    ``expected`` (share of solutions labelled ``obs``), ``in_set`` and ``strict``."""
     rows = predictions[predictions["status"] == ""]
-    obs = rows["observed"].map(lambda s: label(s, by))
-    sets = rows["solution_set"].map(lambda s: {label(x, by) for x in s.split("|")} if s else set())
-    correct = [o in s for o, s in zip(obs, sets)]
-    first = rows["predicted"].map(lambda s: label(s, by))
-    return pd.DataFrame({"predictor": rows["predictor"].to_numpy(), "obs": obs.to_numpy(),
-                         "pred": [o if c else f for o, c, f in zip(obs, correct, first)],
-                         "correct": correct, "strict": (first == obs).to_numpy()})
+    obs = [label(s, by) for s in rows["observed"]]
+    sets = [_set_labels(s, by) for s in rows["solution_set"]]
+    first = [label(s, by) for s in rows["predicted"]]
+    expected = [sum(x == o for x in s) / len(s) if s else 0.0 for o, s in zip(obs, sets)]
+    return pd.DataFrame({"predictor": rows["predictor"].to_numpy(), "obs": obs,
+                         "labels": sets, "expected": np.array(expected, dtype=float),
+                         "in_set": [o in s for o, s in zip(obs, sets)],
+                         "strict": [f == o for f, o in zip(first, obs)]})
 
 
 def labels_of(scores: pd.DataFrame, by: str = "kind") -> list[str]:
     """Labels present in ``scores`` (observed or predicted), in manoeuvre-table order."""
-    present = set(scores["obs"]) | set(scores["pred"])
+    present = set(scores["obs"]) | {x for s in scores["labels"] for x in s}
+    if any(not s for s in scores["labels"]):
+        present.add(NONE_LABEL)
     known = [x for x in _order(by) if x in present]
     return known + sorted(present - set(known) - {NONE_LABEL}) + (
         [NONE_LABEL] if NONE_LABEL in present else [])
 
 
+def with_majority(predictions: pd.DataFrame, by: str = "kind") -> pd.DataFrame:
+    """``predictions`` plus the in-sample ``majority`` rows: one per scored (game, agent),
+    predicting the most frequent observed label (ties: manoeuvre-table order first)."""
+    usable = predictions[predictions["status"] == ""]
+    cases = usable.drop_duplicates(["game_id", "agent"])
+    if cases.empty:
+        return predictions
+    counts = pd.Series([label(s, by) for s in cases["observed"]]).value_counts()
+    order = {x: k for k, x in enumerate(_order(by))}
+    top = min(counts[counts == counts.max()].index, key=lambda x: (order.get(x, len(order)), x))
+    rows = cases[list(BASELINE_COLUMNS)].assign(predictor=MAJORITY_BASELINE, predicted=top,
+                                                solution_set=top, status="")
+    return pd.concat([predictions, rows], ignore_index=True)
+
+
 def confusion(predictions: pd.DataFrame, predictor: str, by: str = "kind",
               labels: list[str] | None = None) -> pd.DataFrame:
-    """Counts: rows observed label, columns predicted label (``labels`` shared if given)."""
+    """Tie-broken counts: rows observed label, columns predicted label (``labels`` shared if
+    given); each row of ``predictor`` spreads 1 uniformly over its solution set."""
     scores = scored(predictions, by)
     labels = labels if labels is not None else labels_of(scores, by)
+    index = {x: k for k, x in enumerate(labels)}
+    table = np.zeros((len(labels), len(labels)))
     mine = scores[scores["predictor"] == predictor]
-    table = pd.crosstab(pd.Categorical(mine["obs"], categories=labels),
-                        pd.Categorical(mine["pred"], categories=labels), dropna=False)
-    table = table.reindex(index=labels, columns=labels, fill_value=0).astype(int)
-    table.index.name, table.columns.name = "observed", "predicted"
-    return table
+    for obs, sols in zip(mine["obs"], mine["labels"]):
+        for x in sols or (NONE_LABEL,):
+            if obs not in index or x not in index:
+                raise EstimationError(f"confusion of {predictor!r}: label {obs!r} or {x!r} is "
+                                      f"not among the shared labels {labels}")
+            table[index[obs], index[x]] += 1.0 / max(len(sols), 1)
+    frame = pd.DataFrame(table, index=pd.Index(labels, name="observed"),
+                         columns=pd.Index(labels, name="predicted"))
+    return frame
 
 
 def accuracy_table(predictions: pd.DataFrame, predictors: list[str],
                    by: str = "kind") -> pd.DataFrame:
-    """Per predictor: n, correct, accuracy, strict_accuracy, balanced_accuracy, missing."""
+    """Per predictor the ``ACCURACY_COLUMNS`` (see the module docstring)."""
     scores = scored(predictions, by)
     out = []
     for name in predictors:
         mine = scores[scores["predictor"] == name]
         missing = int(((predictions["predictor"] == name) & (predictions["status"] != "")).sum())
         n = len(mine)
-        per_label = mine.groupby("obs")["correct"].mean()
-        out.append({"predictor": name, "n": n, "correct": int(mine["correct"].sum()),
-                    "accuracy": float(mine["correct"].mean()) if n else float("nan"),
-                    "strict_accuracy": float(mine["strict"].mean()) if n else float("nan"),
-                    "balanced_accuracy": float(per_label.mean()) if n else float("nan"),
+        nan = float("nan")
+        out.append({"predictor": name, "kind": predictor_kind(name), "n": n,
+                    "expected_accuracy": float(mine["expected"].mean()) if n else nan,
+                    "balanced_accuracy": float(mine.groupby("obs")["expected"].mean().mean())
+                    if n else nan,
+                    "set_accuracy": float(mine["in_set"].mean()) if n else nan,
+                    "strict_accuracy": float(mine["strict"].mean()) if n else nan,
                     "missing": missing})
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, columns=list(ACCURACY_COLUMNS))

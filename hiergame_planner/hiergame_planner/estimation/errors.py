@@ -44,7 +44,15 @@ agent, agent_id, predictor, observed, predicted, solution_set, status:
   payoffs (ties kept as a set).  Where some j has no observation at t - Delta t_p or no
   manoeuvre of that kind now, ``status`` says so and there is no prediction (the row is
   left out of that baseline's accuracy, and counted).  Games must arrive in time order
-  (``build_games`` yields them so) for the previous step's observations to be known.
+  (``build_games`` yields them so) for the previous step's observations to be known;
+* ``always-wait`` / ``always-proceed`` -- trivial baselines: one manoeuvre per *kind* of the
+  agent's current A_{i,1} that waits (``WAITING``: the paper's manoeuvres with terminal
+  velocity zero) / proceeds (every other kind), in its normal mode where available, else the
+  aggressive one; the set is scored with ties broken uniformly, i.e. uniform over those kinds.
+  An agent without such a manoeuvre gets no prediction (``status`` says so).
+
+``ErrorTable.trajectories`` has one row per (scored game and agent with an observed track,
+predictor) with the ADE / FDE of the predictor's trajectory (:mod:`.trajectory_errors`).
 """
 from __future__ import annotations
 
@@ -59,9 +67,10 @@ from .. import solution_concepts as sc
 from ..config import Config, default
 from ..game import IntersectionGame
 from ..solver import ModelSolution
-from ..spec import GameSpec, Manoeuvre, Mode
+from ..spec import GameSpec, Manoeuvre, ManoeuvreKind, Mode
 from ..utilities import GameUtilities
 from .config import FACTORS, EstimationConfig, EstimationError
+from .trajectory_errors import TRAJECTORY_COLUMNS, trajectory_rows
 
 ERROR_COLUMNS = ("game_id", "time", "subject_id", "agent", "agent_id", "n_agents", "model",
                  "metamodel", "g1", "g2", "sampling", "error", "error_l0") + FACTORS + (
@@ -71,6 +80,12 @@ BASELINE_COLUMNS = ("game_id", "time", "agent", "agent_id", "predictor", "observ
 RULE_BASELINE = "R(X)"
 PREVIOUS_BASELINE = "BR-prev"
 BASELINES = (RULE_BASELINE, PREVIOUS_BASELINE)
+WAIT_BASELINE = "always-wait"
+PROCEED_BASELINE = "always-proceed"
+#: The waiting kinds (table ``tab:l1_manvs``: trajectories with terminal velocity zero).
+WAITING = frozenset({ManoeuvreKind.WAIT_FOR_ONCOMING, ManoeuvreKind.DECELERATE_TO_STOP,
+                     ManoeuvreKind.WAIT_FOR_LEAD_TO_CROSS, ManoeuvreKind.WAIT_ON_RED,
+                     ManoeuvreKind.WAIT_FOR_PEDESTRIAN})
 
 
 @dataclass(frozen=True)
@@ -78,7 +93,9 @@ class GameRecord:
     """One solved game with what estimation needs to know about it.
 
     ``factors[i]`` maps the five factor names to agent i's levels (None: unknown);
-    ``observed[i]`` is agent i's observed manoeuvre (None: not observed).  ``specs`` are the
+    ``observed[i]`` is agent i's observed manoeuvre (None: not observed);
+    ``observed_trajectories[i]`` its real track over the horizon (None: past the data; empty
+    tuple: not given, no trajectory errors).  ``specs`` are the
     game per sampling scheme and ``solutions`` the ``solve_models`` result (may be empty for a
     game whose horizon runs past the data: such games are excluded anyway).
     """
@@ -92,12 +109,16 @@ class GameRecord:
     specs: Mapping[str, GameSpec]
     solutions: Mapping[str, ModelSolution] = field(default_factory=dict)
     past_horizon: bool = False
+    observed_trajectories: tuple[np.ndarray | None, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.agent_ids)
         if len(self.factors) != n or len(self.observed) != n:
             raise EstimationError(f"game {self.game_id!r}: {n} agents but {len(self.factors)} "
                                   f"factor sets and {len(self.observed)} observations")
+        if self.observed_trajectories and len(self.observed_trajectories) != n:
+            raise EstimationError(f"game {self.game_id!r}: {n} agents but "
+                                  f"{len(self.observed_trajectories)} observed trajectories")
         for spec in self.specs.values():
             if spec.n_agents != n:
                 raise EstimationError(f"game {self.game_id!r}: spec {spec.sampling} has "
@@ -115,11 +136,14 @@ class GameRecord:
 
 @dataclass(frozen=True)
 class ErrorTable:
-    """The errors table, the baseline predictions and the exclusion counts."""
+    """The errors table, the baseline predictions, the exclusion counts and the trajectory
+    errors (``trajectory_errors.TRAJECTORY_COLUMNS``; empty when no track was given)."""
 
     errors: pd.DataFrame
     baselines: pd.DataFrame
     counts: dict[str, int]
+    trajectories: pd.DataFrame = field(
+        default_factory=lambda: pd.DataFrame(columns=list(TRAJECTORY_COLUMNS)))
 
     def model_rows(self, model: str) -> pd.DataFrame:
         """Rows of one model (a view of ``errors``)."""
@@ -149,6 +173,7 @@ class ErrorTableBuilder:
         self.cfg, self.core = cfg, core or default()
         self._rows: list[tuple] = []
         self._baselines: list[tuple] = []
+        self._trajectories: list[tuple] = []
         self._seen: dict[tuple[str, int], Manoeuvre] = {}
         self.counts = {"games": 0, "games_past_horizon": 0, "games_used": 0,
                        "agents_unobserved": 0, "agents_not_subject": 0, "rows": 0}
@@ -177,6 +202,8 @@ class ErrorTableBuilder:
         for i in agents:
             self._add_rows(record, i)
             self._add_baselines(record, s1, i, previous)
+            self._add_kind_baselines(record, s1, i)
+            self._trajectories.extend(trajectory_rows(record, i))
 
     def _agents(self, record: GameRecord) -> list[int]:
         candidates = [0] if self.cfg.subjects_only else range(len(record.agent_ids))
@@ -240,6 +267,17 @@ class ErrorTableBuilder:
         self._baselines.append(head + (PREVIOUS_BASELINE, obs, str(mans[br.profiles[0][i]]),
                                        "|".join(str(mans[a]) for a in br.manoeuvres), ""))
 
+    def _add_kind_baselines(self, record: GameRecord, s1: GameSpec, i: int) -> None:
+        """``always-wait`` and ``always-proceed`` rows of agent i (module docstring)."""
+        head = (record.game_id, float(record.time), i, record.agent_ids[i])
+        for name, waiting in ((WAIT_BASELINE, True), (PROCEED_BASELINE, False)):
+            chosen = one_per_kind(s1.agents[i].manoeuvres, waiting)
+            status = "" if chosen else \
+                f"no {'waiting' if waiting else 'proceeding'} manoeuvre available"
+            self._baselines.append(head + (name, str(record.observed[i]),
+                                           str(chosen[0]) if chosen else "",
+                                           "|".join(str(m) for m in chosen), status))
+
     def _s1_payoffs(self, record: GameRecord, s1: GameSpec) -> np.ndarray:
         """Current S(1) G_1 payoffs: from a solved S(1) model, else computed."""
         for sol in record.solutions.values():  # a Decision from a message has no G_1
@@ -260,7 +298,19 @@ class ErrorTableBuilder:
         """The accumulated table (rows in arrival order)."""
         errors = pd.DataFrame(self._rows, columns=list(ERROR_COLUMNS))
         baselines = pd.DataFrame(self._baselines, columns=list(BASELINE_COLUMNS))
-        return ErrorTable(errors, baselines, dict(self.counts))
+        trajectories = pd.DataFrame(self._trajectories, columns=list(TRAJECTORY_COLUMNS))
+        return ErrorTable(errors, baselines, dict(self.counts), trajectories)
+
+
+def one_per_kind(available: Sequence[Manoeuvre], waiting: bool) -> tuple[Manoeuvre, ...]:
+    """One manoeuvre per waiting (or proceeding) kind of ``available``, in its order: the
+    normal mode where available, else the aggressive one."""
+    kinds = [m.kind for m in available if (m.kind in WAITING) == waiting]
+    out = []
+    for kind in dict.fromkeys(kinds):
+        normal = Manoeuvre(kind, Mode.NORMAL)
+        out.append(normal if normal in available else Manoeuvre(kind, Mode.AGGRESSIVE))
+    return tuple(out)
 
 
 def map_by_kind(manoeuvre: Manoeuvre, available: Sequence[Manoeuvre]) -> int | None:

@@ -32,7 +32,8 @@ def record_from_built(built: "BuiltGame", solutions) -> GameRecord:
         agent_ids=tuple(str(a) for a in meta.agent_ids),
         factors=tuple(f.as_dict() if f is not None else None for f in meta.factors),
         observed=tuple(meta.observed_manoeuvres), specs=built.specs, solutions=solutions,
-        past_horizon=bool(meta.horizon_past_data))
+        past_horizon=bool(meta.horizon_past_data),
+        observed_trajectories=tuple(meta.observed_trajectories))
 
 
 @dataclass

@@ -7,9 +7,11 @@ from typing import Callable
 import pandas as pd
 
 from ..models import BY_NAME, S1_MODELS
-from .accuracy import GRANULARITIES, accuracy_table, confusion, labels_of, scored
+from .accuracy import (GRANULARITIES, TRIVIAL_BASELINES, accuracy_table, confusion, labels_of,
+                       scored, with_majority)
 from .config import EstimationConfig, EstimationError
 from .errors import BASELINES, ErrorTable
+from .trajectory_errors import trajectory_summary
 from .evaluation import (ModelFit, fit_models, heldout, lambda_by_factor, lambda_table, rq3)
 
 
@@ -29,6 +31,8 @@ class EvaluationResult:
     rq3_pairs: pd.DataFrame
     confusion_by: str = "kind"
     info: dict = field(default_factory=dict)
+    #: ``trajectory_errors.trajectory_summary`` of ``table.trajectories`` (per predictor)
+    trajectory_errors: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @property
     def predictors(self) -> list[str]:
@@ -57,10 +61,12 @@ def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig()
                    None if progress is None else lambda k, n: progress("heldout", k, n))
     s1 = [m.name for m in S1_MODELS if m.name in fits]
     predictors = s1 + list(BASELINES)
-    predictions = table.predictions(s1)
-    labels = labels_of(scored(predictions, confusion_by), confusion_by)
+    predictions = with_majority(table.predictions(s1), confusion_by)
+    labels = labels_of(scored(predictions[predictions["predictor"].isin(predictors)],
+                              confusion_by), confusion_by)
     confusions = {p: confusion(predictions, p, confusion_by, labels) for p in predictors}
+    accuracy = accuracy_table(predictions, predictors + list(TRIVIAL_BASELINES), confusion_by)
     summary, pairs = rq3(fits, cfg)
     return EvaluationResult(table, cfg, fits, lambda_table(fits, held), lambda_by_factor(fits),
-                            held, accuracy_table(predictions, predictors, confusion_by),
-                            confusions, summary, pairs, confusion_by)
+                            held, accuracy, confusions, summary, pairs, confusion_by,
+                            trajectory_errors=trajectory_summary(table.trajectories))

@@ -117,7 +117,8 @@ class EvaluationStream:
             game_id=game.game_id, time=float(game.time), subject_id=ids[0], agent_ids=ids,
             factors=tuple(f.as_dict() if f is not None else None for f in game.factors),
             observed=tuple(a.manoeuvre for a in actions), specs=game.specs,
-            solutions={} if past else game.solutions, past_horizon=past)
+            solutions={} if past else game.solutions, past_horizon=past,
+            observed_trajectories=tuple(a.trajectory for a in actions))
 
     def result(self) -> ErrorTable:
         """The errors table so far (call after ``ready(final=True)`` for the whole run)."""

@@ -9,6 +9,12 @@ models of parameter ``models`` (empty: all 30), and ``/hiergame/decisions`` gets
 the decision of ``ego_model`` for that vehicle, whenever it plays, is the planner's output on
 ``/hiergame/plan`` (``AgentDecision``).  ``/hiergame/plan_markers`` shows every player's
 chosen trajectory under ``ego_model`` (:mod:`.markers`).
+
+The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
+uses ``solver.ql1_alpha`` and ``solver.ql1_precision_l0`` / ``_l1`` (default: ``precision``),
+unless ``study`` names a study (its directory or its ``lambda.csv``): then every model takes
+its estimated lambda, and each Ql1 model its estimated alpha and level-0 lambda
+(:func:`hiergame_planner.solver.study_precisions`).
 """
 from __future__ import annotations
 
@@ -39,6 +45,12 @@ class SolverNode(PipelineNode):
         self.precision = self.declare_float("precision", 1.0,
                                             "lambda of the published mixed responses",
                                             1e-6, 1e6)
+        study = str(self.declare_value("study", "", "a study's lambda.csv (or its directory): "
+                                       "lambda, Ql1 alpha and lambda_l0 per model ('' = none)"))
+        from ..solver import Precisions, study_precisions
+        self.precisions = study_precisions(study, [m.name for m in self.models]) if study \
+            else {m.name: Precisions.from_config(m, self.config.solver, self.precision)
+                  for m in self.models}
         self.ego = self.declare_int("ego", -1, "vehicle id whose decision is the plan (-1: none)",
                                     -1, 2 ** 62)
         self.ego_model = registry.get(str(self.declare_value(
@@ -72,9 +84,9 @@ class SolverNode(PipelineNode):
         specs, info = game_set_from_msg(msg)
         self.last_time = max(self.last_time, info.time)
         ids = [a.agent_id for a in next(iter(specs.values())).agents]
-        solutions = solve_models(specs, self.models, self.config)
-        decisions = [Decision.from_solution(sol, ids, info.game_id, self.precision)
-                     for sol in solutions.values()]
+        solutions = solve_models(specs, self.models, self.config, self.precisions)
+        decisions = [Decision.from_solution(sol, ids, info.game_id, p.precision, p.precision_l0)
+                     for sol, p in ((s, self.precisions[n]) for n, s in solutions.items())]
         out = decisions_to_msg(decisions, specs, info.time)
         self.decisions_pub.publish(out)
         self.markers_pub.publish(plan_markers(out, self.ego_model))

@@ -5,5 +5,7 @@
 string predictor
 # Row/column labels (observed = rows, predicted = columns), shared by all predictors.
 string[] labels
-# Counts, row-major: counts[r * len(labels) + c] games observed labels[r], predicted labels[c].
-uint32[] counts
+# Tie-broken counts, row-major: counts[r * len(labels) + c] is the number of games observed
+# labels[r], predicted labels[c], where a game whose solution set has several labels spreads 1
+# uniformly over its solutions (so counts are fractions; each row sums to its game count).
+float64[] counts

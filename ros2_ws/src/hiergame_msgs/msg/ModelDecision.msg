@@ -4,8 +4,11 @@
 string model
 # The game solved (HierGame.game_id).
 string game_id
-# Precision lambda [1/utility] used for the mixed responses, > 0.
+# Precision lambda [1/utility] used for the mixed responses, > 0 (Ql1: of the level-1 part).
 float64 precision
+# Ql1 only: lambda of the level-0 part of the mixture (eq. eqn:ql1_g1), > 0; NaN: the same as
+# precision (and for every other metamodel).
+float64 precision_l0
 # Solver note, e.g. "no pure Nash equilibrium"; empty otherwise.
 string note
 # One entry per game agent, in game order.
