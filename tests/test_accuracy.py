@@ -194,3 +194,27 @@ def test_trajectory_rows_of_solved_games():
     assert kinds["R(X)"] == "rule" and kinds["majority"] == "baseline"
     assert list(result.accuracy["predictor"])[-3:] == ["majority", "always-wait",
                                                        "always-proceed"]
+
+
+def test_tie_broken_confusions_travel_in_the_evaluation_summary():
+    from ros_env import require_interfaces
+
+    require_interfaces()
+    from hiergame_msgs_py.convert import summary_from_msg, summary_to_msg
+    from hiergame_msgs_py.records import EvaluationSummaryRecord
+
+    recs = records()
+    result = evaluate_table(errors_table(recs), EstimationConfig(splits=2))
+    record = EvaluationSummaryRecord.from_result(result, "demo", 9.0)
+    assert [c.predictor for c in record.confusions] == list(result.confusions)
+    msg = summary_to_msg(record)
+    back = summary_from_msg(msg)
+    assert back.confusions == record.confusions
+    for c, frame in zip(back.confusions, result.confusions.values()):
+        np.testing.assert_array_equal(np.array(c.counts), frame.to_numpy())
+    accuracy = result.accuracy.set_index("predictor")["expected_accuracy"]
+    assert {m.model: m.accuracy for m in back.models if not math.isnan(m.accuracy)} == {
+        m: accuracy[m] for m in accuracy.index if m in {x.model for x in back.models}}
+    msg.confusions[0].counts[0] = -0.5
+    with pytest.raises(ValueError, match=r"confusions\[0\].*counts"):
+        summary_from_msg(msg)

@@ -35,7 +35,7 @@ import pandas as pd
 from .estimation.accuracy import CONFUSION_DECIMALS, MAJORITY_BASELINE
 from .estimation.errors import (BASELINES, PREVIOUS_BASELINE, PROCEED_BASELINE, RULE_BASELINE,
                                 WAIT_BASELINE)
-from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE
+from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE, metamodel_summary
 from .estimation.results import EvaluationResult
 
 FLOAT_FORMAT = "%.10g"
@@ -288,14 +288,21 @@ def trajectory_section(result: EvaluationResult) -> list[str]:
               f"FDE = distance at T.  `{CONSTANT_VELOCITY}` extrapolates the observed state at "
               f"t0; `{NEAREST_PROTOTYPE}` is, per row and column, the best any available "
               "trajectory of any sampling scheme achieves (a lower bound).  Sorted by mean ADE "
-              "at 5 s.", "",
-              "| predictor | n | ADE 3 s | FDE 3 s | ADE 5 s | FDE 5 s | median ADE 5 s "
-              "| median FDE 5 s |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for _, r in frame.sort_values("ade_5s", na_position="last", kind="stable").iterrows():
-        lines.append(f"| {r['predictor']} | {r['n']} | {_fmt(r['ade_3s'], 2)} | "
-                     f"{_fmt(r['fde_3s'], 2)} | {_fmt(r['ade_5s'], 2)} | {_fmt(r['fde_5s'], 2)} "
-                     f"| {_fmt(r['ade_5s_median'], 2)} | {_fmt(r['fde_5s_median'], 2)} |")
+              "at 5 s.", ""]
+    head = ["| predictor | n | ADE 3 s | FDE 3 s | ADE 5 s | FDE 5 s | median ADE 5 s "
+            "| median FDE 5 s |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines += head + _trajectory_rows(frame)
+    lines += ["", "Pooled per metamodel (every model of the metamodel, all sampling schemes):",
+              ""] + head + _trajectory_rows(metamodel_summary(result.table.trajectories))
     return lines
+
+
+def _trajectory_rows(frame: pd.DataFrame) -> list[str]:
+    """Table rows of a ``trajectory_summary`` frame, sorted by mean ADE at 5 s."""
+    return [f"| {r['predictor']} | {r['n']} | {_fmt(r['ade_3s'], 2)} | {_fmt(r['fde_3s'], 2)} | "
+            f"{_fmt(r['ade_5s'], 2)} | {_fmt(r['fde_5s'], 2)} | {_fmt(r['ade_5s_median'], 2)} | "
+            f"{_fmt(r['fde_5s_median'], 2)} |"
+            for _, r in frame.sort_values("ade_5s", na_position="last", kind="stable").iterrows()]
 
 
 def report_markdown(result: EvaluationResult, info: dict) -> str:

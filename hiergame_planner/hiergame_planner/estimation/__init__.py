@@ -8,7 +8,10 @@ and "Experiment and evaluation", DESIGN.md 10).  No ROS imports.
 - ``mixture``     the Ql1 mixture weight alpha by maximum likelihood.
 - ``evaluation``  per-model fits (lambda, SE, AIC), held-out log-likelihood over random
                   splits, lambda by factor level, RQ3 with Kruskal-Wallis and Dunn's test.
-- ``accuracy``    confusion matrices and pure-strategy accuracies.
+- ``accuracy``    tie-broken confusion matrices; expected, balanced, set and strict
+                  accuracy beside the trivial baselines (majority, always-wait/-proceed).
+- ``trajectory_errors``  ADE / FDE of the chosen trajectories, constant-velocity and
+                  nearest-prototype baselines (beyond the paper).
 - ``stats``       Kruskal-Wallis and Dunn's test with tie correction and Holm/Bonferroni.
 - ``pipeline``    dataset -> games -> solutions -> errors table (the builder adapter).
 """

@@ -18,7 +18,8 @@ With d(t) the Euclidean distance between predicted and observed positions at the
 0 < t <= T and ``fde_Ts`` is d(T), for T = 3 s and 5 s (``HORIZONS``) [m].
 
 ``trajectory_summary`` gives, per predictor, ``n`` rows with a value, ``missing`` rows without
-(no model solution), the means and the medians (``<column>_median``).
+(no model solution), the means and the medians (``<column>_median``); ``metamodel_summary`` the
+same with every model's rows pooled into its metamodel (Ql0, Ql1, QlkR, PNE-QE).
 """
 from __future__ import annotations
 
@@ -141,3 +142,12 @@ def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
             row[f"{m}_median"] = float(valid[m].median()) if len(valid) else math.nan
         out.append(row)
     return pd.DataFrame(out, columns=list(SUMMARY_COLUMNS))
+
+
+def metamodel_summary(rows: pd.DataFrame) -> pd.DataFrame:
+    """``trajectory_summary`` with the models' rows pooled per metamodel (baselines kept)."""
+    from ..models import BY_NAME
+
+    pooled = rows.assign(predictor=[BY_NAME[p].metamodel if k == "model" and p in BY_NAME
+                                    else p for p, k in zip(rows["predictor"], rows["kind"])])
+    return trajectory_summary(pooled)
