@@ -86,8 +86,8 @@ def test_confusion_rows_spread_one_over_the_solution_set():
 
 def test_majority_is_in_sample_and_scores_one_over_classes_balanced():
     rows = table("m", [PT, PT, WFO, TS, WFO], [PT] * 5)
-    rows.loc[4, "status"] = "no solution"            # still a scored case of the data? no:
-    both = with_majority(rows)                       # majority counts usable rows only
+    rows.loc[4, "status"] = "no solution"    # not scored: the majority counts usable rows only
+    both = with_majority(rows)
     major = both[both["predictor"] == "majority"]
     assert len(major) == 4 and set(major["solution_set"]) == {"proceed-turn"}
     acc = accuracy_table(both, ["majority"]).iloc[0]

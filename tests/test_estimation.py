@@ -23,7 +23,8 @@ from hiergame_planner.examples import illustrative_games
 from hiergame_planner.models import BY_NAME, MODELS, S1_MODELS
 from hiergame_planner.report import safe_name, write_report, write_tables
 from hiergame_planner.estimation import (
-    BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, dunn, errors_table, exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
+    BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, dunn, errors_table,
+    exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
     heldout, kruskal, lambda_by_factor, lambda_table, prepare_errors, rq3, split_games)
 from hiergame_planner.estimation.errors import ErrorTable, map_by_kind, read_errors_csv
 from hiergame_planner.estimation.precision import gamma_family

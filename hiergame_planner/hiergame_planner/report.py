@@ -232,7 +232,8 @@ def comparison(result: EvaluationResult) -> list[str]:
         mine = {p: scored.set_index("predictor")["expected_accuracy"].get(p, math.nan)
                 for p in PAPER["accuracy"]}
         lines.append(f"- pure-strategy expected accuracy: best **{top['predictor']}** "
-                     f"({top['expected_accuracy']:.0%}); rule-based R(X) {_pct(mine[RULE_BASELINE])}, "
+                     f"({top['expected_accuracy']:.0%}); rule-based R(X) "
+                     f"{_pct(mine[RULE_BASELINE])}, "
                      f"QlkR:MX_S(1) {_pct(mine['QlkR:MX_S(1)'])} (paper: 78% and 75%, "
                      f"rule-based best).")
     pooled = result.rq3[result.rq3["sampling"] == "pooled"]

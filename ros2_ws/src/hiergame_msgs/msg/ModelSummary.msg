@@ -15,7 +15,8 @@ uint32 zeros
 # (NaN when not computed).
 float64 heldout_loglik_mean
 float64 heldout_loglik_std
-# Pure-strategy manoeuvre accuracy in [0, 1] (S(1) models and baselines); NaN if not computed.
+# Pure-strategy manoeuvre expected accuracy in [0, 1] (ties in a solution set broken uniformly;
+# S(1) models); NaN if not computed.
 float64 accuracy
 # Ql1 only: the maximum-likelihood mixture weight alpha in [0, 1]; NaN otherwise.
 float64 alpha
