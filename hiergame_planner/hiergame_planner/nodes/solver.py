@@ -85,8 +85,10 @@ class SolverNode(PipelineNode):
         self.last_time = max(self.last_time, info.time)
         ids = [a.agent_id for a in next(iter(specs.values())).agents]
         solutions = solve_models(specs, self.models, self.config, self.precisions)
-        decisions = [Decision.from_solution(sol, ids, info.game_id, p.precision, p.precision_l0)
-                     for sol, p in ((s, self.precisions[n]) for n, s in solutions.items())]
+        given = self.precisions
+        decisions = [Decision.from_solution(sol, ids, info.game_id, given[name].precision,
+                                            given[name].precision_l0)
+                     for name, sol in solutions.items()]
         out = decisions_to_msg(decisions, specs, info.time)
         self.decisions_pub.publish(out)
         self.markers_pub.publish(plan_markers(out, self.ego_model))
