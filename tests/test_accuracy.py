@@ -1,7 +1,8 @@
 """Accuracy with ties broken uniformly, trivial baselines, trajectory errors (DESIGN.md 10).
 
 Hand-made predictions tables with 1/2 and 1/3 ties give the expected, balanced, set and strict
-accuracy by hand; the confusion matrices spread each row over its solution set; the majority,
+accuracy by hand, and a property test checks it against the brute-force mean over every tie
+break; the confusion matrices spread each row over its solution set; the majority,
 always-wait and always-proceed baselines follow their definitions; ADE / FDE on hand-built
 straight-line trajectories; the trajectory rows of really solved games.
 """
@@ -12,6 +13,8 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hiergame_planner.estimation import errors_table
 from hiergame_planner.estimation.accuracy import (ACCURACY_COLUMNS, accuracy_table, confusion,
@@ -218,3 +221,31 @@ def test_tie_broken_confusions_travel_in_the_evaluation_summary():
     msg.confusions[0].counts[0] = -0.5
     with pytest.raises(ValueError, match=r"confusions\[0\].*counts"):
         summary_from_msg(msg)
+
+
+KINDS = [PT, PTA, WFO, TS, WFL]
+
+
+@settings(max_examples=40)
+@given(st.lists(st.tuples(st.sampled_from(KINDS), st.lists(st.sampled_from(KINDS), min_size=1,
+                                                            max_size=3)),
+                min_size=1, max_size=5))
+def test_expected_accuracy_is_the_mean_over_every_tie_break(cases):
+    """Brute force: average the plain accuracy over every way of picking one solution per row
+    (each pick equally likely); by kind and by manoeuvre."""
+    import itertools
+
+    observed = [o for o, _ in cases]
+    rows = table("m", observed, ["|".join(s) for _, s in cases])
+    for by in ("kind", "manoeuvre"):
+        def key(text):
+            return text if by == "manoeuvre" else Manoeuvre.parse(text).kind
+        picks = list(itertools.product(*[s for _, s in cases]))
+        brute = np.mean([np.mean([key(p) == key(o) for p, o in zip(pick, observed)])
+                         for pick in picks])
+        acc = accuracy_table(rows, ["m"], by=by).iloc[0]
+        assert acc["expected_accuracy"] == pytest.approx(brute)
+        assert acc["expected_accuracy"] <= acc["set_accuracy"] + 1e-12
+        matrix = confusion(rows, "m", by=by).to_numpy()
+        assert np.trace(matrix) / len(cases) == pytest.approx(brute)
+        assert matrix.sum() == pytest.approx(len(cases))
