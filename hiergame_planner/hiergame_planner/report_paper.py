@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from .estimation.errors import RULE_BASELINE
+from .estimation.errors import BASELINES, RULE_BASELINE
 from .estimation.results import EvaluationResult
 
 #: The paper's numbers (section "Experiment and evaluation"; model names as spelled here).
@@ -165,16 +165,30 @@ def ranking_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:
 
 
 def accuracy_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:
-    """Pure-strategy accuracy of R(X) and QlkR:MX_S(1) (the ``accuracy`` column as computed
-    by ``estimation.accuracy``; the accuracy work may replace this row function)."""
-    acc = result.accuracy.set_index("predictor")["accuracy"] if len(result.accuracy) \
-        else pd.Series(dtype=float)
+    """Pure-strategy accuracy of R(X) and QlkR:MX_S(1) beside the paper's "mean accuracy"
+    (figure ``fig:ch-oneshot-l1_accu``: 78 % and 75 %).  The paper does not say whether its
+    mean is over rows or over manoeuvre classes, so both the expected (ties broken uniformly)
+    and the balanced accuracy are shown, with the best trivial baseline as the yardstick."""
+    acc = result.accuracy.set_index("predictor") if len(result.accuracy) else None
     rows = []
     for predictor, value in PAPER["accuracy"].items():
-        mine = float(acc.get(predictor, math.nan))
-        rows.append(PaperRow(f"accuracy {predictor}", f"{value:.0%}",
-                             f"{mine:.0%}" if np.isfinite(mine) else "-",
+        here = "-"
+        if acc is not None and predictor in acc.index:
+            r = acc.loc[predictor]
+            here = (f"expected {r['expected_accuracy']:.0%}, balanced "
+                    f"{r['balanced_accuracy']:.0%} (set {r['set_accuracy']:.0%})")
+        rows.append(PaperRow(f"accuracy {predictor}", f"{value:.0%}", here,
                              "R(X) best in the paper" if predictor == RULE_BASELINE else ""))
+    if acc is not None:
+        trivial = acc[acc["kind"] == "baseline"].drop(index=list(BASELINES), errors="ignore")
+        scored = acc[np.isfinite(acc["expected_accuracy"].astype(float))]
+        if len(trivial) and len(scored):
+            best = scored["expected_accuracy"].astype(float).idxmax()
+            top = trivial["expected_accuracy"].astype(float).idxmax()
+            rows.append(PaperRow("best predictor (expected accuracy)", "R(X)",
+                                 f"{best} {scored.loc[best, 'expected_accuracy']:.0%}",
+                                 f"best trivial baseline: {top} "
+                                 f"{trivial.loc[top, 'expected_accuracy']:.0%}"))
     return rows
 
 

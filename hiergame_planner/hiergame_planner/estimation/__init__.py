@@ -9,7 +9,10 @@ and "Experiment and evaluation", DESIGN.md 10).  No ROS imports.
 - ``evaluation``  per-model fits (headline lambda, SE, AIC), held-out log-likelihood over
                   random splits, lambda by factor level.
 - ``rq3``         Delta lambda (MX - MM) by Gamma GLM, Kruskal-Wallis and Dunn on the errors.
-- ``accuracy``    confusion matrices and pure-strategy accuracies.
+- ``accuracy``    tie-broken confusion matrices; expected, balanced, set and strict
+                  accuracy beside the trivial baselines (majority, always-wait/-proceed).
+- ``trajectory_errors``  ADE / FDE of the chosen trajectories, constant-velocity and
+                  nearest-prototype baselines (beyond the paper).
 - ``stats``       Kruskal-Wallis and Dunn's test with tie correction and Holm/Bonferroni.
 - ``pipeline``    dataset -> games -> solutions -> errors table (the builder adapter).
 """

@@ -121,7 +121,8 @@ class EvaluationStream:
             factors=tuple(f.as_dict() if f is not None else None for f in game.factors),
             observed=tuple(a.manoeuvre for a in actions), specs=game.specs,
             observed_speed_rule=tuple(a.speed_rule for a in actions),
-            solutions={} if past else game.solutions, past_horizon=past)
+            solutions={} if past else game.solutions, past_horizon=past,
+            observed_trajectories=tuple(a.trajectory for a in actions))
 
     def result(self) -> ErrorTable:
         """The errors table so far (call after ``ready(final=True)`` for the whole run)."""
