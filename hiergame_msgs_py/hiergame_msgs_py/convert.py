@@ -49,7 +49,8 @@ __all__ = [
     "signals_to_msg", "signals_from_msg",
     "manoeuvre_to_msg", "manoeuvre_from_msg", "trajectory_to_msg", "trajectory_from_msg",
     "factors_to_msg", "factors_from_msg", "game_to_msg", "game_from_msg",
-    "game_set_to_msg", "game_set_from_msg", "stream_end_to_msg", "dataset_info_to_msg",
+    "game_set_to_msg", "game_set_from_msg", "signals_age_from_msg", "stream_end_to_msg",
+    "dataset_info_to_msg",
     "decision_to_msg", "decision_from_msg", "decisions_to_msg", "decisions_from_msg",
     "evaluation_to_msg", "evaluation_from_msg", "summary_to_msg", "summary_from_msg",
 ]
@@ -501,14 +502,39 @@ def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: _Where) -> LabelCon
 
 
 def game_set_to_msg(specs: Mapping[str, GameSpec], info: GameInfo,
-                    left_out: Sequence[int] = (), dropped: Sequence[str] = ()) -> M.HierGameSet:
-    """One game under every sampling scheme (``BuiltGame.specs``) as a ``HierGameSet``."""
+                    left_out: Sequence[int] = (), dropped: Sequence[str] = (),
+                    signals_age: float | None = None) -> M.HierGameSet:
+    """One game under every sampling scheme (``BuiltGame.specs``) as a ``HierGameSet``.
+
+    ``signals_age``: None when the game used its frame's own signals (or there are none), else
+    how much older [s] the last known signals it used instead are (the frame's were missing).
+    """
     if not specs:
         raise ValueError(f"game {info.game_id!r}: no sampling scheme")
+    if signals_age is not None and not (math.isfinite(signals_age) and signals_age >= 0):
+        raise ValueError(f"game {info.game_id!r}: signals_age must be finite and >= 0, "
+                         f"got {signals_age}")
     return M.HierGameSet(header=make_header(info.time), game_id=info.game_id,
                          games=[game_to_msg(spec, info) for spec in specs.values()],
                          left_out=array("q", [int(v) for v in left_out]),
-                         dropped=[str(d) for d in dropped])
+                         dropped=[str(d) for d in dropped],
+                         signals_last_known=signals_age is not None,
+                         signals_age=0.0 if signals_age is None else float(signals_age))
+
+
+def signals_age_from_msg(msg: M.HierGameSet) -> float | None:
+    """How old the last known signals a ``HierGameSet`` was built with are [s] (None: its
+    frame's own); the inverse of ``game_set_to_msg(..., signals_age=)``."""
+    w = _Where(_type(msg))
+    if not msg.signals_last_known:
+        if msg.signals_age != 0.0:
+            raise w.fail("signals_age", f"must be 0 unless signals_last_known, got "
+                         f"{msg.signals_age}")
+        return None
+    age = w.finite(msg.signals_age, "signals_age")
+    if age < 0:
+        raise w.fail("signals_age", f"must be >= 0, got {age}")
+    return age
 
 
 def game_set_from_msg(msg: M.HierGameSet) -> tuple[dict[str, GameSpec], GameInfo]:
@@ -517,6 +543,7 @@ def game_set_from_msg(msg: M.HierGameSet) -> tuple[dict[str, GameSpec], GameInfo
     t = _header_time(msg.header, w)
     if not msg.games:
         raise w.fail("games", "a game set needs at least one sampling scheme")
+    signals_age_from_msg(msg)  # validated here too
     specs: dict[str, GameSpec] = {}
     info = None
     for k, game in enumerate(msg.games):

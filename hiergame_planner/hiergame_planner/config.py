@@ -83,6 +83,42 @@ class HorizonConfig:
         return int(round(self.horizon / self.dt)) + 1
 
 
+#: What the game builder node does with a frame whose signals message is missing.
+SIGNALS_POLICIES = ("last_known", "skip")
+
+
+@dataclass(frozen=True)
+class NodesConfig:
+    """Robustness of the ROS nodes (issue 13): pairing each frame with its signals message.
+
+    On signalized data the game builder pairs every ``AgentStateArray`` with the
+    ``TrafficSignalArray`` of the same stamp.  A frame's signals count as *missing* when the
+    signals of a later stamp arrive first (each topic is reliable and in order, so they will
+    not come any more) or, as the last resort, when nothing at all reaches the node for
+    ``signals_timeout_s`` wall-clock seconds while the frame waits (a stepped run, the last
+    frame).  When every signal arrives, neither rule fires, so the timeout never makes a run
+    depend on timing; a signals message arriving after its frame was handled is logged and
+    counted as late, never used.
+    """
+
+    #: [s] quiet time (nothing received) after which a waiting frame's signals are missing.
+    signals_timeout_s: float = 1.0
+    #: ``last_known``: build the frame with the last signals received, aged to the frame's time
+    #: and marked in the games (``HierGameSet.signals_last_known``, ``signals_age``);
+    #: ``skip``: drop the frame (counted; logged at the end of the stream).  ``last_known``
+    #: keeps every vehicle's track and the step's games (signal phases last tens of seconds,
+    #: so 0.1 s old states are almost always exact), where skipping loses a step for everyone.
+    signals_policy: str = "last_known"
+
+    def __post_init__(self) -> None:
+        if not self.signals_timeout_s > 0 or self.signals_timeout_s == float("inf"):
+            raise ValueError(f"nodes.signals_timeout_s must be a positive number of seconds, "
+                             f"got {self.signals_timeout_s}")
+        if self.signals_policy not in SIGNALS_POLICIES:
+            raise ValueError(f"nodes.signals_policy must be one of {list(SIGNALS_POLICIES)}, "
+                             f"got {self.signals_policy!r}")
+
+
 #: Every section of the configuration: the dataclass that owns it, by import path.  Sections
 #: of modules with heavy imports (lanelet2, statsmodels) load only when first used.
 SECTIONS = {
@@ -94,6 +130,7 @@ SECTIONS = {
     "reader": "replay.interaction:ReaderConfig",
     "estimation": "hiergame_planner.estimation.config:EstimationConfig",
     "scenario": "replay.scenario.generate:ScenarioParams",
+    "nodes": "hiergame_planner.config:NodesConfig",
 }
 
 
@@ -125,6 +162,7 @@ class Config:
     reader: Any = _section("reader")
     estimation: Any = _section("estimation")
     scenario: Any = _section("scenario")
+    nodes: NodesConfig = field(default_factory=NodesConfig)
 
     def __post_init__(self) -> None:
         b, h = self.builder, self.horizon

@@ -167,3 +167,7 @@ scenario:
     pedestrian: 0.03
     frequency: [0.02, 0.1]
     components: 2
+# ROS nodes (issue 13): a frame whose signals message is missing (a later stamp's signals came
+# first, or nothing arrived for signals_timeout_s seconds) is built with the last known signals
+# (marked in the games) or skipped (counted): signals_policy last_known | skip.
+nodes: {signals_timeout_s: 1.0, signals_policy: last_known}

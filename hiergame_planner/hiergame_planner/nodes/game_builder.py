@@ -11,16 +11,28 @@ replay's end of stream and all its frames, it sends its own ``/hiergame/end``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
+import time
 
 from .common import (TOPIC_AGENTS, TOPIC_DATASET, TOPIC_END, TOPIC_GAMES, TOPIC_SIGNALS,
                      PipelineNode, latched_qos, spin_node)
 
 
 class GameBuilderNode(PipelineNode):
-    """Thin adapter: messages in, :class:`LiveGameBuilder` games out."""
+    """Thin adapter: messages in, :class:`LiveGameBuilder` games out.
 
-    SECTIONS = ("builder", "horizon", "map")
+    Pairing a frame with its signals (issue 13 D2; rules in
+    :class:`hiergame_planner.config.NodesConfig`): a frame waits for the ``TrafficSignalArray``
+    of its stamp until the signals of a later stamp arrive (then they are missing for sure:
+    the topic is reliable and in order) or until nothing has reached the node for
+    ``nodes.signals_timeout_s`` -- seen on two timer ticks in a row, so that a message that
+    was already queued when the first tick ran is taken first.  A missing signals message is
+    logged (one line: topic, stamp, why, what was done) and handled by
+    ``nodes.signals_policy``; the counts are in :attr:`stats` and in the end-of-stream log.
+    """
+
+    SECTIONS = ("builder", "horizon", "map", "nodes")
 
     def __init__(self, **kwargs):
         super().__init__("game_builder", **kwargs)
@@ -33,6 +45,14 @@ class GameBuilderNode(PipelineNode):
         self.frames_done = 0
         self.last_time = 0.0  # stamp of the latest frame processed
         self.games_sent = 0
+        #: missing: frames without their signals; last_known / skipped: how they were handled;
+        #: late: signals that came after their frame was handled; unpaired: signals of a frame
+        #: that never came
+        self.stats = {"missing": 0, "last_known": 0, "skipped": 0, "late": 0, "unpaired": 0}
+        self._known = None  # (stamp, SignalState) of the latest signals used
+        self._newest_signals = -math.inf  # latest signals stamp received
+        self._quiet_since = time.monotonic()  # when the node last received or built something
+        self._armed = False  # the quiet timeout was seen once; a second tick confirms it
         self._end: int | None = None
         self._ended = False
         self.games_pub = self.gated(M.HierGameSet, TOPIC_GAMES)
@@ -41,12 +61,15 @@ class GameBuilderNode(PipelineNode):
         self.subscribe(M.AgentStateArray, TOPIC_AGENTS, self.on_agents)
         self.subscribe(M.TrafficSignalArray, TOPIC_SIGNALS, self.on_signals)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
+        timeout = self.config.nodes.signals_timeout_s
+        self._pairing_timer = self.create_timer(min(0.1, timeout / 4), self._on_quiet)
 
     def on_dataset(self, msg) -> None:
         """Load the map of the replayed dataset (once)."""
         from ..scene.lanelet_map import IntersectionMap
         from ..scene.live import LiveGameBuilder
 
+        self._heard()
         if self.builder is not None:
             return
         imap = IntersectionMap.load(msg.map_path, dataclasses.replace(
@@ -59,60 +82,161 @@ class GameBuilderNode(PipelineNode):
     def on_agents(self, msg) -> None:
         from hiergame_msgs_py.convert import from_stamp
 
+        self._heard()
         self.frames[from_stamp(msg.header.stamp)] = msg
         self._drain()
 
     def on_signals(self, msg) -> None:
         from hiergame_msgs_py.convert import from_stamp
 
-        self.signals[from_stamp(msg.header.stamp)] = msg
+        self._heard()
+        t = from_stamp(msg.header.stamp)
+        if self.frames_done and t <= self.last_time:
+            self.stats["late"] += 1
+            self.get_logger().warning(
+                f"late signals on {TOPIC_SIGNALS} at t={t:.3f} s: the frames up to "
+                f"t={self.last_time:.3f} s are done, not used [late-signals]")
+            return
+        self.signals[t] = msg
+        self._newest_signals = max(self._newest_signals, t)
         self._drain()
 
     def on_end(self, msg) -> None:
+        self._heard()
         if msg.node == "replay_node":
             self._end = int(msg.count)
             self._drain()
 
-    def _drain(self) -> None:
+    def _heard(self) -> None:
+        """Something arrived: the quiet-time clock of the signals timeout restarts."""
+        self._quiet_since, self._armed = time.monotonic(), False
+
+    def _on_quiet(self) -> None:
+        """Timer: a frame still waiting for signals after the quiet timeout has none."""
+        if not (self.builder is not None and self.has_signals and self.frames
+                and min(self.frames) not in self.signals):
+            self._armed = False
+            return
+        if time.monotonic() - self._quiet_since < self.config.nodes.signals_timeout_s:
+            return
+        if not self._armed:
+            self._armed = True  # confirm on the next tick, after what is already queued
+            return
+        self._drain(timed_out=True)
+
+    def _drain(self, timed_out: bool = False) -> None:
         """Build from every waiting frame whose inputs are complete, oldest first."""
         while self.builder is not None and self.frames:
             t = min(self.frames)
-            if self.has_signals and t not in self.signals:
-                break
-            msg, signals = self.frames.pop(t), self.signals.pop(t, None)
-            self.last_time = max(self.last_time, t)
+            signals, age = self.signals.pop(t, None), None
+            if self.has_signals and signals is None:
+                why = self._missing(t, timed_out)
+                if why is None:
+                    break
+                timed_out = False  # the timeout is for the oldest frame only
+                signals, age = self._last_known(t, why)
+                if signals is None:
+                    self._done(t, self.frames.pop(t))
+                    continue
+            msg = self.frames.pop(t)
             try:
-                self._build(msg, signals)
+                self._build(msg, signals, age)
             except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next frame
                 self.reject(TOPIC_AGENTS, msg, exc)
-            self.frames_done += 1
-        if self._end is not None and self.frames_done >= self._end and not self._ended:
-            from hiergame_msgs_py.convert import stream_end_to_msg
+            self._done(t, msg)
+        self._check_end()
 
+    def _missing(self, t: float, timed_out: bool) -> str | None:
+        """Why the signals of the frame at ``t`` will not come (None: they may still come)."""
+        if self._newest_signals > t:
+            return f"the signals of t={self._newest_signals:.3f} s came first"
+        if timed_out:
+            return f"nothing arrived for {self.config.nodes.signals_timeout_s:g} s"
+        return None
+
+    def _last_known(self, t: float, why: str):
+        """Apply ``signals_policy`` to the frame at ``t`` whose signals are missing: the
+        (signals message, age) to build it with, or (None, None) to skip it."""
+        policy = self.config.nodes.signals_policy
+        self.stats["missing"] += 1
+        if policy == "last_known" and self._known is not None:
+            self.stats["last_known"] += 1
+            known_t = self._known[0]
+            action = f"built with the last known signals of t={known_t:.3f} s"
+            result = self._known[1], t - known_t
+        else:
+            self.stats["skipped"] += 1
+            action = "frame skipped" + ("" if policy == "skip" else " (no signals known yet)")
+            result = None, None
+        self.get_logger().warning(
+            f"missing signals on {TOPIC_SIGNALS} for the frame at t={t:.3f} s ({why}): "
+            f"{action} [missing-signals, policy {policy}]")
+        return result
+
+    def _done(self, t: float, msg) -> None:
+        """The frame at ``t`` is handled: count it, drop signals of frames that never came."""
+        self.last_time = max(self.last_time, t)
+        self.frames_done += 1
+        for stamp in [s for s in self.signals if s <= t]:
+            del self.signals[stamp]
+            self.stats["unpaired"] += 1
+            self.get_logger().warning(f"signals on {TOPIC_SIGNALS} at t={stamp:.3f} s have no "
+                                      f"frame (frames went on to t={t:.3f} s) [unpaired-signals]")
+        self._quiet_since, self._armed = time.monotonic(), False
+
+    def _check_end(self) -> None:
+        """After the replay's end and all its frames: the end of the games stream."""
+        from hiergame_msgs_py.convert import stream_end_to_msg
+
+        if self._end is not None and self.frames_done >= self._end and not self._ended:
             self._ended = True
             self.games_pub.release()
             self.end_pub.publish(stream_end_to_msg("game_builder", TOPIC_GAMES,
                                                    self.games_sent, self.last_time))
+            counts = ", ".join(f"{k} {v}" for k, v in self.stats.items())
+            self.get_logger().info(f"end of stream: {self.frames_done} frames, "
+                                   f"{self.games_sent} games; signals: {counts}")
 
-    def _build(self, msg, signals_msg) -> None:
-        from hiergame_msgs_py.convert import (frame_from_msg, game_set_to_msg, intents_from_msg,
-                                              signals_from_msg)
+    def _build(self, msg, signals, age: float | None) -> None:
+        """Games of one frame; ``signals`` a message, or a ``SignalState`` ``age`` s old."""
+        from hiergame_msgs_py.convert import (MessageError, frame_from_msg, game_set_to_msg,
+                                              intents_from_msg, signals_from_msg)
         from hiergame_msgs_py.records import GameInfo
 
-        from ..scene.live import SignalState
+        from ..scene.live import SignalState, StreamError
 
         frame = frame_from_msg(msg)
         intents = intents_from_msg(msg)
-        signals = None
-        if signals_msg is not None:
-            snap = signals_from_msg(signals_msg)
+        if age is not None:
+            signals = signals.aged(frame.t)
+        elif signals is not None:
+            snap = signals_from_msg(signals)
             signals = SignalState(snap.t, snap.states, snap.next_changes)
-        for built in self.builder.add(frame, intents, signals):
+        try:
+            built_games = self.builder.add(frame, intents, signals)
+        except StreamError as exc:
+            raise _located(exc, msg, MessageError) from None
+        if signals is not None:
+            self._known = (frame.t - (age or 0.0), signals if age is None else self._known[1])
+        for built in built_games:
             meta = built.meta
             dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
             self.games_pub.publish(game_set_to_msg(built.specs, GameInfo.from_meta(meta),
-                                                   meta.left_out, dropped))
+                                                   meta.left_out, dropped, age))
             self.games_sent += 1
+
+
+def _located(exc, msg, error_type) -> ValueError:
+    """A :class:`StreamError` about one agent as a ``MessageError`` naming its field in the
+    message (``agents[3].route[1]``), so the log line says topic, stamp, field and reason."""
+    if exc.agent_id is None:
+        return exc
+    index = next((k for k, a in enumerate(msg.agents) if a.id == exc.agent_id), None)
+    if index is None:
+        return exc
+    field = f"agents[{index}]" + (f".{exc.field}" if exc.field else "")
+    return error_type("hiergame_msgs/msg/AgentStateArray", field,
+                      f"{exc.detail} [{exc.reason}]")
 
 
 def main(argv=None) -> int:

@@ -36,10 +36,25 @@ __all__ = ["StreamError", "Intent", "SignalState", "LiveTracks", "LiveGameBuilde
 
 #: Frames per second of the stream (the replay's 10 Hz, DESIGN.md 4).
 FRAME_RATE = 10
+#: [s] times closer than this are the same instant (frame times are decimal, not binary).
+_TIME_TOLERANCE = 1e-6
 
 
 class StreamError(ValueError):
-    """A frame that cannot extend the stream (time going backwards, a repeated frame)."""
+    """A frame that cannot extend the stream (time going backwards, a repeated frame, an
+    intent the map or the agent's track so far contradicts).
+
+    ``agent_id`` and ``field`` (an ``AgentState`` field such as ``route[2]``) say where, when the
+    problem is one agent's; ``reason`` is a short code (``time-order``, ``unknown-lanelet``, ...);
+    the message reads ``agent '7' lanelet: detail [reason]``.
+    """
+
+    def __init__(self, detail: str, *, agent_id: str | None = None, field: str | None = None,
+                 reason: str = "invalid"):
+        self.detail, self.agent_id, self.field, self.reason = detail, agent_id, field, reason
+        where = "" if agent_id is None else f"agent {agent_id!r} "
+        where += "" if field is None else f"{field}: "
+        super().__init__(f"{where}{detail} [{reason}]")
 
 
 @dataclass(frozen=True)
@@ -69,7 +84,7 @@ class SignalState:
         self.signal_ids = tuple(self._states)
 
     def _check(self, t: float) -> None:
-        if abs(t - self.t) > 1e-6:
+        if abs(t - self.t) > _TIME_TOLERANCE:
             raise StreamError(f"signal states are for t={self.t} s, asked at t={t} s")
 
     def state_at(self, t: float) -> dict[str, str]:
@@ -80,33 +95,124 @@ class SignalState:
         self._check(t)
         return self._changes.get(signal_id)
 
+    def aged(self, t: float) -> "SignalState":
+        """These (last known) signals carried forward to a later time ``t``: every known next
+        change comes ``t - self.t`` s closer; one that has happened by ``t`` shows its new
+        colour, with its own next change unknown (the stream did not say it)."""
+        age = float(t) - self.t
+        if age < 0:
+            raise StreamError(f"signal states of t={self.t} s cannot be carried back to t={t} s",
+                              reason="time-order")
+        states, changes = dict(self._states), {}
+        for sid, (dt, colour) in self._changes.items():
+            if dt - age > _TIME_TOLERANCE:
+                changes[sid] = (dt - age, colour)
+            else:
+                states[sid] = colour
+        return SignalState(t, states, changes)
+
 
 _COLUMNS = ("frame_id", "t", "x", "y", "yaw", "v", "a", "vx", "vy")
 
 
 class LiveTracks:
-    """Every agent's track so far, grown one frame at a time (and its intents)."""
+    """Every agent's track so far, grown one frame at a time (and its intents).
+
+    ``add`` checks the whole frame first (:meth:`check`) and only then appends it, so a
+    rejected frame leaves nothing behind; :meth:`rollback` takes the last added frame back
+    (the game builder does when building its games fails).
+    """
 
     def __init__(self) -> None:
         self._rows: dict[str, list[tuple]] = {}
         self._intents: dict[str, list[Intent]] = {}
         self._info: dict[str, tuple[str, float, float]] = {}
         self._cache: dict[str, "Track"] = {}
+        #: per agent with every intent known: (route, index in it of the latest lanelet)
+        self._route_pos: dict[str, tuple[tuple[int, ...], int]] = {}
         self.last_frame: int | None = None
+        self._undo: tuple | None = None
 
-    def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None) -> None:
-        """Append a frame; its id must be later than every frame added before."""
+    def check(self, frame: "Frame", intents: Mapping[str, Intent] | None = None
+              ) -> dict[str, tuple[tuple[int, ...], int] | None]:
+        """Raise :class:`StreamError` if the frame cannot extend the stream; else the new route
+        positions of its agents (None: matched on the track instead, an intent is unknown).
+
+        The frame must be later than the last one, name each agent once with finite states,
+        and each agent's lanelets so far must lie on its (latest) route in route order --
+        what :class:`~.state.TrackScene` needs of an intent (``_route_index``).
+        """
         if self.last_frame is not None and frame.frame_id <= self.last_frame:
             raise StreamError(f"frame {frame.frame_id} (t={frame.t} s) is not after frame "
-                              f"{self.last_frame}: time went backwards or the frame repeats")
+                              f"{self.last_frame}: time went backwards or the frame repeats",
+                              reason="time-order")
         intents = intents or {}
+        seen: set[str] = set()
+        positions = {}
+        for st in frame.agents:
+            if st.agent_id in seen:
+                raise StreamError("appears more than once in the frame", agent_id=st.agent_id,
+                                  field="id", reason="duplicate-agent")
+            seen.add(st.agent_id)
+            _check_state(st)
+            positions[st.agent_id] = self._route_position(
+                st.agent_id, intents.get(st.agent_id, Intent()))
+        return positions
+
+    def _route_position(self, aid: str, intent: Intent) -> tuple[tuple[int, ...], int] | None:
+        """Where the agent's latest lanelet lies on its route, checking the route order."""
+        if not intent.known or (aid in self._rows and aid not in self._route_pos):
+            return None  # matched on its track (some intent is unknown)
+        if intent.lanelet not in intent.route:
+            raise StreamError(f"lanelet {intent.lanelet} is not on the route "
+                              f"{list(intent.route)}", agent_id=aid, field="lanelet",
+                              reason="lanelet-off-route")
+        if not math.isfinite(intent.lanelet_s):
+            raise StreamError(f"must be finite, got {intent.lanelet_s}", agent_id=aid,
+                              field="lanelet_s", reason="non-finite")
+        route, k = self._route_pos.get(aid, (intent.route, 0))
+        history = () if route == intent.route else [i.lanelet for i in self._intents[aid]]
+        k = 0 if history else k
+        for lid in (*history, intent.lanelet):
+            try:
+                k = intent.route.index(lid, k)
+            except ValueError:
+                raise StreamError(
+                    f"the track's lanelets so far ({_lanelets(self._intents.get(aid, ()))}, "
+                    f"now {intent.lanelet}) do not lie in order on the route "
+                    f"{list(intent.route)}", agent_id=aid, field="route",
+                    reason="route-order") from None
+        return intent.route, k
+
+    def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None) -> None:
+        """Append a frame (checked first: nothing changes if it is rejected)."""
+        positions = self.check(frame, intents)
+        intents = intents or {}
+        self._undo = (frame, self.last_frame, {aid: self._route_pos.get(aid)
+                                               for aid in positions})
         for st in frame.agents:
             self._rows.setdefault(st.agent_id, []).append(
                 (frame.frame_id, st.t, st.x, st.y, st.yaw, st.v, st.a, st.vx, st.vy))
             self._intents.setdefault(st.agent_id, []).append(intents.get(st.agent_id, Intent()))
             self._info.setdefault(st.agent_id, (st.agent_type, st.length, st.width))
             self._cache.pop(st.agent_id, None)
+            _put(self._route_pos, st.agent_id, positions[st.agent_id])
         self.last_frame = frame.frame_id
+
+    def rollback(self) -> None:
+        """Take back the frame of the last ``add`` (once): the store is as before it."""
+        if self._undo is None:
+            raise StreamError("no frame to take back", reason="no-frame")
+        frame, last_frame, positions = self._undo
+        for st in frame.agents:
+            aid = st.agent_id
+            self._rows[aid].pop()
+            self._intents[aid].pop()
+            self._cache.pop(aid, None)
+            if not self._rows[aid]:
+                del self._rows[aid], self._intents[aid], self._info[aid]
+            _put(self._route_pos, aid, positions[aid])
+        self.last_frame, self._undo = last_frame, None
 
     def __contains__(self, agent_id: str) -> bool:
         return agent_id in self._rows
@@ -130,6 +236,39 @@ class LiveTracks:
         return {aid: self.track(aid) for aid in self._rows}
 
 
+def _put(store: dict, key: str, value) -> None:
+    """``store[key] = value``, or remove ``key`` when value is None."""
+    if value is None:
+        store.pop(key, None)
+    else:
+        store[key] = value
+
+
+def _lanelets(intents: Sequence[Intent]) -> str:
+    """The distinct consecutive lanelets of a track's intents, for a message."""
+    out: list = []
+    for i in intents:
+        if not out or out[-1] != i.lanelet:
+            out.append(i.lanelet)
+    return str(out)
+
+
+def _check_state(st) -> None:
+    """A state's kinematics must be finite (and its speed >= 0, its size > 0)."""
+    for name in ("t", "x", "y", "yaw", "v", "a", "vx", "vy"):
+        value = float(getattr(st, name))
+        if not math.isfinite(value):
+            raise StreamError(f"must be finite, got {value}", agent_id=st.agent_id, field=name,
+                              reason="non-finite")
+    if st.v < 0:
+        raise StreamError(f"speed must be >= 0, got {st.v}", agent_id=st.agent_id, field="v",
+                          reason="negative-speed")
+    for name in ("length", "width"):
+        if not float(getattr(st, name)) > 0:
+            raise StreamError(f"must be > 0, got {getattr(st, name)}", agent_id=st.agent_id,
+                              field=name, reason="non-positive")
+
+
 class LiveGameBuilder(GameBuilder):
     """:class:`~.builder.GameBuilder` over a stream: ``add`` a frame, get its games."""
 
@@ -149,12 +288,38 @@ class LiveGameBuilder(GameBuilder):
 
     def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None,
             signals: SignalState | None = None) -> list[BuiltGame]:
-        """Append a frame (and the signals then); the games of it if it is a planning step."""
+        """Append a frame (and the signals then); the games of it if it is a planning step.
+
+        All or nothing: a frame that fails a check (:meth:`check_intents`,
+        :meth:`LiveTracks.check`) or whose games cannot be built raises and leaves the builder
+        exactly as before it, so the next good frame goes on as if it had never come (issue 13
+        D1: one bad intent used to poison every later step).
+        """
+        self.check_intents(intents or {})
         self.live.add(frame, intents)
+        before = self._frame, self._signals
         self._frame, self._signals = frame, signals
         if not self.is_planning_frame(frame.frame_id):
             return []
-        return self.games_at(frame.frame_id)
+        try:
+            return self.games_at(frame.frame_id)
+        except Exception:
+            self.live.rollback()
+            self._frame, self._signals = before
+            raise
+
+    def check_intents(self, intents: Mapping[str, Intent]) -> None:
+        """Every route and lanelet of the intents must be a vehicle lanelet of the map."""
+        for aid, intent in intents.items():
+            for k, lid in enumerate(intent.route):
+                if lid not in self.imap.lanelets:
+                    raise StreamError(f"{lid} is not a vehicle lanelet of {self.imap.path}",
+                                      agent_id=aid, field=f"route[{k}]",
+                                      reason="unknown-lanelet")
+            if intent.lanelet is not None and intent.lanelet not in self.imap.lanelets:
+                raise StreamError(f"{intent.lanelet} is not a vehicle lanelet of "
+                                  f"{self.imap.path}", agent_id=aid, field="lanelet",
+                                  reason="unknown-lanelet")
 
     def frame_scene(self, frame_id: int) -> FrameScene:
         """The situations of the vehicles in the current frame, from their tracks so far."""

@@ -11,3 +11,8 @@ HierGame[] games
 int64[] left_out
 # Manoeuvres of f_{i,1} dropped because no trajectory was feasible: "agent:manoeuvre: reason".
 string[] dropped
+# Traffic signals of the game (issue 13 D2): false = the frame's own TrafficSignalArray (or an
+# unsignalized dataset); true = that message was missing and the game builder (signals_policy
+# last_known) used the last signals it received, signals_age seconds older than the game.
+bool signals_last_known
+float64 signals_age
