@@ -1,0 +1,200 @@
+"""The game builder node over DDS on faulty streams (issue 13 D1, D2).
+
+Real rclpy nodes on a private ``ROS_DOMAIN_ID`` (the ``ros`` fixture of test_nodes), waiting
+for matched subscriptions, never sleeping: a tester node publishes the replay's messages of the
+default scenario -- every frame with its dataset-derived intents and its signals -- with one
+fault, and receives the games.
+
+* D1: one frame whose intent names an unknown lanelet is rejected with one log line (topic,
+  stamp, field, reason) and leaves nothing behind: games per step 3,3,2,2,2 (were 3,0,0,0,0).
+* D2: a frame whose signals message is missing no longer stalls the builder (it stayed at
+  2 of 14 frames, silently): it is logged and handled by ``nodes.signals_policy``, whether the
+  loss shows by a later frame's signals or, for the last frame, by the quiet timeout.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+
+import pytest
+
+from ros_env import require_interfaces
+
+require_interfaces()
+
+from rclpy.node import Node  # noqa: E402
+
+from hiergame_msgs import msg as M  # noqa: E402
+from hiergame_msgs_py.convert import (dataset_info_to_msg, frame_to_msg, from_stamp,  # noqa: E402
+                                      signals_age_from_msg, signals_to_msg, stream_end_to_msg)
+from hiergame_msgs_py.records import SignalSnapshot  # noqa: E402
+from hiergame_planner.config import Config  # noqa: E402
+from hiergame_planner.nodes import common  # noqa: E402
+from hiergame_planner.nodes.game_builder import GameBuilderNode  # noqa: E402
+from hiergame_planner.scene.lanelet_map import IntersectionMap  # noqa: E402
+from hiergame_planner.scene.live import intent_at, track_matches  # noqa: E402
+from replay.dataset import open_dataset  # noqa: E402
+from test_nodes import ros, spin_until  # noqa: E402,F401 -- the fixture and the spin loop
+
+
+@functools.cache
+def replay_messages(start: float, end: float):
+    """The DatasetInfo and per frame (AgentStateArray, TrafficSignalArray) of the default
+    scenario's window, as the replay node makes them (intents from matching whole tracks)."""
+    cfg = Config()
+    rec = open_dataset("default").window(start, end)
+    imap = IntersectionMap.load(rec.map_path, dataclasses.replace(
+        cfg.map, origin=tuple(rec.map_origin)))
+    matches = track_matches(imap, rec.vehicles(), cfg.builder.match)
+    frames = list(rec.frames())
+    info = dataset_info_to_msg("default", "x", str(rec.map_path), rec.map_origin, frames[0].t,
+                               frames[-1].t, len(frames))
+    info.has_signals = True
+    out = []
+    for f in frames:
+        intents = {s.agent_id: intent_at(matches[s.agent_id],
+                                         rec.track(s.agent_id).index_of(f.frame_id))
+                   for s in f.agents if s.agent_id in matches}
+        out.append((frame_to_msg(f, intents),
+                    signals_to_msg(SignalSnapshot.from_timeline(rec.signals, f.t))))
+    return info, out
+
+
+class Stream:
+    """A tester node with the replay's publishers and a subscriber of the games."""
+
+    def __init__(self, context, executor, add, builder):
+        self.node = add(Node("tester", context=context))
+        self.executor, self.builder = executor, builder
+        self.agents = self.node.create_publisher(M.AgentStateArray, common.TOPIC_AGENTS,
+                                                 common.stream_qos())
+        self.signals = self.node.create_publisher(M.TrafficSignalArray, common.TOPIC_SIGNALS,
+                                                  common.stream_qos())
+        self.end = self.node.create_publisher(M.StreamEnd, common.TOPIC_END, common.latched_qos())
+        self.info = self.node.create_publisher(M.DatasetInfo, common.TOPIC_DATASET,
+                                               common.latched_qos())
+        self.games: list = []
+        self.node.create_subscription(M.HierGameSet, common.TOPIC_GAMES, self.games.append,
+                                      common.stream_qos())
+
+    def start(self, info) -> None:
+        """Publish the dataset info; wait for discovery and the builder's map."""
+        self.info.publish(info)
+        spin_until(self.executor, lambda: self.agents.get_subscription_count() > 0
+                   and self.signals.get_subscription_count() > 0
+                   and self.builder.games_pub.matched and self.builder.builder is not None)
+
+    def wait(self, frames: int) -> None:
+        """Spin until the builder has handled ``frames`` and its games have arrived here."""
+        spin_until(self.executor, lambda: self.builder.frames_done == frames
+                   and len(self.games) == self.builder.games_sent, timeout=120.0)
+
+    def per_step(self) -> dict[float, list]:
+        out: dict[float, list] = {}
+        for g in self.games:
+            out.setdefault(from_stamp(g.header.stamp), []).append(g)
+        return out
+
+
+def _builder(context, add, **params):
+    return add(GameBuilderNode(context=context, parameter_overrides=common.overrides(
+        {"min_subscribers": 1, **params})))
+
+
+def test_a_frame_with_an_unknown_lanelet_is_rejected_and_leaves_nothing_behind(ros, capfd):
+    """D1: the bad frame (t = 121.5 s) is one log line naming topic, stamp, field and reason;
+    every planning step still has its games: 3,3,2,2,2."""
+    context, executor, add = ros
+    info, messages = replay_messages(120.0, 124.0)
+    builder = _builder(context, add)
+    stream = Stream(context, executor, add, builder)
+    stream.start(info)
+    for agents, signals in messages:
+        if agents.frame_number == 1215:
+            agents = copy.deepcopy(agents)
+            bad = agents.agents[0]
+            bad.route = list(bad.route) + [999999]
+            bad.lanelet, bad.lanelet_s = 999999, 1.0
+        stream.signals.publish(signals)
+        stream.agents.publish(agents)
+    stream.wait(len(messages))
+    assert [len(g) for g in stream.per_step().values()] == [3, 3, 2, 2, 2]
+    assert builder.rejected == {common.TOPIC_AGENTS: 1}
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "rejected" in ln]
+    assert len(lines) == 1, lines
+    (line,) = lines
+    field = f"agents[0].route[{len(messages[15][0].agents[0].route)}]"
+    for part in (common.TOPIC_AGENTS, "t=121.500 s", field, "999999", "[unknown-lanelet]"):
+        assert part in line, (part, line)
+
+
+@pytest.mark.parametrize("policy", ["last_known", "skip"])
+def test_a_missing_signals_message_is_logged_and_handled_by_the_policy(ros, capfd, policy):
+    """D2: the frame at 121.0 s (a planning step) comes without its signals; the signals of
+    the next frame show they are missing.  last_known: the step's games are built with the
+    signals of 120.9 s, marked 0.1 s old; skip: the frame is dropped, counted."""
+    context, executor, add = ros
+    info, messages = replay_messages(120.0, 121.3)
+    builder = _builder(context, add, **{"nodes.signals_policy": policy})
+    stream = Stream(context, executor, add, builder)
+    stream.start(info)
+    for agents, signals in messages:
+        if agents.frame_number != 1210:
+            stream.signals.publish(signals)
+        stream.agents.publish(agents)
+    stream.wait(len(messages))  # was: stuck at 10 of 14
+    steps = stream.per_step()
+    assert [signals_age_from_msg(g) for g in steps[120.0]] == [None] * len(steps[120.0])
+    if policy == "last_known":
+        assert builder.stats == {"missing": 1, "last_known": 1, "skipped": 0, "late": 0,
+                                 "unpaired": 0}
+        ages = [signals_age_from_msg(g) for g in steps[121.0]]
+        assert ages and all(a == pytest.approx(0.1, abs=1e-9) for a in ages)
+        assert all(g.signals_last_known for g in steps[121.0])
+        action = "built with the last known signals of t=120.900 s"
+    else:
+        assert builder.stats == {"missing": 1, "last_known": 0, "skipped": 1, "late": 0,
+                                 "unpaired": 0}
+        assert list(steps) == [120.0]
+        action = "frame skipped"
+    (line,) = [ln for ln in capfd.readouterr().err.splitlines() if "missing signals" in ln]
+    for part in (common.TOPIC_SIGNALS, "t=121.000 s", "the signals of t=121.100 s came first",
+                 action, f"policy {policy}"):
+        assert part in line, (part, line)
+
+
+def test_the_last_frames_missing_signals_time_out_and_late_ones_are_not_used(ros, capfd):
+    """D2, the brief's case (signals of the third frame missing, the builder stuck at 2 of 14)
+    and the last frame's signals missing too: nothing later can show that loss, so after
+    ``nodes.signals_timeout_s`` of quiet the frame is skipped and the stream ends; the
+    signals that come after all are logged as late and counted."""
+    context, executor, add = ros
+    info, messages = replay_messages(120.0, 121.3)
+    builder = _builder(context, add, **{"nodes.signals_policy": "skip",
+                                        "nodes.signals_timeout_s": 0.3})
+    ends: list = []
+    stream = Stream(context, executor, add, builder)
+    stream.node.create_subscription(M.StreamEnd, common.TOPIC_END, ends.append,
+                                    common.latched_qos(16))
+    stream.start(info)
+    last = len(messages) - 1
+    for k, (agents, signals) in enumerate(messages):
+        if k not in (2, last):
+            stream.signals.publish(signals)
+        stream.agents.publish(agents)
+    stream.end.publish(stream_end_to_msg("replay_node", common.TOPIC_AGENTS, len(messages),
+                                         from_stamp(messages[-1][0].header.stamp)))
+    stream.wait(len(messages))
+    spin_until(executor, lambda: any(e.node == "game_builder" for e in ends))
+    assert builder.stats["missing"] == builder.stats["skipped"] == 2
+    stream.signals.publish(messages[last][1])
+    spin_until(executor, lambda: builder.stats["late"] == 1)
+    err = capfd.readouterr().err
+    missing = [ln for ln in err.splitlines() if "missing signals" in ln]
+    assert len(missing) == 2
+    assert "t=120.200 s (the signals of t=120.300 s came first)" in missing[0]
+    assert "t=121.300 s (nothing arrived for 0.3 s)" in missing[1]
+    assert "late signals on /hiergame/signals at t=121.300 s" in err
+    assert "end of stream: 14 frames" in err and "skipped 2" in err
+    assert len(stream.per_step()) == 2
