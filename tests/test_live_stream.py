@@ -94,7 +94,8 @@ def test_a_rejected_frame_leaves_no_state_behind(stream, bad, reason, field):
     (error,) = errors
     assert error.reason == reason
     if reason == "unknown-lanelet":
-        assert error.field == f"route[{len(_unknown_lanelet(intents[k])[error.agent_id].route) - 1}]"
+        route = _unknown_lanelet(intents[k])[error.agent_id].route
+        assert error.field == f"route[{len(route) - 1}]" and route[-1] == 999999
         assert "999999 is not a vehicle lanelet" in str(error)
     else:
         assert error.field == field and "do not lie in order on the route" in str(error)

@@ -231,6 +231,8 @@ def game_specs(draw):
     for i in range(n):
         mans = draw(st.lists(st.sampled_from(kinds), min_size=1, max_size=4, unique=True))
         trajs = tuple(rng.normal(size=(draw(st.integers(1, 3)), steps, 5)) for _ in mans)
+        for t in trajs:
+            t[..., 4] = np.abs(t[..., 4])  # speeds are >= 0 (messages reject v < 0)
         flags = tuple(rng.random(len(t)) < 0.3 for t in trajs)
         agents.append(AgentSpec(10 + i, tuple(mans), trajs, float(rng.uniform(1, 6)),
                                 float(rng.uniform(0.5, 2.5)), draw(st.sampled_from(mans)), flags))

@@ -198,3 +198,130 @@ def test_the_last_frames_missing_signals_time_out_and_late_ones_are_not_used(ros
     assert "late signals on /hiergame/signals at t=121.300 s" in err
     assert "end of stream: 14 frames" in err and "skipped 2" in err
     assert len(stream.per_step()) == 2
+
+
+# ----------------------------------------------------------------------------- D10
+
+def _game_set(game_id: str = "g1", time: float = 3.0):
+    from hiergame_msgs_py.convert import game_set_to_msg
+    from hiergame_msgs_py.records import GameInfo
+    from hiergame_planner.examples import illustrative_games
+
+    return game_set_to_msg(illustrative_games(), GameInfo(game_id, time=time))
+
+
+def _grow(msg, what: str, n: int):
+    """The game set with one entry of ``what`` repeated to ``n`` (sizes only: rejected before
+    conversion, so the copies need not make a valid game)."""
+    msg = copy.deepcopy(msg)
+    game = msg.games[0]
+    if what == "players":
+        game.agents = [game.agents[k % len(game.agents)] for k in range(n)]
+    elif what == "manoeuvres":
+        opts = game.agents[0].options
+        game.agents[0].options = [opts[k % len(opts)] for k in range(n)]
+    elif what == "trajectories":
+        option = game.agents[0].options[0]
+        option.trajectories = [option.trajectories[0]] * n
+        option.pedestrian_conflict = [False] * n
+    else:
+        tr = game.agents[0].options[0].trajectories[0]
+        for name in ("t", "x", "y", "yaw", "v"):
+            setattr(tr, name, list(getattr(tr, name)) + [getattr(tr, name)[-1]] * (n - len(tr.t)))
+    return msg
+
+
+@pytest.mark.parametrize("what, field, limit", [
+    ("players", "games[0].agents", "max_players"),
+    ("manoeuvres", "games[0].agents[0].options", "max_manoeuvres"),
+    ("trajectories", "games[0].agents[0].options[0].trajectories", "max_trajectories"),
+    ("steps", "games[0].agents[0].options[0].trajectories[0].t", "max_steps"),
+])
+def test_game_size_limits_name_field_size_and_parameter(what, field, limit):
+    """One over each limit is rejected naming the field and the parameter; at the limit the
+    game is accepted (by the size check)."""
+    from hiergame_msgs_py.convert import MessageError
+    from hiergame_planner.nodes.solver import check_size
+
+    limits = Config().nodes
+    n = getattr(limits, limit)
+    check_size(_grow(_game_set(), what, n), limits)
+    with pytest.raises(MessageError) as err:
+        check_size(_grow(_game_set(), what, n + 1), limits)
+    assert err.value.field == field
+    assert f"{n + 1} entries, more than nodes.{limit} = {n} [game-too-large]" in str(err.value)
+
+
+def test_solver_rejects_too_large_and_backward_games_and_goes_on(ros, capfd):
+    """D10: a 2-player game with 60 trajectories per option (it blocked the solver for 50 s)
+    and a trajectory with v < 0 are rejected, each with one log line; the next game is
+    solved."""
+    from hiergame_planner.nodes.solver import SolverNode
+
+    context, executor, add = ros
+    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"models": ["Ql1:MX_S(1)"], "min_subscribers": 0})))
+    tester = add(Node("tester", context=context))
+    games = tester.create_publisher(M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
+    spin_until(executor, lambda: games.get_subscription_count() >= 1)
+    big = _grow(_game_set("big"), "trajectories", 60)
+    backwards = _game_set("backwards")
+    backwards.games[0].agents[1].options[0].trajectories[0].v[7] = -0.5
+    for m in (big, backwards, _game_set("good")):
+        games.publish(m)
+    spin_until(executor, lambda: solver.games_done == 3)
+    assert solver.rejected == {common.TOPIC_GAMES: 2} and solver.decisions_sent == 1
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "rejected" in ln]
+    assert len(lines) == 2
+    assert "options[0].trajectories: 60 entries, more than nodes.max_trajectories" in lines[0]
+    assert "agents[1].options[0].trajectories[0].v[7]: speed must be >= 0, got -0.5" in lines[1]
+
+
+def test_builder_and_recorder_agree_on_a_negative_stamp(ros, tmp_path, capfd):
+    """D10: a frame stamped before t = 0 is rejected by both (it was built, then not
+    recorded), the next good frame is taken by both."""
+    from hiergame_planner.nodes.recorder import RecorderNode
+
+    context, executor, add = ros
+    info, messages = replay_messages(120.0, 121.3)
+    builder = _builder(context, add, **{"min_subscribers": 0})
+    recorder = add(RecorderNode(context=context, parameter_overrides=common.overrides(
+        {"out": str(tmp_path / "bag"), "report": False, "exit_when_done": False})))
+    stream = Stream(context, executor, add, builder)
+    stream.info.publish(info)
+    spin_until(executor, lambda: stream.agents.get_subscription_count() >= 2
+               and builder.builder is not None)
+    early = copy.deepcopy(messages[0][0])
+    early.header.stamp.sec = -1
+    stream.agents.publish(early)
+    stream.signals.publish(messages[0][1])
+    stream.agents.publish(messages[0][0])
+    spin_until(executor, lambda: builder.frames_done == 2
+               and recorder.received.get(common.TOPIC_AGENTS, 0) == 2)
+    assert builder.rejected == {common.TOPIC_AGENTS: 1}
+    assert recorder.rejected.get(common.TOPIC_AGENTS) == 1
+    assert builder.builder.live.last_frame == 1200
+    assert "[negative-stamp]" in capfd.readouterr().err
+
+
+def test_a_decision_needs_a_finite_positive_precision(ros):
+    """D10: NaN precision is refused where a decision is made (the record) and where it is
+    configured (the solver's ``precision`` parameter: ROS's range check refuses NaN)."""
+    import math
+
+    from hiergame_msgs_py.records import Decision
+    from hiergame_planner.examples import illustrative_games
+    from hiergame_planner.models import get
+    from hiergame_planner.nodes.solver import SolverNode
+    from hiergame_planner.solver import solve_models
+
+    (solution,) = solve_models(illustrative_games(), [get("Ql1:MX_S(1)")]).values()
+    for bad in (math.nan, 0.0, -1.0, math.inf):
+        with pytest.raises(ValueError, match="precision must be finite and > 0"):
+            Decision.from_solution(solution, [1, 2], "g", bad)
+    from rclpy.exceptions import InvalidParameterValueException
+
+    context, _, _ = ros
+    with pytest.raises(InvalidParameterValueException, match="precision out of range"):
+        SolverNode(context=context, parameter_overrides=common.overrides(
+            {"models": ["Ql1:MX_S(1)"], "precision": math.nan}))

@@ -175,6 +175,15 @@ def _stamp_time(stamp: Time, where: _Where) -> float:
     return from_stamp(stamp)
 
 
+def _stream_time(header: Header, where: _Where) -> float:
+    """A frame's (or its signals') stamp: sim time, so >= 0 -- a bag's log time cannot be
+    negative, and the recorder and the game builder must agree on what a frame is (D10)."""
+    t = _header_time(header, where)
+    if t < 0:
+        raise where.fail("header.stamp", f"sim time must be >= 0, got {t} s [negative-stamp]")
+    return t
+
+
 # ----------------------------------------------------------------------------- agents
 
 def agent_state_to_msg(state: AgentState, intent: AgentIntent | None = None) -> M.AgentState:
@@ -239,7 +248,7 @@ def frame_from_msg(msg: M.AgentStateArray, signals: M.TrafficSignalArray | None 
     The whole message is validated, task and route included (:func:`intents_from_msg`).
     """
     w = _Where(_type(msg))
-    t = _header_time(msg.header, w)
+    t = _stream_time(msg.header, w)
     agents = []
     for k, agent in enumerate(msg.agents):
         agents.append(agent_state_from_msg(agent, w.at(f"agents[{k}]")))
@@ -292,7 +301,7 @@ def signals_to_msg(snapshot: SignalSnapshot) -> M.TrafficSignalArray:
 def signals_from_msg(msg: M.TrafficSignalArray) -> SignalSnapshot:
     """The :class:`SignalSnapshot` of a ``TrafficSignalArray``."""
     w = _Where(_type(msg))
-    t = _header_time(msg.header, w)
+    t = _stream_time(msg.header, w)
     states, changes = {}, {}
     for k, sig in enumerate(msg.signals):
         ws = w.at(f"signals[{k}]")
@@ -367,6 +376,11 @@ def _finite_states(msgs: Sequence[M.Trajectory], w: _Where, field) -> np.ndarray
     if bad.any():
         j, k, i = (int(v[0]) for v in np.nonzero(bad))
         raise w.fail(f"{field(j, STATE_FIELDS[k])}[{i}]", f"must be finite, got {data[j, k, i]}")
+    v = STATE_FIELDS.index("v")
+    backwards = data[:, v, :] < 0
+    if backwards.any():
+        j, i = (int(x[0]) for x in np.nonzero(backwards))
+        raise w.fail(f"{field(j, 'v')}[{i}]", f"speed must be >= 0, got {data[j, v, i]}")
     return np.ascontiguousarray(data.transpose(0, 2, 1))
 
 

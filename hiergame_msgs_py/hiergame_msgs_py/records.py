@@ -137,6 +137,11 @@ class Decision:
     precision: float = 1.0
     note: str = ""
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.precision) and self.precision > 0):
+            raise ValueError(f"decision of {self.model.name} for game {self.game_id!r}: "
+                             f"precision must be finite and > 0, got {self.precision}")
+
     @classmethod
     def from_solution(cls, solution: "ModelSolution", agent_ids: Sequence[int], game_id: str,
                       precision: float = 1.0) -> "Decision":

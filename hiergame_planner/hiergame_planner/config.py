@@ -89,7 +89,8 @@ SIGNALS_POLICIES = ("last_known", "skip")
 
 @dataclass(frozen=True)
 class NodesConfig:
-    """Robustness of the ROS nodes (issue 13): pairing each frame with its signals message.
+    """Robustness of the ROS nodes (issue 13): pairing each frame with its signals message,
+    and the size limits of the games the solver node accepts.
 
     On signalized data the game builder pairs every ``AgentStateArray`` with the
     ``TrafficSignalArray`` of the same stamp.  A frame's signals count as *missing* when the
@@ -109,8 +110,19 @@ class NodesConfig:
     #: keeps every vehicle's track and the step's games (signal phases last tens of seconds,
     #: so 0.1 s old states are almost always exact), where skipping loses a step for everyone.
     signals_policy: str = "last_known"
+    #: Largest game the solver node accepts (issue 13 D10: a 2-player game with 60 trajectories
+    #: per option blocked it for 50 s).  Real games: at most relevance.max_players = 6 players,
+    #: 6 of the 18 manoeuvres, 9 trajectories per option (S(1+B); S(1+G) 1 + n_gaussian) and
+    #: horizon.n_steps = 51 states.  A larger game is rejected with a logged reason.
+    max_players: int = 8
+    max_manoeuvres: int = 18
+    max_trajectories: int = 16
+    max_steps: int = 101
 
     def __post_init__(self) -> None:
+        for name in ("max_players", "max_manoeuvres", "max_trajectories", "max_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"nodes.{name} must be >= 1, got {getattr(self, name)}")
         if not self.signals_timeout_s > 0 or self.signals_timeout_s == float("inf"):
             raise ValueError(f"nodes.signals_timeout_s must be a positive number of seconds, "
                              f"got {self.signals_timeout_s}")

@@ -169,5 +169,8 @@ scenario:
     components: 2
 # ROS nodes (issue 13): a frame whose signals message is missing (a later stamp's signals came
 # first, or nothing arrived for signals_timeout_s seconds) is built with the last known signals
-# (marked in the games) or skipped (counted): signals_policy last_known | skip.
-nodes: {signals_timeout_s: 1.0, signals_policy: last_known}
+# (marked in the games) or skipped (counted): signals_policy last_known | skip. The solver node
+# rejects (logged) a game larger than the max_* limits (players, manoeuvres per player,
+# trajectories per manoeuvre, states per trajectory).
+nodes: {signals_timeout_s: 1.0, signals_policy: last_known, max_players: 8, max_manoeuvres: 18,
+  max_trajectories: 16, max_steps: 101}

@@ -39,8 +39,8 @@ class GameBuilderNode(PipelineNode):
         from hiergame_msgs import msg as M
 
         self.builder = None
-        self.frames: dict[float, object] = {}  # stamp -> AgentStateArray waiting
-        self.signals: dict[float, object] = {}
+        self.frames: dict[float, tuple] = {}  # stamp -> (message, Frame, intents) waiting
+        self.signals: dict[float, object] = {}  # stamp -> SignalState waiting
         self.has_signals = False
         self.frames_done = 0
         self.last_time = 0.0  # stamp of the latest frame processed
@@ -80,24 +80,44 @@ class GameBuilderNode(PipelineNode):
         self._drain()
 
     def on_agents(self, msg) -> None:
-        from hiergame_msgs_py.convert import from_stamp
+        """Check the frame (a malformed one is rejected now, never waits) and queue it."""
+        from hiergame_msgs_py.convert import frame_from_msg, intents_from_msg
+
+        from ..scene.live import StreamError
 
         self._heard()
-        self.frames[from_stamp(msg.header.stamp)] = msg
+        try:
+            frame = frame_from_msg(msg)
+            if frame.t in self.frames:
+                raise StreamError(f"frame {frame.frame_id} (t={frame.t} s) repeats a waiting "
+                                  f"frame", reason="time-order")
+            if self.frames_done and frame.t <= self.last_time:
+                raise StreamError(f"frame {frame.frame_id} (t={frame.t} s) is not after the "
+                                  f"last frame handled (t={self.last_time} s): time went "
+                                  f"backwards or the frame repeats", reason="time-order")
+            self.frames[frame.t] = (msg, frame, intents_from_msg(msg))
+        except ValueError:
+            self.frames_done += 1  # handled: rejected (the guard logs and counts it)
+            self._check_end()
+            raise
         self._drain()
 
     def on_signals(self, msg) -> None:
-        from hiergame_msgs_py.convert import from_stamp
+        """Check the signals and queue them for their frame (late ones are dropped)."""
+        from hiergame_msgs_py.convert import signals_from_msg
+
+        from ..scene.live import SignalState
 
         self._heard()
-        t = from_stamp(msg.header.stamp)
+        snap = signals_from_msg(msg)
+        t = snap.t
         if self.frames_done and t <= self.last_time:
             self.stats["late"] += 1
             self.get_logger().warning(
                 f"late signals on {TOPIC_SIGNALS} at t={t:.3f} s: the frames up to "
                 f"t={self.last_time:.3f} s are done, not used [late-signals]")
             return
-        self.signals[t] = msg
+        self.signals[t] = SignalState(t, snap.states, snap.next_changes)
         self._newest_signals = max(self._newest_signals, t)
         self._drain()
 
@@ -136,14 +156,15 @@ class GameBuilderNode(PipelineNode):
                 timed_out = False  # the timeout is for the oldest frame only
                 signals, age = self._last_known(t, why)
                 if signals is None:
-                    self._done(t, self.frames.pop(t))
+                    self.frames.pop(t)
+                    self._done(t)
                     continue
-            msg = self.frames.pop(t)
+            msg, frame, intents = self.frames.pop(t)
             try:
-                self._build(msg, signals, age)
+                self._build(msg, frame, intents, signals, age)
             except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next frame
                 self.reject(TOPIC_AGENTS, msg, exc)
-            self._done(t, msg)
+            self._done(t)
         self._check_end()
 
     def _missing(self, t: float, timed_out: bool) -> str | None:
@@ -173,7 +194,7 @@ class GameBuilderNode(PipelineNode):
             f"{action} [missing-signals, policy {policy}]")
         return result
 
-    def _done(self, t: float, msg) -> None:
+    def _done(self, t: float) -> None:
         """The frame at ``t`` is handled: count it, drop signals of frames that never came."""
         self.last_time = max(self.last_time, t)
         self.frames_done += 1
@@ -197,27 +218,20 @@ class GameBuilderNode(PipelineNode):
             self.get_logger().info(f"end of stream: {self.frames_done} frames, "
                                    f"{self.games_sent} games; signals: {counts}")
 
-    def _build(self, msg, signals, age: float | None) -> None:
-        """Games of one frame; ``signals`` a message, or a ``SignalState`` ``age`` s old."""
-        from hiergame_msgs_py.convert import (MessageError, frame_from_msg, game_set_to_msg,
-                                              intents_from_msg, signals_from_msg)
+    def _build(self, msg, frame, intents, signals, age: float | None) -> None:
+        """Games of one frame with its ``SignalState`` (or the last known one, ``age`` s old)."""
+        from hiergame_msgs_py.convert import MessageError, game_set_to_msg
         from hiergame_msgs_py.records import GameInfo
 
-        from ..scene.live import SignalState, StreamError
+        from ..scene.live import StreamError
 
-        frame = frame_from_msg(msg)
-        intents = intents_from_msg(msg)
-        if age is not None:
-            signals = signals.aged(frame.t)
-        elif signals is not None:
-            snap = signals_from_msg(signals)
-            signals = SignalState(snap.t, snap.states, snap.next_changes)
+        used = signals.aged(frame.t) if age is not None else signals
         try:
-            built_games = self.builder.add(frame, intents, signals)
+            built_games = self.builder.add(frame, intents, used)
         except StreamError as exc:
             raise _located(exc, msg, MessageError) from None
-        if signals is not None:
-            self._known = (frame.t - (age or 0.0), signals if age is None else self._known[1])
+        if signals is not None and age is None:
+            self._known = (frame.t, signals)
         for built in built_games:
             meta = built.meta
             dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]

@@ -24,7 +24,7 @@ DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
 class SolverNode(PipelineNode):
     """Thin adapter: ``HierGameSet`` in, ``solve_models`` decisions out."""
 
-    SECTIONS = ("utility", "solver", "horizon")
+    SECTIONS = ("utility", "solver", "horizon", "nodes")
 
     def __init__(self, **kwargs):
         super().__init__("solver", **kwargs)
@@ -69,6 +69,7 @@ class SolverNode(PipelineNode):
 
         from ..solver import solve_models
 
+        check_size(msg, self.config.nodes)
         specs, info = game_set_from_msg(msg)
         self.last_time = max(self.last_time, info.time)
         ids = [a.agent_id for a in next(iter(specs.values())).agents]
@@ -100,6 +101,31 @@ class SolverNode(PipelineNode):
             self.decisions_pub.release()
             self.end_pub.publish(stream_end_to_msg("solver", TOPIC_DECISIONS,
                                                    self.decisions_sent, self.last_time))
+
+
+def check_size(msg, limits) -> None:
+    """Reject a ``HierGameSet`` larger than the ``nodes.max_*`` limits (issue 13 D10), before
+    converting it: ``MessageError`` naming the field, the size, the limit and its parameter."""
+    from hiergame_msgs_py.convert import MessageError
+
+    def over(field: str, size: int, name: str) -> None:
+        limit = getattr(limits, name)
+        if size > limit:
+            raise MessageError("hiergame_msgs/msg/HierGameSet", field,
+                               f"{size} entries, more than nodes.{name} = {limit} "
+                               f"[game-too-large]")
+
+    for k, game in enumerate(msg.games):
+        over(f"games[{k}].agents", len(game.agents), "max_players")
+        for i, agent in enumerate(game.agents):
+            where = f"games[{k}].agents[{i}]"
+            over(f"{where}.options", len(agent.options), "max_manoeuvres")
+            for j, option in enumerate(agent.options):
+                over(f"{where}.options[{j}].trajectories", len(option.trajectories),
+                     "max_trajectories")
+                for m, trajectory in enumerate(option.trajectories):
+                    over(f"{where}.options[{j}].trajectories[{m}].t", len(trajectory.t),
+                         "max_steps")
 
 
 def main(argv=None) -> int:
