@@ -160,6 +160,8 @@ class GameBuilderNode(PipelineNode):
                     self._done(t)
                     continue
             msg, frame, intents = self.frames.pop(t)
+            if signals is not None and age is None:
+                self._known = (t, signals)  # the frame's own: the last known from now on
             try:
                 self._build(msg, frame, intents, signals, age)
             except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next frame
@@ -177,7 +179,8 @@ class GameBuilderNode(PipelineNode):
 
     def _last_known(self, t: float, why: str):
         """Apply ``signals_policy`` to the frame at ``t`` whose signals are missing: the
-        (signals message, age) to build it with, or (None, None) to skip it."""
+        (last known ``SignalState``, its age [s]) to build it with, or (None, None) to skip
+        it (policy ``skip``, or no signals known yet)."""
         policy = self.config.nodes.signals_policy
         self.stats["missing"] += 1
         if policy == "last_known" and self._known is not None:
@@ -230,8 +233,6 @@ class GameBuilderNode(PipelineNode):
             built_games = self.builder.add(frame, intents, used)
         except StreamError as exc:
             raise _located(exc, msg, MessageError) from None
-        if signals is not None and age is None:
-            self._known = (frame.t, signals)
         for built in built_games:
             meta = built.meta
             dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
