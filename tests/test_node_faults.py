@@ -164,6 +164,25 @@ def test_a_missing_signals_message_is_logged_and_handled_by_the_policy(ros, capf
         assert part in line, (part, line)
 
 
+def test_a_frame_waits_for_signals_that_come_after_it(ros):
+    """Every signal arrives, some after their frame: each frame waits for its own (nothing
+    is counted missing), so the games do not depend on the order the topics arrive in."""
+    context, executor, add = ros
+    info, messages = replay_messages(120.0, 121.3)
+    builder = _builder(context, add)
+    stream = Stream(context, executor, add, builder)
+    stream.start(info)
+    for k, (agents, signals) in enumerate(messages[:11]):
+        stream.agents.publish(agents)
+        spin_until(executor, lambda: len(builder.frames) == 1)  # queued, waiting
+        stream.signals.publish(signals)
+        stream.wait(k + 1)
+    assert builder.stats == dict.fromkeys(builder.stats, 0)
+    steps = stream.per_step()
+    assert list(steps) == [120.0, 121.0]
+    assert not any(g.signals_last_known for games in steps.values() for g in games)
+
+
 def test_the_last_frames_missing_signals_time_out_and_late_ones_are_not_used(ros, capfd):
     """D2, the brief's case (signals of the third frame missing, the builder stuck at 2 of 14)
     and the last frame's signals missing too: nothing later can show that loss, so after
