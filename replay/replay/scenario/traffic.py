@@ -45,9 +45,18 @@ from .signals_plan import AMBER, GREEN, RED, SignalPlan
 
 __all__ = ["DriverParams", "TrafficParams", "TrafficSimulation", "VehicleRecord", "REASON_NAMES",
            "REASON_FREE", "REASON_LEADER", "REASON_SIGNAL", "REASON_CONFLICT",
-           "REASON_PEDESTRIAN"]
+           "REASON_PEDESTRIAN", "DECISION_NAMES", "YIELD_CAUSE_NAMES"]
 
 _UNDECIDED, _STOP, _GO = 0, 1, 2
+#: The amber / red dilemma-zone decision of :meth:`TrafficSimulation._signal_stop`
+#: (``VehicleRecord.amber``), by its code.
+DECISION_NAMES = ("none", "stop", "go")
+#: Why a vehicle yields at its binding conflict zone (``VehicleRecord.yield_cause``): not
+#: yielding; the zone is occupied by a conflicting vehicle that will not have left it in time;
+#: a conflicting vehicle with priority arrives within the driver's accepted gap (gap
+#: acceptance); the zone could not be left behind a slow leader ("don't block the box").
+YIELD_NONE, YIELD_OCCUPIED, YIELD_GAP, YIELD_ROOM = range(4)
+YIELD_CAUSE_NAMES = ("none", "occupied", "gap", "room")
 #: Random numbers drawn per arrival (uniforms, standard normals), a fixed block per vehicle.
 _UNIFORMS, _NORMALS = 13, 3
 #: What limits a vehicle's acceleration at a step (``VehicleRecord.reason``): nothing (free
@@ -61,6 +70,10 @@ _BINDING_RATIO = 0.3
 #: Lane choice of through vehicles at the map edge: free length counts up to this (m), and the
 #: driver's preferred lane (drawn 50:50) is worth this many metres of free length.
 _LANE_CHOICE_HORIZON, _LANE_PREFERENCE = 150.0, 10.0
+#: VehicleRecord truth field -> simulation attribute it copies every step.
+_TRUTH_FIELDS = {"signal": "signal", "amber": "choice", "going": "going",
+                 "yield_cause": "yield_cause", "yield_to": "yield_to", "held": "held",
+                 "leader": "leader"}
 
 
 @dataclass(frozen=True)
@@ -173,7 +186,15 @@ class TrafficParams:
 
 @dataclass(frozen=True)
 class VehicleRecord:
-    """The simulated history: one row per (vehicle, step) while the vehicle is on the map."""
+    """The simulated history: one row per (vehicle, step) while the vehicle is on the map.
+
+    Besides the kinematics every row keeps the decisions the driver held at that step (the
+    simulator's ground truth, :mod:`.truth`): ``signal`` colour of its approach (GREEN / AMBER /
+    RED), ``amber`` its dilemma-zone decision (DECISION_NAMES), ``going`` whether it accepted
+    every conflict zone ahead (gap acceptance), ``yield_cause`` / ``yield_to`` why and for which
+    vehicle it yields at a zone (YIELD_CAUSE_NAMES, -1), ``held`` whether it is held at the line
+    by waiting sneakers, ``leader`` its leader's vehicle index (-1: none).
+    """
 
     vehicle: np.ndarray   # vehicle index
     step: np.ndarray      # step index of the state (time = t_start + step * dt)
@@ -186,6 +207,13 @@ class VehicleRecord:
     width: np.ndarray
     arrival: np.ndarray   # per vehicle index
     movement: np.ndarray  # per vehicle index
+    signal: np.ndarray    # per row, as vehicle .. reason
+    amber: np.ndarray
+    going: np.ndarray
+    yield_cause: np.ndarray
+    yield_to: np.ndarray
+    held: np.ndarray
+    leader: np.ndarray
 
 
 def _power(x: np.ndarray, exponent: float) -> np.ndarray:
@@ -223,6 +251,12 @@ class TrafficSimulation:
         self.entered = np.full(n, np.inf)
         self.going = np.zeros(n, dtype=bool)
         self.reason = np.zeros(n, dtype=np.int64)
+        # ground truth kept per step (VehicleRecord); never read back by the dynamics
+        self.signal = np.zeros(n, dtype=np.int64)
+        self.held = np.zeros(n, dtype=bool)
+        self.leader = np.full(n, -1, dtype=np.int64)
+        self.yield_cause = np.zeros(n, dtype=np.int64)
+        self.yield_to = np.full(n, -1, dtype=np.int64)
         self.active = np.zeros(0, dtype=np.int64)
         self.done = np.zeros(n, dtype=bool)
         self.queue_head = [0, 0, 0, 0]
@@ -335,10 +369,14 @@ class TrafficSimulation:
         amax = self.amax[idx]
         free = amax * (1.0 - _power(v / v0, p.idm_delta))
         a_exp = np.maximum(free, p.expected_acceleration_floor)
-        gap_l, v_l = self._leaders(r, s, v, L, W)
+        gap_l, v_l, lead = self._leaders(r, s, v, L, W)
+        self.leader[idx] = np.where(lead >= 0, idx[lead], -1)
         passed = front > net.stop_s[r]
+        self.signal[idx] = colours[net.approach[r]]
         must_stop = self._signal_stop(idx, r, front, v, passed, colours)
-        must_stop |= self._sneaker_stop(idx, r, front, v, rear, passed)
+        held = self._sneaker_stop(idx, r, front, v, rear, passed)
+        self.held[idx] = held
+        must_stop |= held
         fixed = np.stack([np.where(must_stop, net.stop_s[r] - front, np.inf),
                           self._conflict_yield(idx, r, front, rear, v, a_exp, must_stop,
                                                front + gap_l, v_l),
@@ -387,8 +425,9 @@ class TrafficSimulation:
         return np.maximum(capped, 0.5)
 
     def _leaders(self, r: np.ndarray, s: np.ndarray, v: np.ndarray, L: np.ndarray,
-                 W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bumper gap to and along-route speed of each vehicle's leader (inf / inf if none)."""
+                 W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bumper gap to and along-route speed of each vehicle's leader (inf / inf if none),
+        and the leader's position in the arrays (-1 if none)."""
         net, p = self.net, self.p
         n = len(r)
         f = s / net.step
@@ -407,7 +446,7 @@ class TrafficSimulation:
         rows = np.arange(n)
         g = gap[rows, j]
         v_l = np.where(np.isfinite(g), v[j] * net.proj_cos[r, r[j], k[j]], np.inf)
-        return g, v_l
+        return g, v_l, np.where(np.isfinite(g), j, -1)
 
     def _signal_stop(self, idx: np.ndarray, r: np.ndarray, front: np.ndarray, v: np.ndarray,
                      passed: np.ndarray, colours: np.ndarray) -> np.ndarray:
@@ -458,6 +497,7 @@ class TrafficSimulation:
         has = np.isfinite(zin)
         if not has.any():
             self.going[idx] = True
+            self.yield_cause[idx], self.yield_to[idx] = YIELD_NONE, -1
             return np.full(n, np.inf)
         d = zin - front[:, None]
         before = d > 0
@@ -490,8 +530,22 @@ class TrafficSimulation:
         block = has & (block_inside | ((block_gap | block_room) & can_stop))
         self.going[idx] = ~block.any(axis=1)
         stop = np.where(block, d - p.yield_margin, np.inf).min(axis=1)
+        self._record_yield(idx, block, block_inside, block_gap, d)
         return self._outside_live_zones(stop, np.where(has & threat & before, d, np.inf), v,
                                         self.length[idx])
+
+    def _record_yield(self, idx: np.ndarray, block: np.ndarray, inside: np.ndarray,
+                      gap: np.ndarray, d: np.ndarray) -> None:
+        """Keep why (YIELD_CAUSE_NAMES) and for whom each vehicle yields at its nearest
+        blocking zone (ground truth only; the dynamics never read it)."""
+        n = len(idx)
+        jj = np.argmin(np.where(block, d, np.inf), axis=1)
+        rows = np.arange(n)
+        blocked = block[rows, jj]
+        cause = np.where(inside[rows, jj], YIELD_OCCUPIED,
+                         np.where(gap[rows, jj], YIELD_GAP, YIELD_ROOM))
+        self.yield_cause[idx] = np.where(blocked, cause, YIELD_NONE)
+        self.yield_to[idx] = np.where(blocked, idx[jj], -1)
 
     def _outside_live_zones(self, stop: np.ndarray, entries: np.ndarray, v: np.ndarray,
                             length: np.ndarray) -> np.ndarray:
@@ -584,6 +638,7 @@ class TrafficSimulation:
         steps = int(round((self.t_end - self.t_start) / p.dt))
         start_ms = int(round(self.t_start * 1000.0))
         rec_v, rec_k, rec_s, rec_sp, rec_a, rec_r = [], [], [], [], [], []
+        truth = {name: [] for name in _TRUTH_FIELDS}
         cw_phase = np.array([cw.phase for cw in lay.crosswalks])
         arm_phase = np.array(lay.phase_of_arm)
         times_ms = start_ms + 100 * np.arange(steps, dtype=np.int64)
@@ -618,6 +673,8 @@ class TrafficSimulation:
                 rec_sp.append(self.v[idx].copy())
                 rec_a.append(self.a[idx].copy())
                 rec_r.append(self.reason[idx].copy())
+                for name in _TRUTH_FIELDS:
+                    truth[name].append(getattr(self, _TRUTH_FIELDS[name])[idx].copy())
                 out = front >= net.length[r]
                 self.done[idx[out]] = True
                 self.active = idx[~out]
@@ -629,4 +686,6 @@ class TrafficSimulation:
                              cat(rec_sp, float), cat(rec_a, float), cat(rec_r, np.int64),
                              self.route.copy(),
                              self.length.copy(), self.width.copy(), self.arrival.copy(),
-                             self.movement.copy())
+                             self.movement.copy(),
+                             **{name: cat(truth[name], getattr(self, attr).dtype)
+                                for name, attr in _TRUTH_FIELDS.items()})

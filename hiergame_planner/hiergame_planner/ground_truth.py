@@ -1,0 +1,287 @@
+"""The manoeuvre a simulated vehicle actually executed, from the simulator's own state (issue 10).
+
+The default scenario's traffic model writes, per vehicle and frame, why it accelerates as it
+does and what it decided (``ground_truth_<REC>.csv``, :mod:`replay.ground_truth`).  This module
+maps that truth, for a vehicle at a planning time t0, to the level-1 manoeuvre of the paper's
+table ``tab:l1_manvs`` it executed over the horizon W = [t0, t0 + Delta t_h] (5 s), so that the
+labeller (:mod:`.observed`, which reads only the tracks and never this module) and the rule
+manoeuvre R(X) (:mod:`.scene.rules`) can be measured against it (DESIGN.md 9, "Validation").
+
+Decisive frame.  Every waiting manoeuvre of the table "generates a trajectory with terminal
+velocity of zero", so the truth first asks whether the vehicle comes to rest in W (simulator
+speed below ``TruthParams.stop_speed``).  If it does, the *decisive frame* is the first frame at
+rest in W and the constraint binding there (the simulator's IDM binding reason) says what it
+waits for.  If it does not, the decisive frame is the last frame of W: a vehicle still braking
+there for a stop point (signal line, conflict zone, crosswalk) is executing a stop whose rest
+falls past the horizon; otherwise it is proceeding, following a leader when the leader bound it
+in most frames of W, else free.  The mode is aggressive when the simulator's peak |a| over W is
+at least ``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's definition of an
+aggressive trajectory).
+
+=====================================================  ==========================================
+simulator state at the decisive frame                  executed manoeuvre (kind)
+=====================================================  ==========================================
+binding: pedestrian (yields at a crosswalk)            wait-for-pedestrian
+binding: signal line, stop decided (red / amber stop)  wait-on-red if already at rest at t0,
+                                                       else decelerate-to-stop
+binding: signal line, held by the sneaker limit        wait-for-lead-to-cross
+binding: conflict zone, cause gap or occupied          turning: wait-for-oncoming; straight:
+                                                       decelerate-to-stop
+binding: conflict zone, cause room (slow leader)       wait-for-lead-to-cross
+binding: leader, at rest -- queue head held by its     wait-on-red if at rest at t0, else
+signal line (not the sneaker limit)                    decelerate-to-stop
+binding: leader, at rest -- turning, leader turning    wait-for-lead-to-cross
+and (in the junction, or queue head yielding at a
+conflict zone / crosswalk / sneaker limit)
+binding: leader, at rest -- otherwise                  turning: follow-lead-into-intersection;
+                                                       straight: follow-lead
+no rest in W, no stop point binding at the end,        turning: follow-lead-into-intersection;
+leader binding in most frames of W                     straight: follow-lead
+no rest in W, otherwise (free road, curve speed)       turning: proceed-turn; straight:
+                                                       track-speed
+=====================================================  ==========================================
+
+The *queue head* of a vehicle bound by its leader is found by following the leader ids at the
+decisive frame until a vehicle not bound by its leader (at most ``_MAX_CHAIN`` links).
+
+What is ambiguous and how it is resolved:
+
+* Wait, then go within W (e.g. at rest at red until the light turns green at t0 + 2 s): the
+  decisive frame is the first frame at rest, so it is the waiting kind (the decision at t0 was
+  to wait).  A vehicle at rest whose binding constraint is already gone (free) proceeds.
+* Rest past the horizon: a vehicle braking for its signal line, yield point or crosswalk at
+  the end of W executes the waiting kind although it reaches rest later (the table's waiting
+  kinds are stops; the simulator has decided the stop).  A vehicle that slowed for a gap or a
+  pedestrian and is no longer held at the end of W proceeds.
+* The sneaker limit: a left turner held at the line while enough left turners already wait in
+  the junction waits for turning vehicles ahead of it to finish their turn:
+  wait-for-lead-to-cross (wait-for-oncoming would also be defensible: the sneakers wait for the
+  oncoming stream).
+* Yielding behind a slow leader that would leave it in a conflict zone ("don't block the box"):
+  wait-for-lead-to-cross (it waits for the lead to clear the junction).
+* Straight-through vehicles yielding at a conflict zone (between phases, to amber runners or
+  sneakers clearing): the table reserves wait-for-oncoming for turning vehicles, so
+  decelerate-to-stop, as the rule table does (R(X) "straight through, conflicting vehicle with
+  right of way").
+* Queues: a vehicle at rest behind a queue is waiting for what holds the queue head (red
+  light: wait-on-red / decelerate-to-stop; a turning lead: wait-for-lead-to-cross).  A queue
+  whose head is moving off (discharge) is followed: follow-lead(-into-intersection).
+* Mode: the peak |a| is taken over the whole horizon W (a trajectory property, as in the
+  lattice); the labeller may use a shorter window.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Protocol
+
+import numpy as np
+
+from .spec import Manoeuvre, ManoeuvreKind as K, Mode
+
+__all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary"]
+
+#: Longest leader chain followed to find a queue's head (more vehicles than fit on an approach).
+_MAX_CHAIN = 60
+
+
+class _Track(Protocol):
+    """What :func:`truth_manoeuvre` reads of a :class:`replay.ground_truth.TruthTrack`."""
+
+    track_id: int
+
+    def __getitem__(self, column: str) -> np.ndarray: ...
+    def __len__(self) -> int: ...
+    def index(self, frame: int) -> int: ...
+    def name(self, column: str, row: int) -> str: ...
+
+
+class _Truth(Protocol):
+    def track(self, track_id: int | str) -> _Track: ...
+    def __contains__(self, track_id: object) -> bool: ...
+
+
+@dataclass(frozen=True)
+class TruthLabel:
+    """The executed manoeuvre of one vehicle at t0 and why (the row of the module table).
+
+    ``cause`` names the table row (e.g. ``"signal: at rest at t0"``), ``decisive_frame`` the
+    frame it was read at, ``peak_accel`` the simulator's peak |a| over W [m/s^2].
+    """
+
+    vehicle_id: int
+    frame: int
+    manoeuvre: Manoeuvre
+    cause: str
+    decisive_frame: int
+    peak_accel: float
+
+
+def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: float = 5.0,
+                    aggressive_accel: float = 2.0) -> TruthLabel | None:
+    """The manoeuvre ``vehicle_id`` executed over [t0, t0 + horizon] (module table).
+
+    None when the truth does not cover W: the vehicle is absent at t0, or the recording ends
+    inside W while the vehicle is still on the map (such games are past the data anyway).
+    """
+    if vehicle_id not in truth:
+        return None
+    track = truth.track(vehicle_id)
+    frame0 = int(round(t0 * 10))
+    try:
+        k0 = track.index(frame0)
+    except KeyError:
+        return None
+    window = int(round(horizon * 10))
+    k1 = min(k0 + window, len(track) - 1)
+    if k0 + window > len(track) - 1 and int(track["stops_within"][k0]) == -1:
+        return None
+    stopped = np.asarray(track["stopped"][k0:k1 + 1], dtype=bool)
+    peak = float(np.max(np.abs(track["a"][k0:k1 + 1])))
+    mode = Mode.AGGRESSIVE if peak >= aggressive_accel else Mode.NORMAL
+    at_rest = bool(stopped.any())
+    k = k0 + int(np.argmax(stopped)) if at_rest else k1
+    kind, cause = _kind(truth, track, k, k0, k1, at_rest, bool(stopped[0]))
+    return TruthLabel(int(track.track_id), frame0, Manoeuvre(kind, mode), cause,
+                      int(track["frame"][k]), round(peak, 3))
+
+
+def _turning(track: _Track) -> bool:
+    return track.name("movement", 0) != "through"
+
+
+def _kind(truth: _Truth, track: _Track, k: int, k0: int, k1: int, at_rest: bool,
+          rest_at_t0: bool) -> tuple[K, str]:
+    """Kind and table row at the decisive row ``k`` (module table, top to bottom)."""
+    stop_point = _stop_point_kind(track, k, rest_at_t0)
+    if stop_point is not None:
+        return stop_point
+    if track.name("reason", k) == "leader" and at_rest:
+        return _queue_kind(truth, track, k, rest_at_t0)
+    return _moving_kind(track, k0, k1)
+
+
+def _stop_point_kind(track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str] | None:
+    """Kind when a stop point (crosswalk, signal line, conflict zone) binds at row ``k``."""
+    reason = track.name("reason", k)
+    if reason == "pedestrian":
+        return K.WAIT_FOR_PEDESTRIAN, "pedestrian"
+    if reason == "signal":
+        signal_stop = (track.name("signal", k) != "green"
+                       and track.name("amber_decision", k) == "stop")
+        if track["held"][k] and not signal_stop:
+            return K.WAIT_FOR_LEAD_TO_CROSS, "signal: held by the sneaker limit"
+        if rest_at_t0:
+            return K.WAIT_ON_RED, "signal: at rest at t0"
+        return K.DECELERATE_TO_STOP, "signal: stopping"
+    if reason == "conflict":
+        cause = track.name("yield_cause", k)
+        if cause == "room":
+            return K.WAIT_FOR_LEAD_TO_CROSS, "conflict: no room behind a slow leader"
+        if _turning(track):
+            return K.WAIT_FOR_ONCOMING, f"conflict: {cause}"
+        return K.DECELERATE_TO_STOP, f"conflict: {cause} (straight through)"
+    return None
+
+
+def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str]:
+    """Kind of a vehicle at rest behind its leader: what holds the queue's head."""
+    frame = int(track["frame"][k])
+    head, head_row = _queue_head(truth, track, k, frame)
+    head_reason = head.name("reason", head_row) if head is not None else "leader"
+    held = bool(head["held"][head_row]) if head is not None else False
+    if head_reason == "signal" and not held and not track["passed_line"][k]:
+        return ((K.WAIT_ON_RED, "queue: head at red, at rest at t0") if rest_at_t0
+                else (K.DECELERATE_TO_STOP, "queue: head at red"))
+    if _turning(track):
+        lead_turning = track.name("leader_movement", k) not in ("through", "none")
+        head_turn = head_reason in ("conflict", "pedestrian") or (head_reason == "signal" and held)
+        if lead_turning and (track["leader_in_junction"][k] or head_turn):
+            return K.WAIT_FOR_LEAD_TO_CROSS, "queue: turning lead yet to cross"
+        return K.FOLLOW_LEAD_INTO_INTERSECTION, "queue: following the lead"
+    return K.FOLLOW_LEAD, "queue: following the lead"
+
+
+def _queue_head(truth: _Truth, track: _Track, k: int, frame: int):
+    """(track, row) of the first vehicle along the leader chain not bound by its leader."""
+    current, row = track, k
+    for _ in range(_MAX_CHAIN):
+        leader = int(current["leader_id"][row])
+        if current.name("reason", row) != "leader" or leader < 0 or leader not in truth:
+            return current, row
+        nxt = truth.track(leader)
+        try:
+            row = nxt.index(frame)
+        except KeyError:
+            return current, row
+        current = nxt
+    return current, row
+
+
+def _moving_kind(track: _Track, k0: int, k1: int) -> tuple[K, str]:
+    """Proceeding: following when the leader bound it in most frames of W, else free."""
+    reasons = Counter(track.name("reason", k) for k in range(k0, k1 + 1))
+    following = reasons["leader"] * 2 > (k1 - k0 + 1)
+    turning = _turning(track)
+    if following:
+        return ((K.FOLLOW_LEAD_INTO_INTERSECTION if turning else K.FOLLOW_LEAD),
+                "moving: following the leader")
+    return (K.PROCEED_TURN if turning else K.TRACK_SPEED), "moving: free"
+
+
+class LabelAgreement:
+    """Counts of (ground truth, label) and (ground truth, R(X)) over games, one game at a time.
+
+    Only games with both a truth and a label count (a label is None past the data).
+    """
+
+    def __init__(self) -> None:
+        self.labels: Counter = Counter()
+        self.rules: Counter = Counter()
+
+    def add(self, truth: Manoeuvre | None, label: Manoeuvre | None,
+            rule: Manoeuvre | None) -> None:
+        """Count one subject."""
+        if truth is None or label is None:
+            return
+        self.labels[(truth, label)] += 1
+        if rule is not None:
+            self.rules[(truth, rule)] += 1
+
+    def result(self) -> dict:
+        """``label_agreement``, ``label_confusion``, ``rule_agreement``, ``rule_confusion``."""
+        return {"label_agreement": _agreement(self.labels),
+                "label_confusion": _confusion(self.labels),
+                "rule_agreement": _agreement(self.rules),
+                "rule_confusion": _confusion(self.rules)}
+
+
+def _agreement(pairs: Mapping[tuple[Manoeuvre, Manoeuvre], int]) -> dict:
+    """Fraction equal by kind and by kind and mode, and the count (None when empty)."""
+    n = sum(pairs.values())
+    same_kind = sum(c for (t, x), c in pairs.items() if t.kind == x.kind)
+    same = sum(c for (t, x), c in pairs.items() if t == x)
+    return {"kind": round(same_kind / n, 4) if n else None,
+            "kind_mode": round(same / n, 4) if n else None, "games": n}
+
+
+def _confusion(pairs: Mapping[tuple[Manoeuvre, Manoeuvre], int]) -> dict:
+    """Nested counts ground-truth kind -> label kind (sorted by name)."""
+    out: dict[str, Counter] = {}
+    for (t, x), c in pairs.items():
+        out.setdefault(t.kind.value, Counter())[x.kind.value] += c
+    return {t: dict(sorted(row.items())) for t, row in sorted(out.items())}
+
+
+def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
+                      horizon: float = 5.0, aggressive_accel: float = 2.0) -> dict:
+    """The agreement keys over ``(vehicle_id, t0, label, rule)`` of subjects; without truth
+    every key is None (recorded data has no simulator)."""
+    if truth is None:
+        return {key: None for key in ("label_agreement", "label_confusion", "rule_agreement",
+                                      "rule_confusion")}
+    acc = LabelAgreement()
+    for vehicle_id, t0, label, rule in subjects:
+        got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel)
+        acc.add(None if got is None else got.manoeuvre, label, rule)
+    return acc.result()
