@@ -183,7 +183,8 @@ def test_same_seed_gives_the_same_bytes_and_longer_runs_extend_shorter(tmp_path)
     c = generate_scenario(tmp_path / "c", ScenarioParams(seed=8, **SHORT))
     assert _files(a) == _files(b)
     assert set(_files(a)) == {"HG_Signalized_4Way.osm", "vehicle_tracks_000.csv",
-                              "pedestrian_tracks_000.csv", "signals_000.csv", "scenario.json"}
+                              "pedestrian_tracks_000.csv", "signals_000.csv",
+                              "ground_truth_000.csv", "scenario.json"}
     assert _files(a)["vehicle_tracks_000.csv"] != _files(c)["vehicle_tracks_000.csv"]
     assert _files(a)["HG_Signalized_4Way.osm"] == _files(c)["HG_Signalized_4Way.osm"]
     longer = generate_scenario(tmp_path / "d", ScenarioParams(seed=7, duration=40.0, warmup=20.0))
@@ -228,6 +229,12 @@ def test_default_scenario_dir_is_cached_atomically_across_processes(tmp_path, mo
     assert default_scenario_dir(params) == Path(paths.pop())  # cached: no regeneration
     meta = json.loads((tmp_path / f"default-{params.fingerprint()}" / "scenario.json").read_text())
     assert meta["generator_version"] == GENERATOR_VERSION and meta["params"]["seed"] == 3
+    # an entry without its ground truth (pruned, or older than the truth file) is regenerated
+    truth = tmp_path / f"default-{params.fingerprint()}" / "ground_truth_000.csv"
+    expected = truth.read_bytes()
+    truth.unlink()
+    assert default_scenario_dir(params) == Path(truth.parent) and truth.read_bytes() == expected
+    assert [p.name for p in tmp_path.iterdir()] == [f"default-{params.fingerprint()}"]
 
 
 # ------------------------------------------------------------------- the default scenario
@@ -383,3 +390,23 @@ def test_cli_generates_and_plots(tmp_path, capsys):
     assert cli.main(["generate-scenario", "--out", str(tmp_path / "x"), "--duration",
                      "-3"]) == 2
     assert "duration" in capsys.readouterr().err
+
+
+#: SHA-256 of the default scenario's track, signal and map files as of GENERATOR_VERSION 1;
+#: version 2 only added the ground-truth file, so these must not change (golden tests and the
+#: reader rely on the bytes).  Change them only with a deliberate, explained generator change.
+DEFAULT_DIGESTS = {
+    "vehicle_tracks_000.csv": "4492b7e64ad1f5b654dcbb09d078c85a86baba0cfef83c14345fa2610f4e3ba7",
+    "pedestrian_tracks_000.csv":
+        "2f8ec11ecc60ffeaf43fb200524177924f4553ade85a2c50a8bea87eecb2bc0d",
+    "signals_000.csv": "65368398d2dca5124487c8cd910de8601fd8bedb99a3aea94460f457a21e6264",
+    "HG_Signalized_4Way.osm": "ec53b1cec8d0b2c421b005d0219f309e09f1c911ff0ad34cd4e01bc248e2cdbc",
+}
+
+
+def test_default_scenario_files_are_byte_identical_to_version_1(default_dir):
+    import hashlib
+    digests = {name: hashlib.sha256((default_dir / name).read_bytes()).hexdigest()
+               for name in DEFAULT_DIGESTS}
+    assert digests == DEFAULT_DIGESTS
+    assert (default_dir / "ground_truth_000.csv").is_file()

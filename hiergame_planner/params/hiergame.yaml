@@ -167,3 +167,4 @@ scenario:
     pedestrian: 0.03
     frequency: [0.02, 0.1]
     components: 2
+  truth: {stop_speed: 0.1, horizon: 5.0}

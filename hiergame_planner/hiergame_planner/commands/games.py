@@ -11,6 +11,13 @@ the build time and the work done (agent builds, lattice calls).  ``--json``
 prints one JSON object instead of text; ``--out FILE`` writes one JSON line per game
 (:meth:`GameMeta.summary` plus the game's shape per scheme), byte-identical between runs and
 for any ``--workers``.  Games are counted as they are built, not kept in memory.
+
+On the generated default scenario the subjects' labels and R(X) are also compared with the
+simulator's ground truth (:mod:`hiergame_planner.ground_truth`, games past the data excluded):
+``label_agreement`` and ``rule_agreement`` (``{"kind": fraction equal by kind, "kind_mode":
+fraction equal by kind and mode, "games": n}``), ``label_confusion`` and ``rule_confusion``
+(ground-truth kind -> label / R(X) kind -> count).  For datasets without ground truth
+(recorded data) these four keys are null.
 """
 from __future__ import annotations
 
@@ -23,6 +30,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..config import Config
+from ..ground_truth import agreement_summary
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
@@ -56,7 +64,7 @@ def run(args) -> int:
         started = time.perf_counter()
         builder = GameBuilder(recording, imap, dataclasses.replace(
             core.builder, start=args.start, end=args.end))
-        acc = GameSummary()
+        acc = GameSummary(_truth(recording), core)
         out_file = None
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -87,6 +95,11 @@ def _open(name: str):
     return open_dataset(name)
 
 
+def _truth(recording):
+    from replay.ground_truth import ground_truth_of
+    return ground_truth_of(recording)
+
+
 def _sorted(counter: Counter) -> dict:
     return {str(k): v for k, v in sorted(counter.items(), key=lambda kv: (str(kv[0])))}
 
@@ -94,7 +107,10 @@ def _sorted(counter: Counter) -> dict:
 class GameSummary:
     """Counts over built games, accumulated one game at a time (games are not kept)."""
 
-    def __init__(self) -> None:
+    def __init__(self, truth=None, core: Config | None = None) -> None:
+        self.truth = truth
+        self.truth_window = _truth_window(core or Config())
+        self.truth_subjects: list[tuple] = []
         self.games = 0
         self.subjects: set[int] = set()
         self.counters = {k: Counter() for k in (
@@ -123,6 +139,9 @@ class GameSummary:
                 c["observed_manoeuvres"][str(obs)] += 1
                 c["observed_kinds"][obs.kind.value] += 1
                 self.totals["observed_remapped"] += int(rem)
+        if self.truth is not None and not m.horizon_past_data:
+            self.truth_subjects.append((m.subject_id, m.time, m.observed_manoeuvres[0],
+                                        m.rules[0]))
         for d in m.dropped:
             c["dropped"][str(d.manoeuvre)] += 1
             c["dropped_reasons"]["+".join(d.codes) or "unknown"] += 1
@@ -148,8 +167,14 @@ class GameSummary:
             "map_fit_inside_fraction": fit["fraction_inside"],
             "map_fit_footprint_overlap": fit["fraction_footprint_overlap"],
             "illegal_route_transitions": fit["illegal_route_transitions"],
+            **agreement_summary(self.truth, self.truth_subjects, *self.truth_window),
             "seconds": round(seconds, 3),
         }
+
+
+def _truth_window(core: Config) -> tuple[float, float]:
+    """(horizon [s], aggressive peak |a| [m/s^2]) of the ground-truth manoeuvres."""
+    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel
 
 
 def summarise(games, fit: dict, seconds: float) -> dict:

@@ -377,6 +377,22 @@ def generate_scenario(out_dir: str | Path, params: ScenarioParams | None = None)
     return write_scenario(simulate_scenario(params), out_dir)
 
 
+def _complete(directory: Path, params: ScenarioParams) -> bool:
+    """Whether a cache entry holds the files written last (metadata) and the ground truth."""
+    return ((directory / "scenario.json").is_file()
+            and (directory / ground_truth_filename(params.recording)).is_file())
+
+
+def _discard(directory: Path, root: Path) -> None:
+    """Rename an incomplete cache entry out of the way (atomic), then delete it."""
+    aside = Path(tempfile.mkdtemp(prefix=".stale-", dir=root))
+    try:
+        os.rename(directory, aside / directory.name)
+    except OSError:
+        pass  # another process moved or replaced it meanwhile
+    shutil.rmtree(aside, ignore_errors=True)
+
+
 def cache_root() -> Path:
     """``$HIERGAME_CACHE`` if set, else ``~/.cache/hiergame``."""
     env = os.environ.get("HIERGAME_CACHE", "").strip()
@@ -389,12 +405,16 @@ def default_scenario_dir(params: ScenarioParams | None = None) -> Path:
     The scenario is generated into a temporary directory next to the cache entry and renamed
     into place; a process that loses the race discards its copy and uses the winner's (the
     files are identical).  ``params`` overrides the default parameters (its own cache entry).
+    An entry missing its ``scenario.json`` or ground truth (an interrupted or pruned copy) is
+    moved aside and regenerated.
     """
     params = params or ScenarioParams()
     root = cache_root()
     final = root / f"default-{params.fingerprint()}"
-    if (final / "scenario.json").is_file():
+    if _complete(final, params):
         return final
+    if final.exists():
+        _discard(final, root)
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=".default-tmp-", dir=root))
@@ -407,7 +427,7 @@ def default_scenario_dir(params: ScenarioParams | None = None) -> Path:
         try:
             os.rename(tmp, final)
         except OSError:
-            if not (final / "scenario.json").is_file():
+            if not _complete(final, params):
                 raise
     finally:
         if tmp.exists():

@@ -1,0 +1,215 @@
+"""The simulator's ground truth: its file, the executed-manoeuvre mapping and the agreement keys.
+
+Hand-built truth sequences check each row of the mapping table of
+:mod:`hiergame_planner.ground_truth` (numbers chosen so the expected kind follows by reading the
+table); a short generated scenario checks the file against the tracks and a vehicle at rest at
+red; ``hiergame games --json`` on the default scenario carries the agreement keys.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hiergame_planner import cli
+from hiergame_planner.commands.games import GameSummary
+from hiergame_planner.ground_truth import LabelAgreement, agreement_summary, truth_manoeuvre
+from hiergame_planner.spec import Manoeuvre, ManoeuvreKind as K, Mode
+from replay.dataset import open_dataset
+from replay.ground_truth import (GROUND_TRUTH_COLUMNS, GroundTruthFormatError, ground_truth_of,
+                                 read_ground_truth, write_ground_truth)
+from replay.scenario import ScenarioParams, generate_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULTS = {"movement": "left", "reason": "free", "signal": "green", "amber_decision": "none",
+            "gap_accepted": 1, "yield_cause": "none", "yield_to": -1, "held": 0,
+            "leader_id": -1, "leader_movement": "none", "leader_in_junction": 0,
+            "passed_line": 0, "in_junction": 0, "v": 10.0, "a": 0.0, "stopped": 0,
+            "stops_within": 0}
+
+
+def _rows(track_id: int, n: int = 60, first: int = 1, **columns) -> dict[str, list]:
+    """Columns of one track of ``n`` frames: defaults, overridden by scalars or sequences."""
+    out = {"track_id": [track_id] * n, "frame": list(range(first, first + n))}
+    for name, default in DEFAULTS.items():
+        value = columns.get(name, default)
+        out[name] = list(value) if isinstance(value, (list, np.ndarray)) else [value] * n
+    out["stopped"] = [int(v < 0.1) for v in out["v"]] if "stopped" not in columns \
+        else out["stopped"]
+    return out
+
+
+def _truth(tmp_path: Path, *tracks: dict[str, list]):
+    """Write the tracks as one truth file and read it back."""
+    rows = {c: sum((t[c] for t in tracks), []) for c in GROUND_TRUTH_COLUMNS}
+    return read_ground_truth(write_ground_truth(tmp_path / "ground_truth_000.csv", rows))
+
+
+def _stopping(n: int = 60, at: int = 30, v0: float = 6.0) -> list[float]:
+    """Speeds falling linearly from v0 to rest at row ``at``, then at rest."""
+    return [max(v0 * (1 - k / at), 0.0) for k in range(n)]
+
+
+def test_truth_file_round_trips_and_bad_fields_name_file_line_column(tmp_path):
+    rows = _rows(4, n=3, reason=["free", "leader", "signal"], v=[1.25, 0.5, 0.0])
+    truth = _truth(tmp_path, rows, _rows(7, n=2, first=10, movement="through"))
+    track = truth.track("4")
+    assert list(track["frame"]) == [1, 2, 3] and 4 in truth and 5 not in truth
+    assert [track.name("reason", k) for k in range(3)] == ["free", "leader", "signal"]
+    assert list(track["v"]) == [1.25, 0.5, 0.0] and list(track["stopped"]) == [0, 0, 1]
+    assert track.index(2) == 1 and truth.track(7).name("movement", 1) == "through"
+    with pytest.raises(KeyError, match="frame 9"):
+        track.index(9)
+    path = tmp_path / "ground_truth_000.csv"
+    text = path.read_text().splitlines()
+    text[2] = text[2].replace("leader", "sleepy", 1)
+    path.write_text("\n".join(text) + "\n")
+    with pytest.raises(GroundTruthFormatError, match=r"ground_truth_000.csv:3: column 4 'reason'"):
+        read_ground_truth(path)
+    with pytest.raises(GroundTruthFormatError, match="unknown value"):
+        write_ground_truth(path, {**rows, "signal": ["green", "blue", "red"]})
+
+
+@pytest.mark.parametrize("case, expected", [
+    (dict(v=[0.0] * 60, reason="signal", signal="red", amber_decision="stop"),
+     K.WAIT_ON_RED),
+    (dict(v=_stopping(), reason="signal", signal="amber", amber_decision="stop"),
+     K.DECELERATE_TO_STOP),
+    (dict(v=_stopping(), reason="conflict", gap_accepted=0, yield_cause="gap"),
+     K.WAIT_FOR_ONCOMING),
+    (dict(v=_stopping(), reason="pedestrian"), K.WAIT_FOR_PEDESTRIAN),
+    (dict(v=[0.0] * 60, reason="signal", held=1), K.WAIT_FOR_LEAD_TO_CROSS),
+    (dict(v=_stopping(), reason="conflict", yield_cause="room"), K.WAIT_FOR_LEAD_TO_CROSS),
+    (dict(v=_stopping(), reason="leader", leader_id=99, leader_movement="left",
+          leader_in_junction=1), K.WAIT_FOR_LEAD_TO_CROSS),
+    (dict(reason=["leader"] * 40 + ["free"] * 20, leader_id=99, leader_movement="through"),
+     K.FOLLOW_LEAD_INTO_INTERSECTION),
+    (dict(movement="through", reason=["leader"] * 40 + ["free"] * 20, leader_id=99,
+          leader_movement="through"), K.FOLLOW_LEAD),
+    (dict(reason=["leader"] * 20 + ["free"] * 40), K.PROCEED_TURN),
+    (dict(movement="through"), K.TRACK_SPEED),
+    # braking for the red line at the end of W, rest past the horizon
+    (dict(v=[12.0 - 0.1 * k for k in range(60)], reason="signal", signal="red",
+          amber_decision="stop"), K.DECELERATE_TO_STOP),
+    # slowed for a gap but no longer held at the end of W: it turned
+    (dict(v=[6.0] * 60, reason=["conflict"] * 20 + ["free"] * 40), K.PROCEED_TURN),
+    # at rest, nothing binds any more (the light turned green): proceeding
+    (dict(v=[0.0] * 10 + [1.0] * 50), K.PROCEED_TURN),
+    (dict(movement="through", v=_stopping(), reason="conflict", yield_cause="occupied"),
+     K.DECELERATE_TO_STOP),
+])
+def test_each_row_of_the_mapping_table(tmp_path, case, expected):
+    truth = _truth(tmp_path, _rows(5, **case), _rows(99, v=0.0, movement="through"))
+    got = truth_manoeuvre(truth, 5, 0.1)
+    assert got.manoeuvre == Manoeuvre(expected, Mode.NORMAL), got.cause
+
+
+def test_queues_take_the_kind_of_what_holds_their_head(tmp_path):
+    # 3 waits behind 2 behind 1; 1 is held by its red light; at rest from t0
+    head = _rows(1, v=0.0, reason="signal", signal="red", amber_decision="stop")
+    middle = _rows(2, v=0.0, reason="leader", leader_id=1, signal="red")
+    tail = _rows(3, v=0.0, reason="leader", leader_id=2, signal="red",
+                 leader_movement="left")
+    truth = _truth(tmp_path, head, middle, tail)
+    got = truth_manoeuvre(truth, 3, 0.1)
+    assert got.manoeuvre.kind == K.WAIT_ON_RED and got.cause.startswith("queue")
+    # the same queue at green whose head yields to oncoming traffic: the lead is yet to cross
+    head = _rows(1, v=0.0, reason="conflict", yield_cause="gap")
+    middle = _rows(2, v=0.0, reason="leader", leader_id=1, leader_movement="left")
+    truth = _truth(tmp_path, head, middle)
+    assert truth_manoeuvre(truth, 2, 0.1).manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS
+
+
+def test_mode_is_aggressive_from_the_peak_acceleration_and_unknown_past_the_data(tmp_path):
+    a = [0.0] * 60
+    a[45] = -2.4  # inside W = frames 1..51
+    late = [0.0] * 60
+    late[55] = -3.0  # after W
+    truth = _truth(tmp_path, _rows(5, a=a, movement="through"),
+                   _rows(6, a=late, movement="through"),
+                   _rows(8, n=20, stops_within=-1))
+    got = truth_manoeuvre(truth, 5, 0.1)
+    assert got.manoeuvre == Manoeuvre(K.TRACK_SPEED, Mode.AGGRESSIVE) and got.peak_accel == 2.4
+    assert truth_manoeuvre(truth, 6, 0.1).manoeuvre.mode == Mode.NORMAL
+    assert truth_manoeuvre(truth, 8, 0.5) is None  # the recording ends inside W
+    assert truth_manoeuvre(truth, 5, 30.0) is None and truth_manoeuvre(truth, 77, 1.0) is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(list(K)), st.sampled_from(list(K)),
+                          st.sampled_from(list(K)), st.booleans()), max_size=30))
+def test_agreement_is_the_fraction_of_equal_pairs_counted_by_brute_force(triples):
+    acc = LabelAgreement()
+    pairs = [(Manoeuvre(t), Manoeuvre(x, Mode.AGGRESSIVE if agg else Mode.NORMAL),
+              Manoeuvre(r)) for t, x, r, agg in triples]
+    for t, x, r in pairs:
+        acc.add(t, x, r)
+    out = acc.result()
+    n = len(pairs)
+    assert out["label_agreement"]["games"] == n
+    if n:
+        assert out["label_agreement"]["kind"] == round(
+            sum(t.kind == x.kind for t, x, _ in pairs) / n, 4)
+        assert out["label_agreement"]["kind_mode"] == round(sum(t == x for t, x, _ in pairs) / n, 4)
+        assert out["rule_agreement"]["kind"] == round(sum(t == r for t, _, r in pairs) / n, 4)
+    assert sum(sum(row.values()) for row in out["label_confusion"].values()) == n
+    assert agreement_summary(None, []) == {k: None for k in out}
+
+
+@pytest.fixture(scope="module")
+def short_scenario(tmp_path_factory) -> Path:
+    return generate_scenario(tmp_path_factory.mktemp("truth"),
+                             ScenarioParams(seed=1, duration=60.0, warmup=60.0))
+
+
+def test_generated_truth_matches_the_tracks_and_a_car_at_red_waits_on_red(short_scenario):
+    recording = open_dataset(f"interaction:{short_scenario}")
+    truth = ground_truth_of(recording)
+    vehicles = {aid: t for aid, t in recording.tracks.items() if not aid.startswith("P")}
+    assert set(truth.tracks) == {int(a) for a in vehicles}
+    found = 0
+    for aid, track in vehicles.items():
+        rows = truth.track(aid)
+        assert np.array_equal(rows["frame"], track.frame_id)
+        # the written (noisy) speeds follow the simulator's exact ones
+        assert np.percentile(np.abs(rows["v"] - track.v), 95) < 0.3
+        red = np.flatnonzero((rows["stopped"] == 1) & (rows["signal"] == 2)
+                             & (rows["amber_decision"] == 1)
+                             & (rows["reason"] == 2) & (rows["held"] == 0))
+        for k in red[red + 51 < len(rows)][:1]:
+            got = truth_manoeuvre(truth, aid, rows["frame"][k] / 10.0)
+            assert got.manoeuvre.kind == K.WAIT_ON_RED
+            assert track.v[k] < 0.5  # at rest in the written track too
+            found += 1
+    assert found >= 3
+
+
+def test_same_seed_same_truth_file(short_scenario, tmp_path):
+    again = generate_scenario(tmp_path, ScenarioParams(seed=1, duration=60.0, warmup=60.0))
+    name = "ground_truth_000.csv"
+    assert (again / name).read_bytes() == (short_scenario / name).read_bytes()
+
+
+def test_the_labeller_never_reads_the_ground_truth():
+    for path in (ROOT / "hiergame_planner/hiergame_planner").rglob("*.py"):
+        if path.name in ("ground_truth.py", "truth_report.py") or "commands" in path.parts:
+            continue
+        text = path.read_text()
+        assert "ground_truth" not in text, f"{path} reads the simulator's ground truth"
+
+
+def test_games_json_on_default_has_agreement_fractions(capsys):
+    assert cli.main(["games", "--dataset", "default", "--json", "--start", "100",
+                     "--end", "130", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("label_agreement", "rule_agreement"):
+        assert out[key]["games"] > 0
+        assert 0.0 <= out[key]["kind_mode"] <= out[key]["kind"] <= 1.0
+    counted = sum(sum(row.values()) for row in out["label_confusion"].values())
+    assert counted == out["label_agreement"]["games"]
+    assert GameSummary().result({"fraction_inside": 1.0, "fraction_footprint_overlap": 0.0,
+                                 "illegal_route_transitions": 0}, 0.0)["label_agreement"] is None
