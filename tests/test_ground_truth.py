@@ -213,3 +213,32 @@ def test_games_json_on_default_has_agreement_fractions(capsys):
     assert counted == out["label_agreement"]["games"]
     assert GameSummary().result({"fraction_inside": 1.0, "fraction_footprint_overlap": 0.0,
                                  "illegal_route_transitions": 0}, 0.0)["label_agreement"] is None
+
+
+def _summary(triples: dict) -> dict:
+    """Agreement keys of ``{(truth, label, rule) kind names: count}``."""
+    acc = LabelAgreement()
+    for names, n in triples.items():
+        for _ in range(n):
+            acc.add(*(Manoeuvre(K(name)) for name in names))
+    return acc.result()
+
+
+def test_truth_section_explains_a_weak_rule_agreement_from_its_largest_confusion():
+    from hiergame_planner.truth_report import top_confusions, truth_section
+
+    pt, wfo, wor, dts = "proceed-turn", "wait-for-oncoming", "wait-on-red", "decelerate-to-stop"
+    # R(X) agrees on 8 of 10: not explained; the label on all
+    summary = _summary({(pt, pt, pt): 8, (pt, pt, wfo): 1, (wor, wor, dts): 1})
+    text = "\n".join(truth_section(summary))
+    assert "## Labels vs simulator ground truth" in text and "| label | 100.0% |" in text
+    assert "| R(X) | 80.0% |" in text and "largest disagreements" not in text
+    # 3 gap-acceptance disagreements dominate over 1 stop/rest one: explained, gap first
+    weak = _summary({(pt, pt, wfo): 3, (wor, wor, dts): 1, (pt, wfo, pt): 2})
+    assert top_confusions(weak["rule_confusion"])[0] == (pt, wfo, 3)
+    text = "\n".join(truth_section(weak))
+    assert "R(X) agrees with the simulator on 33.3% of the games" in text
+    first = text.split("largest disagreements")[1].splitlines()[1]
+    assert first.startswith("- truth proceed-turn, R(X) wait-for-oncoming: 3 games (75%")
+    assert "row_gap_s = 6 s" in first and "4.5-6.5 s" in first
+    assert truth_section(agreement_summary(None, [])) == []

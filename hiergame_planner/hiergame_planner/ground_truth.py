@@ -77,9 +77,11 @@ from typing import Iterable, Mapping, Protocol
 
 import numpy as np
 
+from .config import Config
 from .spec import Manoeuvre, ManoeuvreKind as K, Mode
 
-__all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary"]
+__all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary",
+           "truth_window"]
 
 #: Longest leader chain followed to find a queue's head (more vehicles than fit on an approach).
 _MAX_CHAIN = 60
@@ -227,6 +229,12 @@ def _moving_kind(track: _Track, k0: int, k1: int) -> tuple[K, str]:
         return ((K.FOLLOW_LEAD_INTO_INTERSECTION if turning else K.FOLLOW_LEAD),
                 "moving: following the leader")
     return (K.PROCEED_TURN if turning else K.TRACK_SPEED), "moving: free"
+
+
+def truth_window(core: Config) -> tuple[float, float]:
+    """(horizon [s], aggressive peak |a| [m/s^2]) of the truth: the games' horizon and the
+    lattice's aggressive threshold, so truth and game describe the same manoeuvres."""
+    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel
 
 
 class LabelAgreement:

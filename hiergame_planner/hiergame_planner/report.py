@@ -234,7 +234,8 @@ def _pct(value: float) -> str:
 
 
 def report_markdown(result: EvaluationResult, info: dict) -> str:
-    """The one-page report (``info``: dataset name and run options)."""
+    """The one-page report (``info``: dataset name, run options and ``sections``, Markdown lines
+    appended at the end)."""
     t, cfg = result.table, result.cfg
     c = t.counts
     n_models = len(result.lambdas)
@@ -289,6 +290,7 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
               "previous planning step (rows without such an observation have no prediction).",
               "", "![lambda](lambda.png)", "![held-out](heldout_box.png)",
               "![errors](errors_box.png)", "![confusion](confusion.png)", ""]
+    lines += list(info.get("sections", ()))  # extra sections (e.g. labels vs ground truth)
     return "\n".join(lines)
 
 

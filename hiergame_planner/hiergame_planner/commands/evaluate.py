@@ -107,7 +107,8 @@ def run(args) -> int:
         window = ("window " + f"{args.start if args.start is not None else 'start'}"
                   f"..{args.end if args.end is not None else 'end'} s"
                   if args.start is not None or args.end is not None else "")
-        files = write_report(result, args.out, {"dataset": recording.source, "window": window})
+        files = write_report(result, args.out, {"dataset": recording.source, "window": window,
+                                                "sections": _truth_lines(recording, table, core)})
     except KeyError as exc:  # unknown model name
         print(f"hiergame evaluate: error: {exc.args[0]}", file=sys.stderr)
         return 2
@@ -117,6 +118,19 @@ def run(args) -> int:
     progress.done(f"estimation and report {time.perf_counter() - started:.1f} s; "
                   f"{len(files)} files in {args.out}")
     return 0
+
+
+def _truth_lines(recording, table, core: Config) -> list[str]:
+    """The "Labels vs simulator ground truth" section (none for recorded data)."""
+    from replay.ground_truth import ground_truth_of
+    from ..ground_truth import agreement_summary, truth_window
+    from ..truth_report import subjects_from_table, truth_section
+
+    truth = ground_truth_of(recording)
+    if truth is None:
+        return []
+    summary = agreement_summary(truth, subjects_from_table(table), *truth_window(core))
+    return truth_section(summary, core)
 
 
 def _open(name: str):

@@ -30,7 +30,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..config import Config
-from ..ground_truth import agreement_summary
+from ..ground_truth import agreement_summary, truth_window
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
@@ -109,7 +109,7 @@ class GameSummary:
 
     def __init__(self, truth=None, core: Config | None = None) -> None:
         self.truth = truth
-        self.truth_window = _truth_window(core or Config())
+        self.truth_window = truth_window(core or Config())
         self.truth_subjects: list[tuple] = []
         self.games = 0
         self.subjects: set[int] = set()
@@ -170,11 +170,6 @@ class GameSummary:
             **agreement_summary(self.truth, self.truth_subjects, *self.truth_window),
             "seconds": round(seconds, 3),
         }
-
-
-def _truth_window(core: Config) -> tuple[float, float]:
-    """(horizon [s], aggressive peak |a| [m/s^2]) of the ground-truth manoeuvres."""
-    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel
 
 
 def summarise(games, fit: dict, seconds: float) -> dict:
