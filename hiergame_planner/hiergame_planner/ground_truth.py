@@ -240,28 +240,39 @@ def truth_window(core: Config) -> tuple[float, float]:
 class LabelAgreement:
     """Counts of (ground truth, label) and (ground truth, R(X)) over games, one game at a time.
 
-    Only games with both a truth and a label count (a label is None past the data).
+    Only games with both a truth and a label count (a label is None past the data).  ``cause``
+    is the truth's table row (:attr:`TruthLabel.cause`); per row it counts the games and how
+    many of them the label and R(X) agree with by kind, which shows how much each (possibly
+    ambiguous) row of the mapping weighs in the agreement.
     """
 
     def __init__(self) -> None:
         self.labels: Counter = Counter()
         self.rules: Counter = Counter()
+        self.causes: dict[str, Counter] = {}
 
     def add(self, truth: Manoeuvre | None, label: Manoeuvre | None,
-            rule: Manoeuvre | None) -> None:
+            rule: Manoeuvre | None, cause: str = "") -> None:
         """Count one subject."""
         if truth is None or label is None:
             return
         self.labels[(truth, label)] += 1
+        row = self.causes.setdefault(cause, Counter())
+        row.update(games=1, label_agrees=int(label.kind == truth.kind))
         if rule is not None:
             self.rules[(truth, rule)] += 1
+            row.update(rule_agrees=int(rule.kind == truth.kind))
 
     def result(self) -> dict:
-        """``label_agreement``, ``label_confusion``, ``rule_agreement``, ``rule_confusion``."""
+        """``label_agreement``, ``label_confusion``, ``rule_agreement``, ``rule_confusion``,
+        ``truth_causes`` (cause -> games, label_agrees, rule_agrees)."""
         return {"label_agreement": _agreement(self.labels),
                 "label_confusion": _confusion(self.labels),
                 "rule_agreement": _agreement(self.rules),
-                "rule_confusion": _confusion(self.rules)}
+                "rule_confusion": _confusion(self.rules),
+                "truth_causes": {c: {k: row[k] for k in ("games", "label_agrees",
+                                                          "rule_agrees")}
+                                 for c, row in sorted(self.causes.items())}}
 
 
 def _agreement(pairs: Mapping[tuple[Manoeuvre, Manoeuvre], int]) -> dict:
@@ -287,9 +298,10 @@ def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
     every key is None (recorded data has no simulator)."""
     if truth is None:
         return {key: None for key in ("label_agreement", "label_confusion", "rule_agreement",
-                                      "rule_confusion")}
+                                      "rule_confusion", "truth_causes")}
     acc = LabelAgreement()
     for vehicle_id, t0, label, rule in subjects:
         got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel)
-        acc.add(None if got is None else got.manoeuvre, label, rule)
+        acc.add(None if got is None else got.manoeuvre, label, rule,
+                "" if got is None else got.cause)
     return acc.result()

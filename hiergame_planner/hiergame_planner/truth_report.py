@@ -61,6 +61,18 @@ def _why(truth: str, predicted: str, core: Config) -> str:
     if t == K.WAIT_FOR_ONCOMING and p == K.PROCEED_TURN:
         return ("gap acceptance: " + gap + "; drivers also yield to vehicles the rules do not "
                 "see as relevant or in conflict (e.g. occupied zones, pulled-in sneakers)")
+    if p == K.WAIT_FOR_PEDESTRIAN or t == K.WAIT_FOR_PEDESTRIAN:
+        return (f"pedestrian relevance: R(X) waits for any pedestrian on or within "
+                f"{rel.pedestrian_radius_m:g} m of a crosswalk of the route (or entering it "
+                f"within {rel.pedestrian_soon_s:g} s), while a simulated driver yields only when "
+                f"the pedestrian will be in the band its body sweeps before it has cleared it "
+                f"(ped_margin {core.scenario.traffic.ped_margin:g} s) and passes ahead of or "
+                f"behind the others")
+    if t == K.WAIT_FOR_LEAD_TO_CROSS and p == K.WAIT_FOR_ONCOMING:
+        return ("whose wait: the truth has the vehicle wait for the turning lead (or the "
+                "sneakers) ahead of it, which itself waits for oncoming traffic; the rule "
+                "table ranks 'conflicting vehicle with right of way' above 'lead still "
+                "turning' (an ambiguity of the mapping as much as of the rules)")
     if t in (K.WAIT_ON_RED, K.DECELERATE_TO_STOP) and p in (K.WAIT_ON_RED,
                                                             K.DECELERATE_TO_STOP):
         return (f"at rest or not: R(X) calls a vehicle stopped below "
@@ -105,6 +117,7 @@ def truth_section(summary: dict, core: Config | None = None) -> list[str]:
         if top:
             lines.append(f"- largest {name} confusions (truth -> {name}): " + "; ".join(
                 f"{t} -> {p} {c}" for t, p, c in top))
+    lines += _cause_table(summary.get("truth_causes") or {})
     if rule["kind"] is not None and rule["kind"] < EXPLAIN_BELOW:
         lines += _explanation(summary, core)
     return lines
@@ -119,6 +132,19 @@ def _confusion_table(confusion: dict, name: str) -> list[str]:
     for t, row in confusion.items():
         lines.append(f"| {t} | " + " | ".join(str(row.get(p, 0)) for p in columns) + " |")
     return lines + [""]
+
+
+def _cause_table(causes: dict) -> list[str]:
+    """Games and agreement per row of the truth mapping (how much each row weighs)."""
+    if not causes:
+        return []
+    lines = ["", "Per row of the ground-truth mapping (`hiergame_planner.ground_truth`):", "",
+             "| truth cause | games | label agrees | R(X) agrees |", "|---|---:|---:|---:|"]
+    for cause, row in sorted(causes.items(), key=lambda kv: -kv[1]["games"]):
+        n = row["games"]
+        lines.append(f"| {cause} | {n} | {_frac(row['label_agrees'] / n if n else None)} | "
+                     f"{_frac(row['rule_agrees'] / n if n else None)} |")
+    return lines
 
 
 def _explanation(summary: dict, core: Config) -> list[str]:

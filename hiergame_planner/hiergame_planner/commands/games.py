@@ -16,8 +16,9 @@ On the generated default scenario the subjects' labels and R(X) are also compare
 simulator's ground truth (:mod:`hiergame_planner.ground_truth`, games past the data excluded):
 ``label_agreement`` and ``rule_agreement`` (``{"kind": fraction equal by kind, "kind_mode":
 fraction equal by kind and mode, "games": n}``), ``label_confusion`` and ``rule_confusion``
-(ground-truth kind -> label / R(X) kind -> count).  For datasets without ground truth
-(recorded data) these four keys are null.
+(ground-truth kind -> label / R(X) kind -> count) and ``truth_causes`` (row of the truth
+mapping -> games, label_agrees, rule_agrees).  For datasets without ground truth (recorded
+data) these five keys are null.
 """
 from __future__ import annotations
 
