@@ -239,6 +239,7 @@ def test_truth_section_explains_a_weak_rule_agreement_from_its_largest_confusion
     text = "\n".join(truth_section(weak))
     assert "R(X) agrees with the simulator on 33.3% of the games" in text
     first = text.split("largest disagreements")[1].splitlines()[1]
-    assert first.startswith("- truth proceed-turn, R(X) wait-for-oncoming: 3 games (75%")
+    assert first.startswith("- 3 games (75% of the disagreements; truth proceed-turn / R(X) "
+                            "wait-for-oncoming 3)")
     assert "row_gap_s = 6 s" in first and "4.5-6.5 s" in first
     assert truth_section(agreement_summary(None, [])) == []

@@ -20,8 +20,8 @@ __all__ = ["EXPLAIN_BELOW", "subjects_from_table", "truth_section", "top_confusi
 
 #: R(X) agreement (by kind) below which the section explains the disagreement.
 EXPLAIN_BELOW = 0.80
-#: Confusions listed per predictor.
-_TOP = 4
+#: Confusions listed per predictor, and explained for R(X).
+_TOP, _EXPLAINED = 4, 8
 _WAITING = {K.WAIT_FOR_ONCOMING, K.WAIT_FOR_LEAD_TO_CROSS, K.WAIT_FOR_PEDESTRIAN,
             K.WAIT_ON_RED, K.DECELERATE_TO_STOP}
 
@@ -148,13 +148,18 @@ def _cause_table(causes: dict) -> list[str]:
 
 
 def _explanation(summary: dict, core: Config) -> list[str]:
-    """Why R(X) disagrees: its largest confusions, their share and mechanism."""
+    """Why R(X) disagrees: its largest confusions grouped by mechanism, largest share first."""
     rule = summary["rule_agreement"]
     wrong = round((1.0 - rule["kind"]) * rule["games"])
+    groups: dict[str, list[tuple[str, str, int]]] = {}
+    for cell in top_confusions(summary["rule_confusion"], _EXPLAINED):
+        groups.setdefault(_why(cell[0], cell[1], core), []).append(cell)
     lines = ["", f"R(X) agrees with the simulator on {_frac(rule['kind'])} of the games "
-             f"(below {EXPLAIN_BELOW:.0%}); its largest disagreements ({wrong} games):"]
-    for t, p, c in top_confusions(summary["rule_confusion"]):
-        share = c / wrong if wrong else 0.0
-        lines.append(f"- truth {t}, R(X) {p}: {c} games ({share:.0%} of the disagreements): "
-                     f"{_why(t, p, core)}.")
+             f"(below {EXPLAIN_BELOW:.0%}); its largest disagreements ({wrong} games), by "
+             "mechanism:"]
+    for why, cells in sorted(groups.items(), key=lambda kv: -sum(c for *_, c in kv[1])):
+        count = sum(c for *_, c in cells)
+        pairs = ", ".join(f"truth {t} / R(X) {p} {c}" for t, p, c in cells)
+        share = count / wrong if wrong else 0.0
+        lines.append(f"- {count} games ({share:.0%} of the disagreements; {pairs}): {why}.")
     return lines
