@@ -243,3 +243,24 @@ def test_truth_section_explains_a_weak_rule_agreement_from_its_largest_confusion
                             "wait-for-oncoming 3)")
     assert "row_gap_s = 6 s" in first and "4.5-6.5 s" in first
     assert truth_section(agreement_summary(None, [])) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(1, 3), st.booleans()), min_size=1, max_size=40),
+       st.integers(0, 6))
+def test_stops_within_equals_a_brute_force_scan(rows, window):
+    from replay.scenario.truth import _stops_within
+
+    # tracks 1..3, each a run of consecutive frames starting at 1
+    track = np.array(sorted(t for t, _ in rows))
+    frame = np.concatenate([np.arange(1, (track == t).sum() + 1) for t in np.unique(track)])
+    stopped = np.array([s for _, s in rows])
+    last = int(frame.max())
+    got = _stops_within(track, frame, stopped, window, last)
+    for i in range(len(track)):
+        same = (track == track[i]) & (frame >= frame[i]) & (frame <= frame[i] + window)
+        if stopped[same].any():
+            assert got[i] == 1
+        else:
+            ends_on_map = frame[track == track[i]].max() >= last
+            assert got[i] == (-1 if ends_on_map and frame[i] + window > last else 0)

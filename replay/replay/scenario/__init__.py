@@ -6,7 +6,8 @@ of the project accepts; ``default_scenario_dir()`` returns the cached default sc
 600 s), generating it on first use.  Modules: :mod:`.geometry` (layout), :mod:`.osm` (map
 writer), :mod:`.signals_plan` (signal timing), :mod:`.network` (route tables),
 :mod:`.traffic` (vehicles), :mod:`.pedestrians`, :mod:`.statistics`, :mod:`.checks`,
-:mod:`.generate`.
+:mod:`.truth` (the simulator's ground truth, ``ground_truth_<REC>.csv``, read by
+:mod:`replay.ground_truth`), :mod:`.generate`.
 """
 from .generate import (DEFAULT_DURATION, DEFAULT_SEED, GENERATOR_VERSION, NoiseParams, Scenario,
                        ScenarioError, ScenarioParams, cache_root, default_scenario_dir,
@@ -16,11 +17,12 @@ from .network import NetworkParams
 from .pedestrians import PedestrianParams
 from .signals_plan import SignalPlan, SignalPlanParams
 from .traffic import DriverParams, TrafficParams
+from .truth import TruthParams
 
 __all__ = [
     "DEFAULT_DURATION", "DEFAULT_SEED", "GENERATOR_VERSION", "NoiseParams", "Scenario",
     "ScenarioError", "ScenarioParams", "cache_root", "default_scenario_dir", "generate_scenario",
     "simulate_scenario", "write_scenario", "IntersectionParams", "Layout", "build_layout",
     "NetworkParams", "PedestrianParams", "SignalPlan", "SignalPlanParams", "DriverParams",
-    "TrafficParams",
+    "TrafficParams", "TruthParams",
 ]
