@@ -122,6 +122,18 @@ def test_queues_take_the_kind_of_what_holds_their_head(tmp_path):
     middle = _rows(2, v=0.0, reason="leader", leader_id=1, leader_movement="left")
     truth = _truth(tmp_path, head, middle)
     assert truth_manoeuvre(truth, 2, 0.1).manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS
+    # still closing up on those queues at the end of W (rest past the horizon): the same causes
+    closing = dict(v=[8.0 - 0.1 * k for k in range(60)], reason="leader", leader_id=1)
+    red = _truth(tmp_path, _rows(1, v=0.0, reason="signal", signal="red",
+                                 amber_decision="stop"), _rows(2, **closing))
+    got = truth_manoeuvre(red, 2, 0.1)
+    assert got.manoeuvre.kind == K.DECELERATE_TO_STOP and "past the horizon" in got.cause
+    oncoming = _truth(tmp_path, _rows(1, v=0.0, reason="conflict", yield_cause="gap"),
+                      _rows(2, leader_movement="left", **closing))
+    assert truth_manoeuvre(oncoming, 2, 0.1).manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS
+    # ... but a queue whose head is free is followed
+    free = _truth(tmp_path, _rows(1, v=3.0), _rows(2, leader_movement="left", **closing))
+    assert truth_manoeuvre(free, 2, 0.1).manoeuvre.kind == K.FOLLOW_LEAD_INTO_INTERSECTION
 
 
 def test_mode_is_aggressive_from_the_peak_acceleration_and_unknown_past_the_data(tmp_path):

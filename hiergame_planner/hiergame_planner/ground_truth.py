@@ -13,8 +13,9 @@ speed below ``TruthParams.stop_speed``).  If it does, the *decisive frame* is th
 rest in W and the constraint binding there (the simulator's IDM binding reason) says what it
 waits for.  If it does not, the decisive frame is the last frame of W: a vehicle still braking
 there for a stop point (signal line, conflict zone, crosswalk) is executing a stop whose rest
-falls past the horizon; otherwise it is proceeding, following a leader when the leader bound it
-in most frames of W, else free.  The mode is aggressive when the simulator's peak |a| over W is
+falls past the horizon, and so is one closing up on a queue whose head is held by one;
+otherwise it is proceeding, following a leader when the leader bound it in most frames of W,
+else free.  The mode is aggressive when the simulator's peak |a| over W is
 at least ``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's definition of an
 aggressive trajectory).
 
@@ -28,15 +29,15 @@ binding: signal line, held by the sneaker limit        wait-for-lead-to-cross
 binding: conflict zone, cause gap or occupied          turning: wait-for-oncoming; straight:
                                                        decelerate-to-stop
 binding: conflict zone, cause room (slow leader)       wait-for-lead-to-cross
-binding: leader, at rest -- queue head held by its     wait-on-red if at rest at t0, else
-signal line (not the sneaker limit)                    decelerate-to-stop
-binding: leader, at rest -- turning, leader turning    wait-for-lead-to-cross
-and (in the junction, or queue head yielding at a
-conflict zone / crosswalk / sneaker limit)
+binding: leader -- queue head held by its signal       wait-on-red if at rest at t0, else
+line (not the sneaker limit), vehicle before its line  decelerate-to-stop
+binding: leader -- turning, leader turning and queue   wait-for-lead-to-cross
+head yielding at a conflict zone / crosswalk / the
+sneaker limit (or, at rest, leader in the junction)
 binding: leader, at rest -- otherwise                  turning: follow-lead-into-intersection;
                                                        straight: follow-lead
-no rest in W, no stop point binding at the end,        turning: follow-lead-into-intersection;
-leader binding in most frames of W                     straight: follow-lead
+no rest in W, nothing holds the queue (or no leader)   turning: follow-lead-into-intersection;
+at the end, leader binding in most frames of W         straight: follow-lead
 no rest in W, otherwise (free road, curve speed)       turning: proceed-turn; straight:
                                                        track-speed
 =====================================================  ==========================================
@@ -63,9 +64,11 @@ What is ambiguous and how it is resolved:
   sneakers clearing): the table reserves wait-for-oncoming for turning vehicles, so
   decelerate-to-stop, as the rule table does (R(X) "straight through, conflicting vehicle with
   right of way").
-* Queues: a vehicle at rest behind a queue is waiting for what holds the queue head (red
-  light: wait-on-red / decelerate-to-stop; a turning lead: wait-for-lead-to-cross).  A queue
-  whose head is moving off (discharge) is followed: follow-lead(-into-intersection).
+* Queues: a vehicle bound by its leader waits for what holds the queue head (red light:
+  wait-on-red / decelerate-to-stop; a turning lead yielding: wait-for-lead-to-cross), whether
+  it is at rest in W or still closing up on the queue at the end of W (as for stop points, the
+  rest may fall past the horizon).  A queue whose head is free (discharging, or just slower)
+  is followed: follow-lead(-into-intersection).
 * Mode: the peak |a| is taken over the whole horizon W (a trajectory property, as in the
   lattice); the labeller may use a shorter window.
 """
@@ -158,8 +161,10 @@ def _kind(truth: _Truth, track: _Track, k: int, k0: int, k1: int, at_rest: bool,
     stop_point = _stop_point_kind(track, k, rest_at_t0)
     if stop_point is not None:
         return stop_point
-    if track.name("reason", k) == "leader" and at_rest:
-        return _queue_kind(truth, track, k, rest_at_t0)
+    if track.name("reason", k) == "leader":
+        queued = _queue_kind(truth, track, k, rest_at_t0, at_rest)
+        if queued is not None:
+            return queued
     return _moving_kind(track, k0, k1)
 
 
@@ -186,22 +191,29 @@ def _stop_point_kind(track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str] |
     return None
 
 
-def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str]:
-    """Kind of a vehicle at rest behind its leader: what holds the queue's head."""
+def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool,
+                at_rest: bool) -> tuple[K, str] | None:
+    """Kind of a vehicle bound by its leader at the decisive row: what holds the queue's head.
+
+    None when nothing holds the queue and the vehicle is not at rest (it is following).
+    """
     frame = int(track["frame"][k])
     head, head_row = _queue_head(truth, track, k, frame)
-    head_reason = head.name("reason", head_row) if head is not None else "leader"
-    held = bool(head["held"][head_row]) if head is not None else False
+    head_reason = head.name("reason", head_row)
+    held = bool(head["held"][head_row])
+    where = "queue" if at_rest else "queue (rest past the horizon)"
     if head_reason == "signal" and not held and not track["passed_line"][k]:
         return ((K.WAIT_ON_RED, "queue: head at red, at rest at t0") if rest_at_t0
-                else (K.DECELERATE_TO_STOP, "queue: head at red"))
+                else (K.DECELERATE_TO_STOP, f"{where}: head at red"))
     if _turning(track):
         lead_turning = track.name("leader_movement", k) not in ("through", "none")
         head_turn = head_reason in ("conflict", "pedestrian") or (head_reason == "signal" and held)
-        if lead_turning and (track["leader_in_junction"][k] or head_turn):
-            return K.WAIT_FOR_LEAD_TO_CROSS, "queue: turning lead yet to cross"
-        return K.FOLLOW_LEAD_INTO_INTERSECTION, "queue: following the lead"
-    return K.FOLLOW_LEAD, "queue: following the lead"
+        if lead_turning and (head_turn or (at_rest and track["leader_in_junction"][k])):
+            return K.WAIT_FOR_LEAD_TO_CROSS, f"{where}: turning lead yet to cross"
+    if not at_rest:
+        return None
+    return ((K.FOLLOW_LEAD_INTO_INTERSECTION if _turning(track) else K.FOLLOW_LEAD),
+            "queue: following the lead")
 
 
 def _queue_head(truth: _Truth, track: _Track, k: int, frame: int):

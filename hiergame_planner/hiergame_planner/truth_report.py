@@ -56,7 +56,7 @@ def _why(truth: str, predicted: str, core: Config) -> str:
            f"within row_gap_s = {rel.row_gap_s:g} s, while the simulated drivers accept gaps "
            f"from {drivers.critical_gap[0]:g}-{drivers.critical_gap[1]:g} s (and their own "
            f"clearing time plus a margin)")
-    if t == K.PROCEED_TURN and p == K.WAIT_FOR_ONCOMING:
+    if t in (K.PROCEED_TURN, K.FOLLOW_LEAD_INTO_INTERSECTION) and p == K.WAIT_FOR_ONCOMING:
         return "gap acceptance: " + gap + "; drivers take gaps the rules refuse"
     if t == K.WAIT_FOR_ONCOMING and p == K.PROCEED_TURN:
         return ("gap acceptance: " + gap + "; drivers also yield to vehicles the rules do not "
