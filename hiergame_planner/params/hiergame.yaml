@@ -166,6 +166,7 @@ scenario:
     pedestrian: 0.03
     frequency: [0.02, 0.1]
     components: 2
+  truth: {stop_speed: 0.1, horizon: 5.0}
 labels:
   method: nearest
   position_scale_m: 2.5

@@ -11,6 +11,14 @@ the build time and the work done (agent builds, lattice calls).  ``--json``
 prints one JSON object instead of text; ``--out FILE`` writes one JSON line per game
 (:meth:`GameMeta.summary` plus the game's shape per scheme), byte-identical between runs and
 for any ``--workers``.  Games are counted as they are built, not kept in memory.
+
+On the generated default scenario the subjects' labels and R(X) are also compared with the
+simulator's ground truth (:mod:`hiergame_planner.ground_truth`, games past the data excluded):
+``label_agreement`` and ``rule_agreement`` (``{"kind": fraction equal by kind, "kind_mode":
+fraction equal by kind and mode, "games": n}``), ``label_confusion`` and ``rule_confusion``
+(ground-truth kind -> label / R(X) kind -> count) and ``truth_causes`` (row of the truth
+mapping -> games, label_agrees, rule_agrees).  For datasets without ground truth (recorded
+data) these five keys are null.
 """
 from __future__ import annotations
 
@@ -24,6 +32,7 @@ from pathlib import Path
 
 from ..config import Config
 from ..observed import compare_labels
+from ..ground_truth import agreement_summary, truth_window
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
@@ -57,7 +66,7 @@ def run(args) -> int:
         started = time.perf_counter()
         builder = GameBuilder(recording, imap, dataclasses.replace(
             core.builder, start=args.start, end=args.end))
-        acc = GameSummary()
+        acc = GameSummary(_truth(recording), core)
         out_file = None
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -88,6 +97,11 @@ def _open(name: str):
     return open_dataset(name)
 
 
+def _truth(recording):
+    from replay.ground_truth import ground_truth_of
+    return ground_truth_of(recording)
+
+
 def _sorted(counter: Counter) -> dict:
     return {str(k): v for k, v in sorted(counter.items(), key=lambda kv: (str(kv[0])))}
 
@@ -95,7 +109,10 @@ def _sorted(counter: Counter) -> dict:
 class GameSummary:
     """Counts over built games, accumulated one game at a time (games are not kept)."""
 
-    def __init__(self) -> None:
+    def __init__(self, truth=None, core: Config | None = None) -> None:
+        self.truth = truth
+        self.truth_window = truth_window(core or Config())
+        self.truth_subjects: list[tuple] = []
         self.games = 0
         self.subjects: set[int] = set()
         self.counters = {k: Counter() for k in (
@@ -126,6 +143,9 @@ class GameSummary:
                 c["observed_kinds"][obs.kind.value] += 1
                 self.totals["observed_remapped"] += int(rem)
         self.label_pairs += list(zip(m.observed_manoeuvres, m.observed_speed_rule))
+        if self.truth is not None and not m.horizon_past_data:
+            self.truth_subjects.append((m.subject_id, m.time, m.observed_manoeuvres[0],
+                                        m.rules[0]))
         for d in m.dropped:
             c["dropped"][str(d.manoeuvre)] += 1
             c["dropped_reasons"]["+".join(d.codes) or "unknown"] += 1
@@ -152,6 +172,7 @@ class GameSummary:
             "map_fit_inside_fraction": fit["fraction_inside"],
             "map_fit_footprint_overlap": fit["fraction_footprint_overlap"],
             "illegal_route_transitions": fit["illegal_route_transitions"],
+            **agreement_summary(self.truth, self.truth_subjects, *self.truth_window),
             "seconds": round(seconds, 3),
         }
 
