@@ -78,6 +78,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
 from .config import HorizonConfig
+from .late_stops import DelayedStops, hold_range
 from .spec import ManoeuvreKind, Manoeuvre, Mode
 from .scene import geometry as geo
 
@@ -1181,9 +1182,14 @@ def fallback(results: Sequence[LatticeResult]) -> int:
 
 
 def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
-                horizon_s: float) -> tuple[float, float]:
-    """(D_min, D_max) of a stop [m]: the hardest stop the mode allows (largest plateau) and the
-    latest one that ends within the stop time budget.
+                horizon_s: float) -> tuple[float, float, float, float]:
+    """(D_min, D_max, D_near, D_far) of a stop [m]: the hardest stop the mode allows (largest
+    plateau), the latest immediate one that ends within the stop time budget, and the range
+    [D_near, D_far] of the hold-then-brake stops that rest within the horizon
+    (:func:`~hiergame_planner.late_stops.hold_range`; D_far never below D_max).  A stop
+    point in (D_max, D_far] is reached by holding the speed and braking later, or, in a gap
+    (D_max, D_near) (a vehicle already braking loses distance by easing off first), not
+    reached: the stop rests at D_max, short of it.
 
     The budget is the horizon, or the time-optimal stop's duration when even that cannot end
     within the horizon (under the normal jerk limit 0.9 m/s^3 a stop from above ~5.5 m/s takes
@@ -1196,8 +1202,9 @@ def _stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
     d_min = float(hardest.reach_distance[0])
     budget = max(horizon_s, float(hardest.reach_time[0]))
     p_late = _peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
-    d_max = float(profile(v0, a0, zero, p_late, limits).reach_distance[0])
-    return d_min, max(d_max, d_min)
+    d_max = max(float(profile(v0, a0, zero, p_late, limits).reach_distance[0]), d_min)
+    d_near, d_far = hold_range(v0, a0, limits, config, horizon_s)
+    return d_min, d_max, d_near, max(d_far, d_max)
 
 
 @dataclass(frozen=True)
@@ -1302,16 +1309,18 @@ def _plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members,
 
 
 def _plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
-                stop_ranges: Sequence[tuple[float, float]]) -> _GroupPlan:
+                stop_ranges: Sequence[tuple[float, float, float, float]]) -> _GroupPlan:
     """Endpoints of stop targets (module docstring, item 4), each request with the stop
-    range (D_min, D_max) of its mode.  A stop's latest stop is also bounded by its stop point
-    (never below the hardest stop: a stop point closer than that is caught by the
-    feasibility check)."""
+    range (D_min, D_max, D_near, D_far) of its mode (:func:`_stop_range`).  A stop without a stop point stops at D_max (the
+    gentlest stop ending within the horizon); one with a stop point rests at it, within
+    [D_min, D_far] (beyond D_max by holding the speed and braking later; a stop point closer
+    than D_min is caught by the feasibility check)."""
     latest = []
-    for (target, _, _, _), (d_min, d_max) in zip(members, stop_ranges):
+    for (target, _, _, _), (d_min, d_max, d_near, d_far) in zip(members, stop_ranges):
         d = d_max
         if target.stop_at is not None:
-            d = max(min(d_max, target.stop_at - s0), d_min)
+            d = max(min(d_far, target.stop_at - s0), d_min)
+            d = d_max if d_max < d < d_near else d
         latest.append(d)
     gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
     if gauss:
@@ -1433,13 +1442,13 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
     side, lateral = np.zeros(n), np.zeros(n)
     has_lat, travel = np.zeros(n, dtype=bool), np.zeros(n)
     speed_target = np.zeros(n)
-    d_lo, d_hi = np.zeros(n), np.zeros(n)
+    d_lo, d_late, d_near, d_hi = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     row_limits: list[Limits] = [None] * n
     for k, (_, _, limits, _) in enumerate(reqs):
         row_limits[offsets[k]:offsets[k + 1]] = [limits] * counts[k]
         if limits in stop_range_of:
-            d_lo[offsets[k]:offsets[k + 1]], d_hi[offsets[k]:offsets[k + 1]] = \
-                stop_range_of[limits]
+            rows = slice(offsets[k], offsets[k + 1])
+            d_lo[rows], d_late[rows], d_near[rows], d_hi[rows] = stop_range_of[limits]
     staged = []   # (is_stop, a0, rows, profiles of speed targets)
     for (a0, is_stop), members in groups.items():
         rows = np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in members])
@@ -1473,12 +1482,19 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
             own = np.where(geometry.moving[rows],
                            np.clip(geometry.length[rows], d_lo[rows], d_hi[rows]), travel[rows])
             vt = speed_target[rows]
+            # beyond the latest immediate stop: brake later (in the gap: stop short, at D_max)
+            late = (own > d_late[rows] + _EPS) & (own >= d_near[rows])
             p_min, p_max = _peak_range(v0, a0, vt, limits, config)
-            peaks = _peak_for_distance(v0, a0, vt, own, p_min, p_max, limits, None)
+            peaks = _peak_for_distance(v0, a0, vt, np.minimum(own, d_late[rows]), p_min,
+                                       p_max, limits, None)
             prof = profile(v0, a0, vt, peaks, limits)
             reach[rows] = prof.reach_distance
             stop_rows.append(rows)
         dist[rows], speed[rows], accel[rows] = profile_rows(prof).at(times[None, :])
+        if is_stop and late.any():
+            held = DelayedStops.plan(v0, a0, own[late], limits.take(late), config, T)
+            reach[rows[late]] = held.reach_distance
+            dist[rows[late]], speed[rows[late]], accel[rows[late]] = held.at(times[None, :])
     x, y, yaw = geometry.at(dist)
     traj = np.stack([np.broadcast_to(times, x.shape), x, y, yaw, speed], axis=-1)
     stop_s = np.full(n, np.nan)

@@ -40,7 +40,7 @@ from ..config import HorizonConfig
 from ..observed import LabelContext, ObservedAction, ObservedConfig, observe
 from ..spec import AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind as K
 from . import geometry as geo
-from .lanelet_map import IntersectionMap
+from .lanelet_map import ConflictKind, IntersectionMap
 from .matching import MatchConfig
 from .relevance import (AgentView, FrameScene, RelevanceConfig, crosswalk_geometry,
                         pedestrian_conflicts)
@@ -445,19 +445,26 @@ class GameBuilder:
                     memo: dict | None = None) -> float | None:
         """Route arc length where the centre must stop for a stop manoeuvre (None: anywhere).
 
-        Candidate points (the front stops ``stop_margin_m`` before them):
+        Each waiting kind stops where it means (paper table ``tab:l1_manvs``, DESIGN.md 5-6);
+        the front stops ``stop_margin_m`` before the point:
 
         * decelerate-to-stop, wait-on-red: the junction entry = the stop line (strict);
         * wait-for-pedestrian: the relevant pedestrian's crosswalk (strict; anywhere once the
           front is on it);
-        * wait-for-oncoming: the junction entry, else the nearest conflict point of a vehicle
-          with right of way (of any conflicting vehicle without one); wait-for-lead-to-cross:
-          the junction entry (soft: the first candidate the mode can still stop at, else
-          anywhere -- a driver who cannot stop at the line waits inside, before the conflict).
+        * wait-for-oncoming: the conflict point's stopping position, the front
+          ``conflict_clearance_m`` before the nearest conflict point of a vehicle with right of
+          way (of any conflicting vehicle without one; without any, the nearest crossing or
+          merging conflict of the map on the remaining passage) -- a left turner pulls into
+          the junction to wait there (soft);
+        * wait-for-lead-to-cross: behind the lead, where the lead's rear would come to rest
+          braking comfortably from now, minus ``lead_gap_m`` (soft).
 
-        Every candidate is capped by where the lead's rear would come to rest braking
-        comfortably from now.  An unreachable strict point drops the manoeuvre (the lattice
-        reports it); a stationary vehicle may always stay where it is.
+        Every point is capped by that rest position of the lead (a queue ahead is not driven
+        through).  An unreachable strict point drops the manoeuvre (the lattice reports it).
+        A soft point the mode cannot stop at any more (closer than its hardest stop) leaves the
+        stop free ("anywhere": the gentlest stop within the horizon): a driver who cannot stop
+        before the conflict point or behind the lead any more stops where it can.  A
+        stationary vehicle may always stay where it is.
         """
         sit, cfg, kind = view.situation, self.cfg, man.kind
         memo = {} if memo is None else memo
@@ -468,22 +475,23 @@ class GameBuilder:
             return memo[key]
 
         half = sit.length / 2.0
-        entry = once("entry", lambda: self._entry_point(path, sit))
         strict = kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_PEDESTRIAN)
-        if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED, K.WAIT_FOR_LEAD_TO_CROSS):
-            candidates = [entry]
+        if kind in (K.DECELERATE_TO_STOP, K.WAIT_ON_RED):
+            candidates = [once("entry", lambda: self._entry_point(path, sit))]
         elif kind is K.WAIT_FOR_ONCOMING:
-            candidates = [entry, once("conflict", lambda: self._conflict_point(path, view))]
+            candidates = [once("conflict", lambda: self._conflict_point(path, view))]
+        elif kind is K.WAIT_FOR_LEAD_TO_CROSS:
+            candidates = []  # the lead's rest position below
         else:  # wait-for-pedestrian
             candidates = [once("crosswalk", lambda: self._crosswalk_point(path, view))]
             if candidates[0] is not None and candidates[0] - half - cfg.stop_margin_m <= s0:
                 candidates, strict = [], False  # the front is on the crosswalk already
         points = [p - half - cfg.stop_margin_m for p in candidates if p is not None]
-        if lead is not None:  # where the lead's rear would stop braking comfortably now
+        if kind is K.WAIT_FOR_LEAD_TO_CROSS and lead is not None:
+            # where the lead's rear would stop braking comfortably now, minus the gap
             lead_s = once("lead", lambda: float(path.project([lead.x], [lead.y])[0][0]))
-            rest = lead_s - lead.length / 2.0 \
-                + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel) - cfg.lead_gap_m - half
-            points = [min(p, rest) for p in points] or [rest]
+            points = [lead_s - lead.length / 2.0 - cfg.lead_gap_m - half
+                      + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel)]
         if not points:
             return None
         if sit.v <= cfg.state.stopped_speed_mps:
@@ -492,7 +500,7 @@ class GameBuilder:
             return points[0]
         reach = s0 + once(("shortest", man.mode), lambda: self._shortest_stop(sit, man)) \
             - cfg.lattice.stop_tolerance_m
-        return next((p for p in points if p >= reach), None)
+        return points[0] if points[0] >= reach else None
 
     def _shortest_stop(self, sit: Situation, man: Manoeuvre) -> float:
         """Distance of the hardest stop the manoeuvre's mode allows from the current (v, a):
@@ -511,14 +519,36 @@ class GameBuilder:
         return float(path.project([start[0]], [start[1]])[0][0])
 
     def _conflict_point(self, path: lat.RoutePath, view: AgentView) -> float | None:
-        """Path arc length of the nearest conflict point ahead (right-of-way vehicles first)."""
+        """Path arc length of the point a wait-for-oncoming stops its front before: the
+        nearest conflict point ahead of a vehicle with right of way (of any conflicting
+        vehicle without one), ``conflict_clearance_m`` back and ``stop_margin_m`` forward (the
+        caller takes the margin off again).  Without a conflicting vehicle, the nearest
+        crossing or merging conflict point of the map on the passage ahead: where the route
+        meets other traffic, the place a turner waits for it (None if there is none)."""
         links = [view.conflicts[o] for o in view.right_of_way] or list(view.conflicts.values())
         links = [l for l in links if l.distance > 0]
-        if not links:
+        if links:
+            x, y = min(links, key=lambda l: l.distance).conflict.point
+            s = float(path.project([x], [y])[0][0])
+        else:
+            s = self._map_conflict(path, view.situation)
+            if s is None:
+                return None
+        return s - self.cfg.conflict_clearance_m + self.cfg.stop_margin_m
+
+    def _map_conflict(self, path: lat.RoutePath, sit: Situation) -> float | None:
+        """Path arc length of the nearest crossing / merging conflict point of the map on the
+        remaining passage lanelets, ahead of the vehicle's front (None: no such point)."""
+        kinds = (ConflictKind.CROSSING, ConflictKind.MERGING)
+        points = [c.point for lid in sit.passage for c in self.imap.conflicts_of(lid)
+                  if c.kind in kinds]
+        if not points:
             return None
-        x, y = min(links, key=lambda l: l.distance).conflict.point
-        return float(path.project([x], [y])[0][0]) - self.cfg.conflict_clearance_m \
-            + self.cfg.stop_margin_m
+        xy = np.asarray(points, dtype=float)
+        s = path.project(xy[:, 0], xy[:, 1])[0]
+        s0 = float(path.project([sit.x], [sit.y])[0][0])
+        ahead = s[s > s0 + sit.length / 2.0]
+        return float(ahead.min()) if len(ahead) else None
 
     def _crosswalk_point(self, path: lat.RoutePath, view: AgentView) -> float | None:
         """Path arc length where the nearest relevant pedestrian's crosswalk begins."""

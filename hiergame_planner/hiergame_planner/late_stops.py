@@ -1,0 +1,140 @@
+"""Hold-then-brake stops: a stop manoeuvre that comes to rest at a stop point beyond the
+latest immediate stop, within the horizon.
+
+The lattice's stop profiles (:func:`hiergame_planner.lattice.profile` towards speed 0) start
+braking at once; the latest of them that ends within the horizon (``D_max`` of
+``lattice._stop_range``) stops a vehicle at 3 m/s about 5 m ahead under the normal limits.  A
+stop line, a conflict point or a lead 12 m ahead is then out of reach, and every waiting
+manoeuvre whose point lies beyond ``D_max`` used to get the same trajectory (the gentlest
+immediate stop): their utilities tied (issue 10).  Paper table ``tab:l1_manvs``: the waits
+"generate a trajectory with terminal velocity of zero" at the place the manoeuvre waits at, so a
+driver who has room keeps rolling and brakes later.
+
+Profile (per sample, from the start state (v0, a0) and the mode's limits):
+
+1. ramp the acceleration from a0 to 0 at the jerk limit J (t_a = |a0| / J), reaching
+   v_c = v0 + a0 t_a / 2 after s_a = v0 t_a + a0 t_a^2 / 2 - sign(a0) J t_a^3 / 6;
+2. hold v_c for tau;
+3. the lattice's jerk-limited stop from (v_c, 0) with plateau p, duration t_b(p), distance
+   D_b(p), ending at rest exactly at the horizon: tau = T - t_a - t_b(p) >= 0.
+
+The distance covered, f(p) = s_a + v_c (T - t_a - t_b(p)) + D_b(p), grows with p (a harder
+brake leaves more time to roll at v_c); the stop at distance D uses the p in
+[p_lo, p_max] with f(p) = D, where p_lo is the gentlest plateau that still ends within the
+horizon and p_max the mode's limit (so every sample respects the mode's jerk and deceleration
+limits, and an aggressive one brakes at >= 2 m/s^2).  :func:`hold_range` is [f(p_lo), f(p_max)], the
+rest positions reached within the horizon.  A stationary vehicle (v_c = 0) cannot roll: its
+farthest stop is where it stands.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["hold_range", "DelayedStops"]
+
+
+def _ramp(v0: float, a0: float, jerk):
+    """Phase 1 (a0 ramped to 0 at the jerk limit): duration, jerk, speed and distance at its
+    end (arrays over ``jerk``)."""
+    jerk = np.asarray(jerk, dtype=float)
+    t_a = abs(a0) / jerk
+    j_a = -np.sign(a0) * jerk
+    v_c = np.maximum(v0 + 0.5 * a0 * t_a, 0.0)
+    s_a = t_a * (v0 + t_a * (0.5 * a0 + t_a * j_a / 6.0))
+    return t_a, j_a, v_c, s_a
+
+
+def _brake_window(lat, v_c, t_a, limits, config, horizon_s: float):
+    """(p_lo, p_max, feasible): plateau range of phase 3 that ends within the horizon."""
+    zero = np.zeros_like(v_c)
+    p_min, p_max = lat._peak_range(v_c, 0.0, zero, limits, config)
+    p_lo = lat._peak_reaching(v_c, 0.0, zero, p_min, p_max, limits, horizon_s - t_a)
+    t_fast = lat.profile(v_c, 0.0, zero, p_max, limits).reach_time
+    feasible = (v_c > 0) & (t_a + t_fast <= horizon_s)
+    return p_lo, p_max, feasible
+
+
+def _covered(lat, v_c, s_a, t_a, p, limits, horizon_s: float):
+    """f(p): distance covered by the hold-then-brake stop that rests at the horizon."""
+    brake = lat.profile(v_c, 0.0, np.zeros_like(p), p, limits)
+    tau = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
+    return s_a + v_c * tau + brake.reach_distance
+
+
+def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[float, float]:
+    """(near, far) [m]: the rest positions hold-then-brake stops reach within ``horizon_s``,
+    f(p_lo) (no hold, the gentlest brake that rests at the horizon) to f(p_max) (hold as long
+    as the hardest brake allows).  (inf, -inf) when there is none: a stationary vehicle, or
+    one whose hardest stop from v_c cannot end within the horizon."""
+    from . import lattice as lat
+    t_a, _, v_c, s_a = _ramp(v0, a0, limits.jerk)
+    v_c = np.atleast_1d(v_c)
+    p_lo, p_max, ok = _brake_window(lat, v_c, t_a, limits, config, horizon_s)
+    if not ok[0]:
+        return math.inf, -math.inf
+    near, far = _covered(lat, v_c, s_a, t_a, np.array([p_lo[0], p_max[0]]), limits, horizon_s)
+    return float(near), float(far)
+
+
+@dataclass(frozen=True, eq=False)
+class DelayedStops:
+    """Hold-then-brake stop profiles of many samples (one row each; see the module docstring):
+    per row the ramp (t_a, j_a), the hold (v_c from s_a, for tau) and the brake profile."""
+
+    v0: float
+    a0: float
+    t_a: np.ndarray
+    j_a: np.ndarray
+    v_c: np.ndarray
+    s_a: np.ndarray
+    tau: np.ndarray
+    brake: object  # lattice._Profiles, one per row
+
+    @classmethod
+    def plan(cls, v0: float, a0: float, distance, limits, config,
+             horizon_s: float) -> "DelayedStops":
+        """The stops resting at ``distance`` [m] (per row; clipped to what the window
+        [p_lo, p_max] reaches) at the end of the horizon.  ``limits``: a ``lattice._RowLimits``
+        with one entry per row."""
+        from . import lattice as lat
+        distance = np.asarray(distance, dtype=float)
+        t_a, j_a, v_c, s_a = _ramp(v0, a0, limits.jerk)
+        t_a, j_a, v_c, s_a = (np.broadcast_to(x, distance.shape).astype(float)
+                              for x in (t_a, j_a, v_c, s_a))
+        p_lo, p_max, _ = _brake_window(lat, v_c, t_a, limits, config, horizon_s)
+        grid_limits = limits.expanded()
+
+        def excess(p):  # f(p) - D on a grid per row, increasing in p
+            return _covered(lat, v_c[..., None], s_a[..., None], t_a[..., None], p,
+                            grid_limits, horizon_s) - distance[..., None]
+
+        p = lat._solve_monotone(excess, p_lo, p_max)
+        brake = lat.profile(v_c, 0.0, np.zeros_like(p), p, limits)
+        tau = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
+        return cls(v0, a0, t_a, j_a, v_c, s_a, tau, brake)
+
+    @property
+    def reach_distance(self) -> np.ndarray:
+        """Where each row comes to rest [m from the start]."""
+        return self.s_a + self.v_c * self.tau + self.brake.reach_distance
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, v, a) of every row at the times ``t`` (shape (rows, n_times))."""
+        from . import lattice as lat
+        t = np.asarray(t, dtype=float)
+        t_a, j_a, v_c, s_a, tau = (x[:, None] for x in (self.t_a, self.j_a, self.v_c,
+                                                         self.s_a, self.tau))
+        tr = np.minimum(t, t_a)
+        s1 = tr * (self.v0 + tr * (0.5 * self.a0 + tr * j_a / 6.0))
+        v1 = self.v0 + tr * (self.a0 + 0.5 * j_a * tr)
+        a1 = self.a0 + j_a * tr
+        hold = np.clip(t - t_a, 0.0, tau)
+        sb, vb, ab = lat.profile_rows(self.brake).at(np.maximum(t - t_a - tau, 0.0))
+        ramping, holding = t < t_a, t < t_a + tau
+        s = np.where(ramping, s1, s_a + v_c * hold + np.where(holding, 0.0, sb))
+        v = np.where(ramping, v1, np.where(holding, v_c, vb))
+        a = np.where(ramping, a1, np.where(holding, 0.0, ab))
+        return s, np.maximum(v, 0.0), a
