@@ -16,15 +16,15 @@ Profile (per sample, from the start state (v0, a0) and the mode's limits):
    v_c = v0 + a0 t_a / 2 after s_a = v0 t_a + a0 t_a^2 / 2 - sign(a0) J t_a^3 / 6;
 2. hold v_c for tau;
 3. the lattice's jerk-limited stop from (v_c, 0) with plateau p, duration t_b(p), distance
-   D_b(p), ending at rest exactly at the horizon: tau = T - t_a - t_b(p) >= 0.
+   D_b(p), at rest by the horizon: 0 <= tau <= T - t_a - t_b(p).
 
-The distance covered, f(p) = s_a + v_c (T - t_a - t_b(p)) + D_b(p), grows with p (a harder
-brake leaves more time to roll at v_c); the stop at distance D uses the p in
-[p_lo, p_max] with f(p) = D, where p_lo is the gentlest plateau that still ends within the
-horizon and p_max the mode's limit (so every sample respects the mode's jerk and deceleration
-limits, and an aggressive one brakes at >= 2 m/s^2).  :func:`hold_range` is [f(p_lo), f(p_max)], the
-rest positions reached within the horizon.  A stationary vehicle (v_c = 0) cannot roll: its
-farthest stop is where it stands.
+The stop resting at D is s_a + v_c tau + D_b(p) = D with the gentlest plateau p in the mode's
+range [p_min, p_max] that allows it: the hold must fit, f(p) = s_a + v_c (T - t_a - t_b(p))
++ D_b(p) >= D (f grows with p: a harder brake leaves more time to roll), and must not be
+negative, s_a + D_b(p) <= D (D_b shrinks with p).  So every sample respects the mode's jerk
+and deceleration limits, and an aggressive one brakes at >= 2 m/s^2.  :func:`hold_range` is
+[s_a + D_b(p_max), f(p_max)], the rest positions these stops reach within the horizon.  A
+stationary vehicle (v_c = 0) cannot roll: its farthest stop is where it stands.
 """
 from __future__ import annotations
 
@@ -66,17 +66,18 @@ def _covered(lat, v_c, s_a, t_a, p, limits, horizon_s: float):
 
 def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[float, float]:
     """(near, far) [m]: the rest positions hold-then-brake stops reach within ``horizon_s``,
-    f(p_lo) (no hold, the gentlest brake that rests at the horizon) to f(p_max) (hold as long
-    as the hardest brake allows).  (inf, -inf) when there is none: a stationary vehicle, or
-    one whose hardest stop from v_c cannot end within the horizon."""
+    from s_a + D_b(p_max) (no hold, the hardest brake) to f(p_max) (hold as long as the
+    hardest brake allows).  (inf, -inf) when there is none: a stationary vehicle, or one
+    whose hardest stop from v_c cannot end within the horizon."""
     from . import lattice as lat
     t_a, _, v_c, s_a = _ramp(v0, a0, limits.jerk)
     v_c = np.atleast_1d(v_c)
     p_lo, p_max, ok = _brake_window(lat, v_c, t_a, limits, config, horizon_s)
     if not ok[0]:
         return math.inf, -math.inf
-    near, far = _covered(lat, v_c, s_a, t_a, np.array([p_lo[0], p_max[0]]), limits, horizon_s)
-    return float(near), float(far)
+    hardest = lat.profile(v_c, 0.0, np.zeros(1), p_max, limits).reach_distance
+    far = _covered(lat, v_c, s_a, t_a, p_max, limits, horizon_s)
+    return float(s_a + hardest[0]), float(far[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,9 +97,9 @@ class DelayedStops:
     @classmethod
     def plan(cls, v0: float, a0: float, distance, limits, config,
              horizon_s: float) -> "DelayedStops":
-        """The stops resting at ``distance`` [m] (per row; clipped to what the window
-        [p_lo, p_max] reaches) at the end of the horizon.  ``limits``: a ``lattice._RowLimits``
-        with one entry per row."""
+        """The stops resting at ``distance`` [m] (per row; clipped to :func:`hold_range`)
+        with the gentlest plateau that fits (module docstring).  ``limits``: a
+        ``lattice._RowLimits`` with one entry per row."""
         from . import lattice as lat
         distance = np.asarray(distance, dtype=float)
         t_a, j_a, v_c, s_a = _ramp(v0, a0, limits.jerk)
@@ -111,9 +112,17 @@ class DelayedStops:
             return _covered(lat, v_c[..., None], s_a[..., None], t_a[..., None], p,
                             grid_limits, horizon_s) - distance[..., None]
 
-        p = lat._solve_monotone(excess, p_lo, p_max)
+        def shortfall(p):  # D - s_a - D_b(p), increasing in p
+            brake = lat.profile(v_c[..., None], 0.0, np.zeros_like(p), p, grid_limits)
+            return distance[..., None] - s_a[..., None] - brake.reach_distance
+
+        p_min = lat._peak_range(v_c, 0.0, np.zeros_like(v_c), limits, config)[0]
+        p = np.maximum(lat._solve_monotone(excess, p_lo, p_max),
+                       lat._solve_monotone(shortfall, p_min, p_max))
         brake = lat.profile(v_c, 0.0, np.zeros_like(p), p, limits)
-        tau = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
+        room = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
+        hold = (distance - s_a - brake.reach_distance) / np.where(v_c > 0, v_c, 1.0)
+        tau = np.clip(np.where(v_c > 0, hold, 0.0), 0.0, room)
         return cls(v0, a0, t_a, j_a, v_c, s_a, tau, brake)
 
     @property

@@ -45,10 +45,13 @@ Stop manoeuvres (the waits and decelerate-to-stop; "generates a trajectory with 
 of zero") come to rest at or before ``ManoeuvreTarget.stop_at``, within the horizon whenever the
 mode's limits allow it; otherwise (normal jerk 0.9 m/s^3: from above ~5.5 m/s) the time-optimal
 stop is planned to standstill and the trajectory shows its first 5 s
-(:attr:`LatticeResult.rest_s` says where each sample comes to rest).  Their three "velocity
-profiles" in S(1+B) are three stopping distances: the latest stop allowed (the prototype: at the
-stop point, or the gentlest stop that ends within the horizon), the hardest stop the mode allows,
-and the one half way between.  S(1+G) stops keep terminal speed 0 and draw the stopping point.
+(:attr:`LatticeResult.rest_s` says where each sample comes to rest).  A stop point beyond the
+latest stop that brakes at once is reached by holding the speed and braking later
+(:mod:`hiergame_planner.late_stops`), still at rest within the horizon; one beyond even that is
+given the farthest such stop.  Their three "velocity profiles" in S(1+B) are three stopping
+distances: the latest stop allowed (the prototype: at the stop point, or without one the
+gentlest stop that ends within the horizon), the hardest stop the mode allows, and the one half
+way between.  S(1+G) stops keep terminal speed 0 and draw the stopping point.
 
 Aggressive speed targets (track-speed, follow-lead, follow-lead-into-intersection,
 proceed-turn) get a speed band that takes at least 2 m/s^2 to reach from the vehicle's current

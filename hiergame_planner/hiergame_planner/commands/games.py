@@ -7,7 +7,8 @@ the number of games and subject vehicles, the histogram of players per game, the
 tasks and state factors, how often each manoeuvre is available / the rule manoeuvre / observed
 (kind and mode), the dropped manoeuvres and why, games capped at ``max_players`` (vehicles
 left out), the map fit of the tracks (:func:`~hiergame_planner.scene.matching.map_fit_report`),
-the build time and the work done (agent builds, lattice calls).  ``--json``
+the build time and the work done (agent builds, lattice calls), and how often two of the
+subject's manoeuvres have identical prototypes (:func:`identical_prototypes`).  ``--json``
 prints one JSON object instead of text; ``--out FILE`` writes one JSON line per game
 (:meth:`GameMeta.summary` plus the game's shape per scheme), byte-identical between runs and
 for any ``--workers``.  Games are counted as they are built, not kept in memory.
@@ -15,6 +16,7 @@ for any ``--workers``.  Games are counted as they are built, not kept in memory.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import sys
@@ -22,10 +24,13 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from ..config import Config
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
+from ..scene.state import StateConfig
 
 
 def add_parser(subparsers) -> None:
@@ -56,7 +61,7 @@ def run(args) -> int:
         started = time.perf_counter()
         builder = GameBuilder(recording, imap, dataclasses.replace(
             core.builder, start=args.start, end=args.end))
-        acc = GameSummary()
+        acc = GameSummary(core.builder.state.stopped_speed_mps)
         out_file = None
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -94,12 +99,15 @@ def _sorted(counter: Counter) -> dict:
 class GameSummary:
     """Counts over built games, accumulated one game at a time (games are not kept)."""
 
-    def __init__(self) -> None:
+    def __init__(self, stopped_speed_mps: float = StateConfig().stopped_speed_mps) -> None:
+        #: a subject at most this fast at game time is stationary (``StateConfig``)
+        self.stopped_speed_mps = stopped_speed_mps
         self.games = 0
         self.subjects: set[int] = set()
         self.counters = {k: Counter() for k in (
             "players_hist", "tasks", "available_manoeuvres", "rule_manoeuvres",
-            "observed_manoeuvres", "observed_kinds", "dropped", "dropped_reasons")}
+            "observed_manoeuvres", "observed_kinds", "dropped", "dropped_reasons",
+            "identical_prototype_pairs")}
         self.totals = Counter()
         self.factors: dict[str, Counter] = {}
 
@@ -126,6 +134,14 @@ class GameSummary:
         for d in m.dropped:
             c["dropped"][str(d.manoeuvre)] += 1
             c["dropped_reasons"]["+".join(d.codes) or "unknown"] += 1
+        if "S(1)" in game.specs:
+            pairs = identical_prototypes(game.specs["S(1)"].agents[0])
+            stationary = bool(pairs) and game.specs["S(1)"].agents[0].trajectories[0][0, 0, 4] \
+                <= self.stopped_speed_mps
+            self.totals.update(identical_prototype_games=int(bool(pairs)),
+                               identical_prototype_stationary=int(stationary))
+            c["identical_prototype_pairs"].update({
+                " = ".join(sorted((a.kind.value, b.kind.value))) for a, b in pairs})
 
     def result(self, fit: dict, seconds: float) -> dict:
         """The summary dict (the keys of ``--json``)."""
@@ -143,6 +159,11 @@ class GameSummary:
             "dropped": _sorted(c["dropped"]),
             "dropped_reasons": _sorted(c["dropped_reasons"]),
             "fallbacks": t["fallbacks"],
+            "identical_prototype_fraction": round(t["identical_prototype_games"]
+                                                  / max(self.games, 1), 6),
+            "identical_prototype_games": t["identical_prototype_games"],
+            "identical_prototype_stationary": t["identical_prototype_stationary"],
+            "identical_prototype_pairs": _sorted(c["identical_prototype_pairs"]),
             "games_capped": t["games_capped"],
             "left_out_vehicles": t["left_out_vehicles"],
             "map_fit_inside_fraction": fit["fraction_inside"],
@@ -150,6 +171,21 @@ class GameSummary:
             "illegal_route_transitions": fit["illegal_route_transitions"],
             "seconds": round(seconds, 3),
         }
+
+
+#: Two trajectories are identical when every state (t [s], x, y [m], yaw [rad], v [m/s]) of
+#: every sample agrees within this tolerance.
+IDENTICAL_TOL = 1e-6
+
+
+def identical_prototypes(agent) -> list[tuple]:
+    """Pairs (manoeuvre, manoeuvre) of an agent whose S(1) prototypes (sample 0) are
+    identical (same shape, all 51 states within :data:`IDENTICAL_TOL`): their utilities tie
+    in every S(1) game, so the game cannot tell them apart (issue 10)."""
+    protos = [np.asarray(t[0]) for t in agent.trajectories]
+    return [(a, b) for (i, a), (j, b) in itertools.combinations(enumerate(agent.manoeuvres), 2)
+            if protos[i].shape == protos[j].shape
+            and np.all(np.abs(protos[i] - protos[j]) <= IDENTICAL_TOL)]
 
 
 def summarise(games, fit: dict, seconds: float) -> dict:
