@@ -48,12 +48,17 @@ def _ramp(v0: float, a0: float, jerk):
 
 
 def _brake_window(lat, v_c, t_a, limits, config, horizon_s: float):
-    """(p_lo, p_max, feasible): plateau range of phase 3 that ends within the horizon."""
+    """(p_lo, p_max, feasible): plateau range of phase 3 that ends within the horizon.  Not
+    feasible either when the brake from v_c cannot reach the mode's smallest plateau (an
+    aggressive stop must peak at >= 2 m/s^2, with ``aggressive_peak_margin`` for a
+    triangular peak sampled every dt): the immediate stop is kept then."""
     zero = np.zeros_like(v_c)
     p_min, p_max = lat._peak_range(v_c, 0.0, zero, limits, config)
     p_lo = lat._peak_reaching(v_c, 0.0, zero, p_min, p_max, limits, horizon_s - t_a)
     t_fast = lat.profile(v_c, 0.0, zero, p_max, limits).reach_time
-    feasible = (v_c > 0) & (t_a + t_fast <= horizon_s)
+    need = np.where(np.asarray(limits.min_peak) > 0,
+                    np.asarray(limits.min_peak) + config.aggressive_peak_margin, 0.0)
+    feasible = (v_c > 0) & (t_a + t_fast <= horizon_s) & (p_max >= need)
     return p_lo, p_max, feasible
 
 
