@@ -159,8 +159,8 @@ def test_rare_all_zero_level_is_merged_and_drives_no_summary():
 
 
 def test_fragile_ep0_window_is_robust_now():
-    """EP0 100..200 s: a 3-row RELEV_VEHICLE level with all-zero cells drove the old
-    headline (pooled mean, nothing merged) to ~1e5 for every model."""
+    """EP0 100..200 s with speed-rule labels: a 3-row RELEV_VEHICLE level with all-zero cells
+    drove the old headline (pooled mean, nothing merged) to ~1e5 for every model."""
     require_ep0()
     from hiergame_planner.config import Config
     from hiergame_planner.estimation.pipeline import errors_from_recording
@@ -173,7 +173,9 @@ def test_fragile_ep0_window_is_robust_now():
     recording = open_dataset(f"interaction:{EP0}")
     imap = IntersectionMap.load(recording.map_path, dataclasses.replace(
         core.map, origin=tuple(recording.map_origin)))
-    builder = dataclasses.replace(core.builder, start=100.0, end=200.0)
+    # the fragile cell arose with the old speed-rule labels (the nearest labels give other data)
+    builder = dataclasses.replace(core.builder, start=100.0, end=200.0, labels=dataclasses.replace(
+        core.builder.labels, method="speed-rule"))
     table = errors_from_recording(recording, imap, builder, (get(MODEL),), core.estimation, core)
     old_cfg = EstimationConfig(min_cell_rows=1, headline="pooled")
     old = lambda_table(fit_models(table, old_cfg), cfg=old_cfg).iloc[0]
