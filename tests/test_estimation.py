@@ -442,6 +442,11 @@ def test_report_files_are_byte_identical(solved, tmp_path):
     best = lam.loc[lam["aic_per_1000"].idxmin()]
     assert quantity["lowest AIC/1000"].here.startswith(
         f"{best['model']} {best['aic_per_1000']:.3f}")
+    acc = pd.read_csv(tmp_path / "a" / "accuracy.csv").set_index("predictor")
+    own = acc[~acc.index.isin(["majority", "always-wait", "always-proceed"])]
+    top = own["expected_accuracy"].idxmax()
+    assert quantity["best model or baseline (expected accuracy)"].here.startswith(top + " ")
+    assert f"expected {acc.loc['R(X)', 'expected_accuracy']:.0%}" in quantity["accuracy R(X)"].here
 
 
 def test_safe_names_are_unique_and_portable():

@@ -181,11 +181,12 @@ def accuracy_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:
                              "R(X) best in the paper" if predictor == RULE_BASELINE else ""))
     if acc is not None:
         trivial = acc[acc["kind"] == "baseline"].drop(index=list(BASELINES), errors="ignore")
-        scored = acc[np.isfinite(acc["expected_accuracy"].astype(float))]
+        scored = acc.drop(index=trivial.index)
+        scored = scored[np.isfinite(scored["expected_accuracy"].astype(float))]
         if len(trivial) and len(scored):
             best = scored["expected_accuracy"].astype(float).idxmax()
             top = trivial["expected_accuracy"].astype(float).idxmax()
-            rows.append(PaperRow("best predictor (expected accuracy)", "R(X)",
+            rows.append(PaperRow("best model or baseline (expected accuracy)", "R(X)",
                                  f"{best} {scored.loc[best, 'expected_accuracy']:.0%}",
                                  f"best trivial baseline: {top} "
                                  f"{trivial.loc[top, 'expected_accuracy']:.0%}"))
