@@ -16,10 +16,10 @@ import pytest
 from hypothesis import given, strategies as st
 
 from hiergame_planner.config import Config
-from hiergame_planner.scene.lanelet_map import IntersectionMap
 from hiergame_planner.scene.live import (Intent, LiveGameBuilder, LiveTracks, SignalState,
-                                         StreamError, intent_at, track_matches)
+                                         StreamError)
 from replay.dataset import open_dataset
+from stream_window import default_window
 
 START, END = 120.0, 124.0
 
@@ -27,16 +27,7 @@ START, END = 120.0, 124.0
 @pytest.fixture(scope="module")
 def stream():
     """(recording window, map, frames, intents per frame) of the default scenario, 120-124 s."""
-    cfg = Config()
-    rec = open_dataset("default").window(START, END)
-    imap = IntersectionMap.load(rec.map_path, dataclasses.replace(
-        cfg.map, origin=tuple(rec.map_origin)))
-    matches = track_matches(imap, rec.vehicles(), cfg.builder.match)
-    frames = list(rec.frames())
-    intents = [{s.agent_id: intent_at(matches[s.agent_id],
-                                      rec.track(s.agent_id).index_of(f.frame_id))
-                for s in f.agents if s.agent_id in matches} for f in frames]
-    return rec, imap, frames, intents
+    return default_window(START, END)
 
 
 def _fingerprint(built) -> tuple:

@@ -14,7 +14,6 @@ fault, and receives the games.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import functools
 
 import pytest
@@ -32,9 +31,7 @@ from hiergame_msgs_py.records import SignalSnapshot  # noqa: E402
 from hiergame_planner.config import Config  # noqa: E402
 from hiergame_planner.nodes import common  # noqa: E402
 from hiergame_planner.nodes.game_builder import GameBuilderNode  # noqa: E402
-from hiergame_planner.scene.lanelet_map import IntersectionMap  # noqa: E402
-from hiergame_planner.scene.live import intent_at, track_matches  # noqa: E402
-from replay.dataset import open_dataset  # noqa: E402
+from stream_window import default_window  # noqa: E402
 from test_nodes import ros, spin_until  # noqa: E402,F401 -- the fixture and the spin loop
 
 
@@ -42,21 +39,13 @@ from test_nodes import ros, spin_until  # noqa: E402,F401 -- the fixture and the
 def replay_messages(start: float, end: float):
     """The DatasetInfo and per frame (AgentStateArray, TrafficSignalArray) of the default
     scenario's window, as the replay node makes them (intents from matching whole tracks)."""
-    cfg = Config()
-    rec = open_dataset("default").window(start, end)
-    imap = IntersectionMap.load(rec.map_path, dataclasses.replace(
-        cfg.map, origin=tuple(rec.map_origin)))
-    matches = track_matches(imap, rec.vehicles(), cfg.builder.match)
-    frames = list(rec.frames())
+    rec, _, frames, intents = default_window(start, end)
     info = dataset_info_to_msg("default", "x", str(rec.map_path), rec.map_origin, frames[0].t,
                                frames[-1].t, len(frames))
     info.has_signals = True
     out = []
-    for f in frames:
-        intents = {s.agent_id: intent_at(matches[s.agent_id],
-                                         rec.track(s.agent_id).index_of(f.frame_id))
-                   for s in f.agents if s.agent_id in matches}
-        out.append((frame_to_msg(f, intents),
+    for f, intent in zip(frames, intents):
+        out.append((frame_to_msg(f, intent),
                     signals_to_msg(SignalSnapshot.from_timeline(rec.signals, f.t))))
     return info, out
 

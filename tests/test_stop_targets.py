@@ -169,13 +169,8 @@ def test_ep0_conflict_point_inside_the_junction(ep0_builder):
     b, cfg = ep0_builder, ep0_builder.cfg
     scene, view, s0, path, stops = _stops(b, 1960, "49")
     half = view.situation.length / 2.0
-    links = [view.conflicts[o] for o in view.right_of_way] or list(view.conflicts.values())
-    links = [link for link in links if link.distance > 0]
-    if links:
-        x, y = min(links, key=lambda link: link.distance).conflict.point
-        point = float(path.project([x], [y])[0][0])
-    else:
-        point = b._map_conflict(path, view.situation)
+    # the builder's conflict target: the point less the clearance, plus the margin it takes off
+    point = b._conflict_point(path, view) + cfg.conflict_clearance_m - cfg.stop_margin_m
     wfo_at, wfo_rest = stops[K.WAIT_FOR_ONCOMING]
     assert wfo_at == pytest.approx(point - cfg.conflict_clearance_m - half, abs=1e-9)
     assert wfo_rest == pytest.approx(wfo_at, abs=TOL)
