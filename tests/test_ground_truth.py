@@ -92,8 +92,14 @@ def test_truth_file_round_trips_and_bad_fields_name_file_line_column(tmp_path):
           leader_movement="through"), K.FOLLOW_LEAD),
     (dict(reason=["leader"] * 20 + ["free"] * 40), K.PROCEED_TURN),
     (dict(movement="through"), K.TRACK_SPEED),
-    # braking for the red line at the end of W, rest past the horizon
+    # braking for the red line, rest past the horizon (7 m/s at the end of W): no wait is
+    # executed over W, so the proceeding kind its turn implies
     (dict(v=[12.0 - 0.1 * k for k in range(60)], reason="signal", signal="red",
+          amber_decision="stop"), K.PROCEED_TURN),
+    (dict(movement="through", v=[12.0 - 0.1 * k for k in range(60)], reason="signal",
+          signal="red", amber_decision="stop"), K.TRACK_SPEED),
+    # at rest within W by the labeller's rest speed (0.5 m/s), although never below 0.1 m/s
+    (dict(v=[max(6.0 - 0.2 * k, 0.4) for k in range(60)], reason="signal", signal="red",
           amber_decision="stop"), K.DECELERATE_TO_STOP),
     # slowed for a gap but no longer held at the end of W: it turned
     (dict(v=[6.0] * 60, reason=["conflict"] * 20 + ["free"] * 40), K.PROCEED_TURN),
@@ -122,18 +128,47 @@ def test_queues_take_the_kind_of_what_holds_their_head(tmp_path):
     middle = _rows(2, v=0.0, reason="leader", leader_id=1, leader_movement="left")
     truth = _truth(tmp_path, head, middle)
     assert truth_manoeuvre(truth, 2, 0.1).manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS
-    # still closing up on those queues at the end of W (rest past the horizon): the same causes
+    # still closing up on those queues at the end of W (3 m/s, rest past the horizon): no
+    # wait is executed over W, whatever holds the head -- it follows its leader
     closing = dict(v=[8.0 - 0.1 * k for k in range(60)], reason="leader", leader_id=1)
     red = _truth(tmp_path, _rows(1, v=0.0, reason="signal", signal="red",
                                  amber_decision="stop"), _rows(2, **closing))
     got = truth_manoeuvre(red, 2, 0.1)
-    assert got.manoeuvre.kind == K.DECELERATE_TO_STOP and "past the horizon" in got.cause
+    assert got.manoeuvre.kind == K.FOLLOW_LEAD_INTO_INTERSECTION, got.cause
     oncoming = _truth(tmp_path, _rows(1, v=0.0, reason="conflict", yield_cause="gap"),
                       _rows(2, leader_movement="left", **closing))
-    assert truth_manoeuvre(oncoming, 2, 0.1).manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS
-    # ... but a queue whose head is free is followed
-    free = _truth(tmp_path, _rows(1, v=3.0), _rows(2, leader_movement="left", **closing))
+    assert truth_manoeuvre(oncoming, 2, 0.1).manoeuvre.kind == K.FOLLOW_LEAD_INTO_INTERSECTION
+    # ... and when it reaches rest inside W (at frame 41) it waits for what holds the head
+    reaching = dict(closing, v=[max(4.0 - 0.1 * k, 0.0) for k in range(60)])
+    red = _truth(tmp_path, _rows(1, v=0.0, reason="signal", signal="red",
+                                 amber_decision="stop"), _rows(2, **reaching))
+    got = truth_manoeuvre(red, 2, 0.1)
+    assert got.manoeuvre.kind == K.DECELERATE_TO_STOP and got.decisive_frame == 36
+    # a queue at rest whose head is free is followed
+    free = _truth(tmp_path, _rows(1, v=3.0), _rows(2, leader_movement="left", **reaching))
     assert truth_manoeuvre(free, 2, 0.1).manoeuvre.kind == K.FOLLOW_LEAD_INTO_INTERSECTION
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 3.0), min_size=60, max_size=60), st.floats(0.1, 1.0))
+def test_truth_waits_exactly_when_the_shared_rest_definition_says_so(speeds, rest_speed):
+    """One meaning of "waiting": the truth executes a waiting kind iff the simulator's speed
+    over W (frames 1..51) reaches the labeller's rest speed -- brute force over the speeds."""
+    import tempfile
+
+    from hiergame_planner.observed import WAITING, LabelsConfig, rest_index
+
+    labels = LabelsConfig(wait_max_speed=rest_speed)
+    with tempfile.TemporaryDirectory() as tmp:
+        truth = _truth(Path(tmp), _rows(5, v=speeds, reason="signal", signal="red",
+                                        amber_decision="stop"))
+    got = truth_manoeuvre(truth, 5, 0.1, labels=labels)
+    rests = [k for k, v in enumerate(speeds[:51]) if v <= rest_speed]
+    assert (got.manoeuvre.kind in WAITING) == bool(rests)
+    assert rest_index(speeds[:51], labels) == (rests[0] if rests else None)
+    if rests:
+        assert got.decisive_frame == 1 + rests[0]
+        assert got.manoeuvre.kind == (K.WAIT_ON_RED if rests[0] == 0 else K.DECELERATE_TO_STOP)
 
 
 def test_mode_is_aggressive_from_the_peak_acceleration_and_unknown_past_the_data(tmp_path):

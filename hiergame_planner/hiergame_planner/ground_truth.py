@@ -8,21 +8,21 @@ labeller (:mod:`.observed`, which reads only the tracks and never this module) a
 manoeuvre R(X) (:mod:`.scene.rules`) can be measured against it (DESIGN.md 9, "Validation").
 
 Decisive frame.  Every waiting manoeuvre of the table "generates a trajectory with terminal
-velocity of zero", so the truth first asks whether the vehicle comes to rest in W (simulator
-speed below ``TruthParams.stop_speed``).  If it does, the *decisive frame* is the first frame at
-rest in W and the constraint binding there (the simulator's IDM binding reason) says what it
-waits for.  If it does not, the decisive frame is the last frame of W: a vehicle still braking
-there for a stop point (signal line, conflict zone, crosswalk) is executing a stop whose rest
-falls past the horizon, and so is one closing up on a queue whose head is held by one;
-otherwise it is proceeding, following a leader when the leader bound it in most frames of W,
-else free.  The mode is aggressive when the simulator's peak |a| over W is
-at least ``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's definition of an
-aggressive trajectory).
+velocity of zero", so the truth first asks whether the vehicle executes a wait over W: whether
+the simulator's exact speed comes to rest within W by :func:`.observed.rest_index`, the one
+definition the labeller applies to the observed track too (speed at most
+``LabelsConfig.wait_max_speed``).  If it does, the *decisive frame* is the first frame at rest
+in W and the constraint binding there (the simulator's IDM binding reason) says what it waits
+for.  If it does not, it executes a proceeding kind, however hard it brakes (its rest, if any,
+falls past the horizon, where no waiting trajectory of the game goes): following when the
+leader bound it in most frames of W, else free.  The mode is aggressive when the simulator's
+peak |a| over W is at least ``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's
+definition of an aggressive trajectory).
 
 =====================================================  ==========================================
 simulator state at the decisive frame                  executed manoeuvre (kind)
 =====================================================  ==========================================
-binding: pedestrian (yields at a crosswalk)            wait-for-pedestrian
+at rest in W -- binding: pedestrian (crosswalk)        wait-for-pedestrian
 binding: signal line, stop decided (red / amber stop)  wait-on-red if already at rest at t0,
                                                        else decelerate-to-stop
 binding: signal line, held by the sneaker limit        wait-for-lead-to-cross
@@ -33,13 +33,13 @@ binding: leader -- queue head held by its signal       wait-on-red if at rest at
 line (not the sneaker limit), vehicle before its line  decelerate-to-stop
 binding: leader -- turning, leader turning and queue   wait-for-lead-to-cross
 head yielding at a conflict zone / crosswalk / the
-sneaker limit (or, at rest, leader in the junction)
-binding: leader, at rest -- otherwise                  turning: follow-lead-into-intersection;
+sneaker limit, or leader in the junction
+binding: leader -- otherwise                           turning: follow-lead-into-intersection;
                                                        straight: follow-lead
-no rest in W, nothing holds the queue (or no leader)   turning: follow-lead-into-intersection;
-at the end, leader binding in most frames of W         straight: follow-lead
+no rest in W, leader binding in most frames of W       turning: follow-lead-into-intersection;
+                                                       straight: follow-lead
 no rest in W, otherwise (free road, curve speed)       turning: proceed-turn; straight:
-                                                       track-speed
+(also at rest, but nothing binds any more)             track-speed
 =====================================================  ==========================================
 
 The *queue head* of a vehicle bound by its leader is found by following the leader ids at the
@@ -50,10 +50,11 @@ What is ambiguous and how it is resolved:
 * Wait, then go within W (e.g. at rest at red until the light turns green at t0 + 2 s): the
   decisive frame is the first frame at rest, so it is the waiting kind (the decision at t0 was
   to wait).  A vehicle at rest whose binding constraint is already gone (free) proceeds.
-* Rest past the horizon: a vehicle braking for its signal line, yield point or crosswalk at
-  the end of W executes the waiting kind although it reaches rest later (the table's waiting
-  kinds are stops; the simulator has decided the stop).  A vehicle that slowed for a gap or a
-  pedestrian and is no longer held at the end of W proceeds.
+* Rest past the horizon: a vehicle braking for its signal line, yield point, crosswalk or a
+  queue that reaches rest only after t0 + 5 s executes the proceeding kind its leader / turn
+  implies.  The game has no trajectory for it among the waiting kinds (each reaches v = 0
+  inside the horizon), and the labeller, which sees the same 5 s, cannot call it a wait
+  either; the stop is the next game's decision.
 * The sneaker limit: a left turner held at the line while enough left turners already wait in
   the junction waits for turning vehicles ahead of it to finish their turn:
   wait-for-lead-to-cross (wait-for-oncoming would also be defensible: the sneakers wait for the
@@ -64,11 +65,10 @@ What is ambiguous and how it is resolved:
   sneakers clearing): the table reserves wait-for-oncoming for turning vehicles, so
   decelerate-to-stop, as the rule table does (R(X) "straight through, conflicting vehicle with
   right of way").
-* Queues: a vehicle bound by its leader waits for what holds the queue head (red light:
-  wait-on-red / decelerate-to-stop; a turning lead yielding: wait-for-lead-to-cross), whether
-  it is at rest in W or still closing up on the queue at the end of W (as for stop points, the
-  rest may fall past the horizon).  A queue whose head is free (discharging, or just slower)
-  is followed: follow-lead(-into-intersection).
+* Queues: a vehicle at rest behind its leader waits for what holds the queue head (red
+  light: wait-on-red / decelerate-to-stop; a turning lead yielding: wait-for-lead-to-cross).
+  A queue whose head is free (discharging, or just slower) is followed:
+  follow-lead(-into-intersection).
 * Mode: the peak |a| is taken over the whole horizon W (a trajectory property, as in the
   lattice); the labeller may use a shorter window.
 """
@@ -81,6 +81,7 @@ from typing import Iterable, Mapping, Protocol
 import numpy as np
 
 from .config import Config
+from .observed import LabelsConfig, rest_index
 from .spec import Manoeuvre, ManoeuvreKind as K, Mode
 
 __all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary",
@@ -123,11 +124,14 @@ class TruthLabel:
 
 
 def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: float = 5.0,
-                    aggressive_accel: float = 2.0) -> TruthLabel | None:
+                    aggressive_accel: float = 2.0,
+                    labels: LabelsConfig = LabelsConfig()) -> TruthLabel | None:
     """The manoeuvre ``vehicle_id`` executed over [t0, t0 + horizon] (module table).
 
-    None when the truth does not cover W: the vehicle is absent at t0, or the recording ends
-    inside W while the vehicle is still on the map (such games are past the data anyway).
+    ``labels`` gives the rest speed of :func:`.observed.rest_index` (the labeller's).  None
+    when the truth does not cover W: the vehicle is absent at t0, or the recording ends inside
+    W while the vehicle is still on the map and not yet at rest (such games are past the data
+    anyway).
     """
     if vehicle_id not in truth:
         return None
@@ -139,14 +143,17 @@ def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: fl
         return None
     window = int(round(horizon * 10))
     k1 = min(k0 + window, len(track) - 1)
-    if k0 + window > len(track) - 1 and int(track["stops_within"][k0]) == -1:
+    rest = rest_index(track["v"][k0:k1 + 1], labels)
+    if rest is None and k0 + window > len(track) - 1 and int(track["stops_within"][k0]) == -1:
         return None
-    stopped = np.asarray(track["stopped"][k0:k1 + 1], dtype=bool)
     peak = float(np.max(np.abs(track["a"][k0:k1 + 1])))
     mode = Mode.AGGRESSIVE if peak >= aggressive_accel else Mode.NORMAL
-    at_rest = bool(stopped.any())
-    k = k0 + int(np.argmax(stopped)) if at_rest else k1
-    kind, cause = _kind(truth, track, k, k0, k1, at_rest, bool(stopped[0]))
+    if rest is None:
+        kind, cause = _moving_kind(track, k0, k1)
+        k = k1
+    else:
+        k = k0 + rest
+        kind, cause = _rest_kind(truth, track, k, k0, k1, rest == 0)
     return TruthLabel(int(track.track_id), frame0, Manoeuvre(kind, mode), cause,
                       int(track["frame"][k]), round(peak, 3))
 
@@ -155,16 +162,14 @@ def _turning(track: _Track) -> bool:
     return track.name("movement", 0) != "through"
 
 
-def _kind(truth: _Truth, track: _Track, k: int, k0: int, k1: int, at_rest: bool,
-          rest_at_t0: bool) -> tuple[K, str]:
-    """Kind and table row at the decisive row ``k`` (module table, top to bottom)."""
+def _rest_kind(truth: _Truth, track: _Track, k: int, k0: int, k1: int,
+               rest_at_t0: bool) -> tuple[K, str]:
+    """Kind and table row of a vehicle at rest from row ``k`` (module table, top to bottom)."""
     stop_point = _stop_point_kind(track, k, rest_at_t0)
     if stop_point is not None:
         return stop_point
     if track.name("reason", k) == "leader":
-        queued = _queue_kind(truth, track, k, rest_at_t0, at_rest)
-        if queued is not None:
-            return queued
+        return _queue_kind(truth, track, k, rest_at_t0)
     return _moving_kind(track, k0, k1)
 
 
@@ -191,27 +196,20 @@ def _stop_point_kind(track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str] |
     return None
 
 
-def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool,
-                at_rest: bool) -> tuple[K, str] | None:
-    """Kind of a vehicle bound by its leader at the decisive row: what holds the queue's head.
-
-    None when nothing holds the queue and the vehicle is not at rest (it is following).
-    """
+def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str]:
+    """Kind of a vehicle at rest behind its leader at row ``k``: what holds the queue's head."""
     frame = int(track["frame"][k])
     head, head_row = _queue_head(truth, track, k, frame)
     head_reason = head.name("reason", head_row)
     held = bool(head["held"][head_row])
-    where = "queue" if at_rest else "queue (rest past the horizon)"
     if head_reason == "signal" and not held and not track["passed_line"][k]:
         return ((K.WAIT_ON_RED, "queue: head at red, at rest at t0") if rest_at_t0
-                else (K.DECELERATE_TO_STOP, f"{where}: head at red"))
+                else (K.DECELERATE_TO_STOP, "queue: head at red"))
     if _turning(track):
         lead_turning = track.name("leader_movement", k) not in ("through", "none")
         head_turn = head_reason in ("conflict", "pedestrian") or (head_reason == "signal" and held)
-        if lead_turning and (head_turn or (at_rest and track["leader_in_junction"][k])):
-            return K.WAIT_FOR_LEAD_TO_CROSS, f"{where}: turning lead yet to cross"
-    if not at_rest:
-        return None
+        if lead_turning and (head_turn or track["leader_in_junction"][k]):
+            return K.WAIT_FOR_LEAD_TO_CROSS, "queue: turning lead yet to cross"
     return ((K.FOLLOW_LEAD_INTO_INTERSECTION if _turning(track) else K.FOLLOW_LEAD),
             "queue: following the lead")
 
@@ -243,10 +241,11 @@ def _moving_kind(track: _Track, k0: int, k1: int) -> tuple[K, str]:
     return (K.PROCEED_TURN if turning else K.TRACK_SPEED), "moving: free"
 
 
-def truth_window(core: Config) -> tuple[float, float]:
-    """(horizon [s], aggressive peak |a| [m/s^2]) of the truth: the games' horizon and the
-    lattice's aggressive threshold, so truth and game describe the same manoeuvres."""
-    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel
+def truth_window(core: Config) -> tuple[float, float, LabelsConfig]:
+    """(horizon [s], aggressive peak |a| [m/s^2], labeller config) of the truth: the games'
+    horizon, the lattice's aggressive threshold and the labeller's rest speed, so truth, game
+    and label describe the same manoeuvres."""
+    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel, core.labels
 
 
 class LabelAgreement:
@@ -305,7 +304,8 @@ def _confusion(pairs: Mapping[tuple[Manoeuvre, Manoeuvre], int]) -> dict:
 
 
 def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
-                      horizon: float = 5.0, aggressive_accel: float = 2.0) -> dict:
+                      horizon: float = 5.0, aggressive_accel: float = 2.0,
+                      labels: LabelsConfig = LabelsConfig()) -> dict:
     """The agreement keys over ``(vehicle_id, t0, label, rule)`` of subjects; without truth
     every key is None (recorded data has no simulator)."""
     if truth is None:
@@ -313,7 +313,7 @@ def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
                                       "rule_confusion", "truth_causes")}
     acc = LabelAgreement()
     for vehicle_id, t0, label, rule in subjects:
-        got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel)
+        got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel, labels)
         acc.add(None if got is None else got.manoeuvre, label, rule,
                 "" if got is None else got.cause)
     return acc.result()

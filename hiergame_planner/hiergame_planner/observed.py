@@ -24,8 +24,8 @@ at game time) -- never simulator internals:
     builds up over the 5 s horizon, so such an offset weighs the same in both terms; D is
     dimensionless.  A kind's distance is the smallest D_k over its trajectories (both modes);
   - a waiting kind (:data:`WAITING`, terminal velocity 0) is a candidate only if the track
-    really slows towards a stop: its minimum speed over the horizon is at most
-    ``wait_max_speed`` (0.5 m/s).  A moving track whose agent has only waiting kinds left is
+    executes a wait (:func:`rest_index`: it comes to rest within the horizon, speed at most
+    ``wait_max_speed`` = 0.5 m/s).  A moving track whose agent has only waiting kinds left is
     not labelled (``reason`` says so);
   - kinds within ``tie_tolerance`` of the best are ties, broken by
     :func:`~hiergame_planner.scene.rules.priority` of the agent's predicates -- the same order
@@ -74,7 +74,7 @@ from .spec import V, X, Y, Manoeuvre, ManoeuvreKind, Mode
 __all__ = ["LabelsConfig", "LABEL_METHODS", "WAITING", "ObservedError", "LabelContext",
            "ObservedAction", "NEIGHBOURS", "observed_trajectory", "classify", "observe",
            "closest_available", "nearest", "trajectory_distances", "agent_samples",
-           "compare_labels"]
+           "compare_labels", "rest_index"]
 
 K = ManoeuvreKind
 
@@ -106,7 +106,9 @@ class LabelsConfig:
     position_scale_m: float = 2.5
     #: nearest: speed gap [m/s] that counts as one unit of distance.
     speed_scale_mps: float = 1.0
-    #: nearest: a waiting kind needs the minimum observed speed over the horizon <= this [m/s].
+    #: The one speed [m/s] at or below which a vehicle is at rest for "executes a waiting
+    #: manoeuvre over the horizon" (:func:`rest_index`; the labeller and the simulator ground
+    #: truth both use it): the table's terminal velocity zero, with room for track noise.
     wait_max_speed: float = 0.5
     #: nearest: kinds whose distance is within this of the best are ties (broken by priority).
     tie_tolerance: float = 0.05
@@ -141,6 +143,23 @@ class LabelsConfig:
         for name in ("cruise_speed", "position_scale_m", "speed_scale_mps"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"labels.{name} must be positive, got {getattr(self, name)}")
+
+
+def rest_index(speeds: Sequence[float] | np.ndarray,
+               config: LabelsConfig = LabelsConfig()) -> int | None:
+    """The one definition of "executes a waiting manoeuvre over [t0, t0 + horizon]" (issue 10).
+
+    Every waiting manoeuvre of the paper's table ``tab:l1_manvs`` "generates a trajectory with
+    terminal velocity of zero" within the horizon, so a vehicle executes one exactly when its
+    speed over the horizon (``speeds``, t0 first) reaches rest: at most
+    ``config.wait_max_speed``.  Returns the index of the first such speed, None when the
+    vehicle does not come to rest in the horizon (it proceeds, however hard it brakes).  The
+    labeller applies it to the observed track, the simulator's truth mapping (which this
+    module never reads) to the simulator's exact speed.
+    """
+    v = np.asarray(speeds, dtype=float)
+    hits = np.flatnonzero(v <= config.wait_max_speed)
+    return int(hits[0]) if len(hits) else None
 
 
 @dataclass(frozen=True)
@@ -481,7 +500,7 @@ def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.nd
         d = float(trajectory_distances(observed, trajs, config).min())
         distances[man.kind] = min(d, distances.get(man.kind, math.inf))
     min_speed = float(observed[:, V].min())
-    may_wait = min_speed <= config.wait_max_speed
+    may_wait = rest_index(observed[:, V], config) is not None
     candidates = {k: d for k, d in distances.items() if may_wait or k not in WAITING}
     if not candidates:
         return NearestLabel(None, None, math.nan, distances, may_wait,
