@@ -105,6 +105,9 @@ def test_truth_file_round_trips_and_bad_fields_name_file_line_column(tmp_path):
     (dict(v=[6.0] * 60, reason=["conflict"] * 20 + ["free"] * 40), K.PROCEED_TURN),
     # at rest, nothing binds any more (the light turned green): proceeding
     (dict(v=[0.0] * 10 + [1.0] * 50), K.PROCEED_TURN),
+    # at rest at red until t0 + 2 s, then away: the decision at t0 was to wait
+    (dict(v=[0.0] * 20 + [0.2 * k for k in range(40)], reason=["signal"] * 20 + ["free"] * 40,
+          signal=["red"] * 20 + ["green"] * 40, amber_decision="stop"), K.WAIT_ON_RED),
     (dict(movement="through", v=_stopping(), reason="conflict", yield_cause="occupied"),
      K.DECELERATE_TO_STOP),
 ])
@@ -150,10 +153,12 @@ def test_queues_take_the_kind_of_what_holds_their_head(tmp_path):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.0, 3.0), min_size=60, max_size=60), st.floats(0.1, 1.0))
+@given(st.lists(st.sampled_from([0.0, 0.3, 0.5, 0.51, 1.0, 3.0]), min_size=60, max_size=60),
+       st.sampled_from([0.1, 0.5, 1.0]))
 def test_truth_waits_exactly_when_the_shared_rest_definition_says_so(speeds, rest_speed):
     """One meaning of "waiting": the truth executes a waiting kind iff the simulator's speed
-    over W (frames 1..51) reaches the labeller's rest speed -- brute force over the speeds."""
+    reaches the labeller's rest speed within W (frames 1..51) -- brute force over the speeds;
+    the first resting frame is the decisive one."""
     import tempfile
 
     from hiergame_planner.observed import WAITING, LabelsConfig, rest_index
@@ -163,12 +168,31 @@ def test_truth_waits_exactly_when_the_shared_rest_definition_says_so(speeds, res
         truth = _truth(Path(tmp), _rows(5, v=speeds, reason="signal", signal="red",
                                         amber_decision="stop"))
     got = truth_manoeuvre(truth, 5, 0.1, labels=labels)
-    rests = [k for k, v in enumerate(speeds[:51]) if v <= rest_speed]
+    window = speeds[:51]
+    rests = [k for k, v in enumerate(window) if v <= rest_speed]
     assert (got.manoeuvre.kind in WAITING) == bool(rests)
-    assert rest_index(speeds[:51], labels) == (rests[0] if rests else None)
+    assert rest_index(window, labels) == (rests[0] if rests else None)
     if rests:
         assert got.decisive_frame == 1 + rests[0]
         assert got.manoeuvre.kind == (K.WAIT_ON_RED if rests[0] == 0 else K.DECELERATE_TO_STOP)
+    else:
+        assert got.manoeuvre.kind == K.PROCEED_TURN and got.decisive_frame == 51
+
+
+def test_a_turner_follows_into_the_intersection_only_behind_a_lead_yet_to_cross(tmp_path):
+    """Paper tab:l1_manvs: follow-lead-into-intersection is following "a lead vehicle which is
+    yet to execute the turn"; behind a lead that has cleared the junction at t0 it turns."""
+    follower = _rows(5, reason="leader", leader_id=9, leader_movement="left")
+    for passed, inside, expected in ((0, 0, K.FOLLOW_LEAD_INTO_INTERSECTION),
+                                     (1, 1, K.FOLLOW_LEAD_INTO_INTERSECTION),
+                                     (1, 0, K.PROCEED_TURN)):
+        lead = _rows(9, passed_line=passed, in_junction=inside)
+        got = truth_manoeuvre(_truth(tmp_path, follower, lead), 5, 0.1)
+        assert got.manoeuvre.kind == expected, (passed, inside, got.cause)
+    straight = _rows(5, movement="through", reason="leader", leader_id=9)
+    lead = _rows(9, passed_line=1, in_junction=0)
+    assert truth_manoeuvre(_truth(tmp_path, straight, lead), 5, 0.1).manoeuvre.kind \
+        == K.FOLLOW_LEAD
 
 
 def test_mode_is_aggressive_from_the_peak_acceleration_and_unknown_past_the_data(tmp_path):

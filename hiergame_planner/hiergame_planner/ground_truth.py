@@ -9,20 +9,26 @@ manoeuvre R(X) (:mod:`.scene.rules`) can be measured against it (DESIGN.md 9, "V
 
 Decisive frame.  Every waiting manoeuvre of the table "generates a trajectory with terminal
 velocity of zero", so the truth first asks whether the vehicle executes a wait over W: whether
-the simulator's exact speed comes to rest within W by :func:`.observed.rest_index`, the one
+the simulator's exact speed comes to rest within W, by :func:`.observed.rest_index`, the one
 definition the labeller applies to the observed track too (speed at most
 ``LabelsConfig.wait_max_speed``).  If it does, the *decisive frame* is the first frame at rest
 in W and the constraint binding there (the simulator's IDM binding reason) says what it waits
 for.  If it does not, it executes a proceeding kind, however hard it brakes (its rest, if any,
 falls past the horizon, where no waiting trajectory of the game goes): following when the
-leader bound it in most frames of W, else free.  The mode is aggressive when the simulator's
-peak |a| over W is at least ``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's
-definition of an aggressive trajectory).
+leader bound it in most frames of W, else free.  Following is the table's follow-lead for a straight-through vehicle; a turning one follows
+into the intersection (follow-lead-into-intersection, "a lead vehicle which is yet to execute
+the turn") only while its leader at t0 has not cleared the junction (before its stop line or
+in the junction: the game's ``lead_not_clear``), else it proceeds with its turn.  The mode is
+aggressive when the simulator's peak |a| over W is at least
+``LatticeConfig.aggressive_min_accel`` (2 m/s^2, the lattice's definition of an aggressive
+trajectory).
 
 =====================================================  ==========================================
 simulator state at the decisive frame                  executed manoeuvre (kind)
 =====================================================  ==========================================
-at rest in W -- binding: pedestrian (crosswalk)        wait-for-pedestrian
+at rest in W, binding at the first frame at rest:      (the rows down to "binding: leader --
+                                                       otherwise")
+binding: pedestrian (yields at a crosswalk)            wait-for-pedestrian
 binding: signal line, stop decided (red / amber stop)  wait-on-red if already at rest at t0,
                                                        else decelerate-to-stop
 binding: signal line, held by the sneaker limit        wait-for-lead-to-cross
@@ -34,12 +40,13 @@ line (not the sneaker limit), vehicle before its line  decelerate-to-stop
 binding: leader -- turning, leader turning and queue   wait-for-lead-to-cross
 head yielding at a conflict zone / crosswalk / the
 sneaker limit, or leader in the junction
-binding: leader -- otherwise                           turning: follow-lead-into-intersection;
-                                                       straight: follow-lead
-no rest in W, leader binding in most frames of W       turning: follow-lead-into-intersection;
-                                                       straight: follow-lead
-no rest in W, otherwise (free road, curve speed)       turning: proceed-turn; straight:
-(also at rest, but nothing binds any more)             track-speed
+binding: leader -- otherwise                           following (below)
+no rest in W, leader binding in most frames of W       following: straight: follow-lead;
+                                                       turning: follow-lead-into-intersection
+                                                       while the leader at t0 has not cleared
+                                                       the junction, else proceed-turn
+no rest in W, otherwise (free road, curve speed; also  turning: proceed-turn; straight:
+at rest, but nothing binds any more)                   track-speed
 =====================================================  ==========================================
 
 The *queue head* of a vehicle bound by its leader is found by following the leader ids at the
@@ -47,9 +54,12 @@ decisive frame until a vehicle not bound by its leader (at most ``_MAX_CHAIN`` l
 
 What is ambiguous and how it is resolved:
 
-* Wait, then go within W (e.g. at rest at red until the light turns green at t0 + 2 s): the
-  decisive frame is the first frame at rest, so it is the waiting kind (the decision at t0 was
-  to wait).  A vehicle at rest whose binding constraint is already gone (free) proceeds.
+* Wait, then go within W (e.g. at rest at red until the light turns green at t0 + 2 s, or a
+  stop at an all-way stop line): the decisive frame is the first frame at rest, so it is the
+  waiting kind (the decision at t0 was to wait).  A vehicle at rest whose binding constraint
+  is already gone (free) proceeds.  Vocabulary ambiguity: the game has no "wait, then go"
+  trajectory (its waiting kinds stay at rest to the end of the horizon), so when the wait is
+  short the nearest trajectory of the labeller is a proceeding kind's.
 * Rest past the horizon: a vehicle braking for its signal line, yield point, crosswalk or a
   queue that reaches rest only after t0 + 5 s executes the proceeding kind its leader / turn
   implies.  The game has no trajectory for it among the waiting kinds (each reaches v = 0
@@ -144,16 +154,17 @@ def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: fl
     window = int(round(horizon * 10))
     k1 = min(k0 + window, len(track) - 1)
     rest = rest_index(track["v"][k0:k1 + 1], labels)
+    rest_at_t0 = rest_index(track["v"][k0:k0 + 1], labels) == 0
     if rest is None and k0 + window > len(track) - 1 and int(track["stops_within"][k0]) == -1:
         return None
     peak = float(np.max(np.abs(track["a"][k0:k1 + 1])))
     mode = Mode.AGGRESSIVE if peak >= aggressive_accel else Mode.NORMAL
     if rest is None:
-        kind, cause = _moving_kind(track, k0, k1)
+        kind, cause = _moving_kind(truth, track, k0, k1)
         k = k1
     else:
         k = k0 + rest
-        kind, cause = _rest_kind(truth, track, k, k0, k1, rest == 0)
+        kind, cause = _rest_kind(truth, track, k, k0, k1, rest_at_t0)
     return TruthLabel(int(track.track_id), frame0, Manoeuvre(kind, mode), cause,
                       int(track["frame"][k]), round(peak, 3))
 
@@ -169,8 +180,8 @@ def _rest_kind(truth: _Truth, track: _Track, k: int, k0: int, k1: int,
     if stop_point is not None:
         return stop_point
     if track.name("reason", k) == "leader":
-        return _queue_kind(truth, track, k, rest_at_t0)
-    return _moving_kind(track, k0, k1)
+        return _queue_kind(truth, track, k, k0, rest_at_t0)
+    return _moving_kind(truth, track, k0, k1)
 
 
 def _stop_point_kind(track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str] | None:
@@ -196,7 +207,8 @@ def _stop_point_kind(track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str] |
     return None
 
 
-def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool) -> tuple[K, str]:
+def _queue_kind(truth: _Truth, track: _Track, k: int, k0: int,
+                rest_at_t0: bool) -> tuple[K, str]:
     """Kind of a vehicle at rest behind its leader at row ``k``: what holds the queue's head."""
     frame = int(track["frame"][k])
     head, head_row = _queue_head(truth, track, k, frame)
@@ -210,8 +222,9 @@ def _queue_kind(truth: _Truth, track: _Track, k: int, rest_at_t0: bool) -> tuple
         head_turn = head_reason in ("conflict", "pedestrian") or (head_reason == "signal" and held)
         if lead_turning and (head_turn or track["leader_in_junction"][k]):
             return K.WAIT_FOR_LEAD_TO_CROSS, "queue: turning lead yet to cross"
-    return ((K.FOLLOW_LEAD_INTO_INTERSECTION if _turning(track) else K.FOLLOW_LEAD),
-            "queue: following the lead")
+    kind = _following_kind(truth, track, k0)
+    return kind, ("queue: following the lead" if kind is not K.PROCEED_TURN
+                  else "queue: following a lead that has cleared the junction")
 
 
 def _queue_head(truth: _Truth, track: _Track, k: int, frame: int):
@@ -230,15 +243,32 @@ def _queue_head(truth: _Truth, track: _Track, k: int, frame: int):
     return current, row
 
 
-def _moving_kind(track: _Track, k0: int, k1: int) -> tuple[K, str]:
+def _moving_kind(truth: _Truth, track: _Track, k0: int, k1: int) -> tuple[K, str]:
     """Proceeding: following when the leader bound it in most frames of W, else free."""
     reasons = Counter(track.name("reason", k) for k in range(k0, k1 + 1))
-    following = reasons["leader"] * 2 > (k1 - k0 + 1)
-    turning = _turning(track)
-    if following:
-        return ((K.FOLLOW_LEAD_INTO_INTERSECTION if turning else K.FOLLOW_LEAD),
-                "moving: following the leader")
-    return (K.PROCEED_TURN if turning else K.TRACK_SPEED), "moving: free"
+    if reasons["leader"] * 2 > (k1 - k0 + 1):
+        kind = _following_kind(truth, track, k0)
+        return kind, ("moving: following the leader" if kind is not K.PROCEED_TURN
+                      else "moving: following a leader that has cleared the junction")
+    return (K.PROCEED_TURN if _turning(track) else K.TRACK_SPEED), "moving: free"
+
+
+def _following_kind(truth: _Truth, track: _Track, k0: int) -> K:
+    """The following kind (module table): follow-lead straight through; turning,
+    follow-lead-into-intersection while the leader at t0 (row ``k0``) has not cleared the
+    junction (paper: "a lead vehicle which is yet to execute the turn"), else proceed-turn."""
+    if not _turning(track):
+        return K.FOLLOW_LEAD
+    leader = int(track["leader_id"][k0])
+    if leader < 0 or leader not in truth:
+        return K.PROCEED_TURN
+    lead = truth.track(leader)
+    try:
+        row = lead.index(int(track["frame"][k0]))
+    except KeyError:
+        return K.PROCEED_TURN
+    cleared = bool(lead["passed_line"][row]) and not bool(lead["in_junction"][row])
+    return K.PROCEED_TURN if cleared else K.FOLLOW_LEAD_INTO_INTERSECTION
 
 
 def truth_window(core: Config) -> tuple[float, float, LabelsConfig]:

@@ -151,13 +151,16 @@ def rest_index(speeds: Sequence[float] | np.ndarray,
 
     Every waiting manoeuvre of the paper's table ``tab:l1_manvs`` "generates a trajectory with
     terminal velocity of zero" within the horizon, so a vehicle executes one exactly when its
-    speed over the horizon (``speeds``, t0 first) reaches rest: at most
+    speed over the horizon (``speeds``, t0 first) comes to rest: at most
     ``config.wait_max_speed``.  Returns the index of the first such speed, None when the
-    vehicle does not come to rest in the horizon (it proceeds, however hard it brakes).  The
-    labeller applies it to the observed track, the simulator's truth mapping (which this
-    module never reads) to the simulator's exact speed.
+    vehicle does not come to rest in the horizon (it proceeds, however hard it brakes: its
+    rest, if any, falls past the horizon).  The labeller applies it to the observed track, the
+    simulator's truth mapping (which this module never reads) to the simulator's exact speed.
     """
     v = np.asarray(speeds, dtype=float)
+    if v.ndim != 1 or not len(v):
+        raise ObservedError(f"rest_index needs a non-empty 1-d speed sequence, got shape "
+                            f"{v.shape}")
     hits = np.flatnonzero(v <= config.wait_max_speed)
     return int(hits[0]) if len(hits) else None
 
