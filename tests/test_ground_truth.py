@@ -304,6 +304,9 @@ def test_truth_section_explains_a_weak_rule_agreement_from_its_largest_confusion
     text = "\n".join(truth_section(summary))
     assert "## Labels vs simulator ground truth" in text and "| label | 100.0% |" in text
     assert "| R(X) | 80.0% |" in text and "largest disagreements" not in text
+    # the documented ambiguities, one bullet each, from the ground-truth module's docstring
+    assert "Ambiguities of the manoeuvre vocabulary" in text
+    assert "\n- Wait, then go within W" in text and "\n- Waits that stop at the same place" in text
     # 3 gap-acceptance disagreements dominate over 1 stop/rest one: explained, gap first
     weak = _summary({(pt, pt, wfo): 3, (wor, wor, dts): 1, (pt, wfo, pt): 2})
     assert top_confusions(weak["rule_confusion"])[0] == (pt, wfo, 3)

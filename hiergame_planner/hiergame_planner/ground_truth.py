@@ -81,6 +81,27 @@ What is ambiguous and how it is resolved:
   follow-lead(-into-intersection).
 * Mode: the peak |a| is taken over the whole horizon W (a trajectory property, as in the
   lattice); the labeller may use a shorter window.
+
+Where the labeller cannot follow, because the vocabulary itself is ambiguous (measured on the
+default scenario, issue 10; these cells remain in the confusion):
+
+* Waits that stop at the same place: when the stop points of several waiting kinds coincide
+  (the crosswalk, the conflict point and the place behind the lead; a vehicle already on the
+  crosswalk or too close to its point stops "anywhere"), their lattice trajectories are
+  identical and the label is the first of them in the shared priority of R(X) (relevant
+  pedestrian, then conflicting vehicle with right of way, then lead still turning), while the
+  simulator names the one constraint that binds.  From the track alone the vehicle's own
+  motion does not say which of several present reasons it waits for (cells wait-for-oncoming
+  -> wait-for-pedestrian, wait-for-lead-to-cross -> wait-for-oncoming / wait-for-pedestrian /
+  decelerate-to-stop).
+* Behind a lead that stops: follow-lead-into-intersection (the lead's speed, here 0) and
+  wait-for-lead-to-cross (rest behind the lead) generate nearly the same trajectory; the
+  priority picks the one R(X) would (cell wait-for-lead-to-cross ->
+  follow-lead-into-intersection).
+* Following a lead that does not hold the vehicle back: follow-lead-into-intersection at the
+  lead's speed and proceed-turn at the curve speed coincide when the two speeds are close; the
+  truth's "the leader binds in most frames" is a fact of the simulator the track does not show
+  (cells follow-lead-into-intersection <-> proceed-turn).
 """
 from __future__ import annotations
 

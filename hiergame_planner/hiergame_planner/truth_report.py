@@ -16,7 +16,8 @@ from __future__ import annotations
 from .config import Config
 from .spec import Manoeuvre, ManoeuvreKind as K
 
-__all__ = ["EXPLAIN_BELOW", "subjects_from_table", "truth_section", "top_confusions"]
+__all__ = ["EXPLAIN_BELOW", "subjects_from_table", "truth_section", "top_confusions",
+           "ambiguities"]
 
 #: R(X) agreement (by kind) below which the section explains the disagreement.
 EXPLAIN_BELOW = 0.80
@@ -118,9 +119,32 @@ def truth_section(summary: dict, core: Config | None = None) -> list[str]:
             lines.append(f"- largest {name} confusions (truth -> {name}): " + "; ".join(
                 f"{t} -> {p} {c}" for t, p, c in top))
     lines += _cause_table(summary.get("truth_causes") or {})
+    lines += ambiguities()
     if rule["kind"] is not None and rule["kind"] < EXPLAIN_BELOW:
         lines += _explanation(summary, core)
     return lines
+
+
+def ambiguities() -> list[str]:
+    """The documented ambiguities of the truth mapping as Markdown bullets, read from the
+    docstring of :mod:`.ground_truth` (its two bullet lists after "What is ambiguous"), so the
+    report and the module say the same thing from one text."""
+    from . import ground_truth
+
+    doc = ground_truth.__doc__ or ""
+    start = doc.find("What is ambiguous")
+    if start < 0:
+        return []
+    bullets: list[str] = []
+    for line in doc[start:].splitlines()[1:]:
+        text = line.strip()
+        if text.startswith("* "):
+            bullets.append("- " + text[2:])
+        elif text and bullets and line.startswith("  "):
+            bullets[-1] += " " + text
+    return ["", "Ambiguities of the manoeuvre vocabulary and how the ground truth resolves "
+            "them (`hiergame_planner.ground_truth`):", ""] + [
+                b.replace("``", "`") for b in bullets]
 
 
 def _confusion_table(confusion: dict, name: str) -> list[str]:
