@@ -256,7 +256,8 @@ def test_info_json_of_the_directory_and_of_the_mcap_file(bag, capsys):
         d = json.loads(out)
         assert status == 0 and d["path"] == str(path)
         assert set(d) == {"path", "file", "profile", "messages", "chunks", "start_ns", "end_ns",
-                          "start", "end", "duration", "topics"}
+                          "start", "end", "duration", "topics", "corrupt_chunks"}
+        assert d["corrupt_chunks"] == []
         assert (d["messages"], d["chunks"], d["start_ns"], d["end_ns"], d["duration"]) == \
             (30, 4, 0, 3_000_000_000, 3.0)
         assert d["topics"][command.EVALUATION] == {
@@ -398,3 +399,99 @@ def test_evaluation_topic_of_the_wrong_type(tmp_path, capsys):
         w.write_message(command.EVALUATION, cv.frame_to_msg(frame(0)), 0)
     err = assert_bad_input(capsys, tmp_path / "odd", "mcap", "summary", tmp_path / "odd")
     assert f"{command.EVALUATION} message 0 has type hiergame_msgs/msg/AgentStateArray" in err
+
+
+# ------------------------------------------------------------------ corrupt, empty, magic-only
+
+def zeroed_copy(bag: Path, dest: Path, chunk: int, width: int = 64) -> tuple[Path, object]:
+    """A copy of ``bag``'s file with ``width`` zero bytes in the middle of chunk ``chunk``."""
+    file = mcap_io.mcap_path(bag)
+    with open(file, "rb") as f:
+        index = make_reader(f).get_summary().chunk_indexes[chunk]
+    data = bytearray(file.read_bytes())
+    middle = index.chunk_start_offset + index.chunk_length // 2
+    data[middle - width // 2:middle + width // 2] = bytes(width)
+    dest.write_bytes(bytes(data))
+    return dest, index
+
+
+def test_info_of_a_file_with_a_zeroed_chunk_shows_the_rest(bag, tmp_path, capsys):
+    # chunk 1 is [1, 2) s: clock 1, frames 10-19 (to 1.9 s) and the evaluations of g1
+    file, index = zeroed_copy(bag, tmp_path / "zeroed.mcap", 1)
+    status, out, err = hiergame(capsys, "mcap", "info", file, "--json")
+    d = json.loads(out)
+    assert status == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert f"{file}: [corrupt-chunk] 1 of 4 chunks unreadable, first at byte " \
+           f"{index.chunk_start_offset} (log time 1.000 .. 1.900 s" in err
+    assert "hiergame mcap recover" in err
+    (bad,) = d["corrupt_chunks"]
+    assert (bad["offset"], bad["length"], bad["start"], bad["end"]) == \
+        (index.chunk_start_offset, index.chunk_length, 1.0, 1.9)
+    assert bad["topics"] == sorted(["/clock", command.AGENTS, command.EVALUATION])
+    # what is readable: frames 0-9 (0.0 .. 0.9 s), evaluations from 2.0 s on
+    assert d["topics"][command.AGENTS]["last"] == 0.9
+    assert d["topics"][command.EVALUATION]["first"] == 2.0
+    assert d["topics"]["/clock"]["first"] == 0.0 and d["topics"]["/clock"]["last"] == 3.0
+    status, out, _ = hiergame(capsys, "mcap", "info", file)
+    assert status == 2 and f"  byte {index.chunk_start_offset} (+{index.chunk_length}): " \
+                           "log time 1.000 .. 1.900 s" in out
+
+
+def test_summary_of_a_file_with_a_zeroed_chunk_counts_the_readable_evaluations(
+        bag, tmp_path, capsys):
+    file, _ = zeroed_copy(bag, tmp_path / "zeroed.mcap", 1)
+    status, out, err = hiergame(capsys, "mcap", "summary", file, "--json")
+    d = json.loads(out)
+    assert status == 2 and "[corrupt-chunk]" in err and len(err.strip().splitlines()) == 1
+    assert (d["evaluations"], d["games"], d["summaries"]) == (2, 2, 2)  # g2, g3 and both fits
+    assert d["models"][A]["mean"] == 2.5 and d["models"][B]["solved"] == 1  # 2.0, 3.0; 4.0
+    status, out, _ = hiergame(capsys, "mcap", "summary", file)
+    assert status == 2 and "corrupt chunks (1;" in out
+
+
+def test_a_zeroed_chunk_is_a_bag_error_for_read_bag(bag, tmp_path):
+    file, _ = zeroed_copy(bag, tmp_path / "zeroed.mcap", 2)
+    with pytest.raises(mcap_io.BagError, match="recover"):
+        list(mcap_io.read_bag(file))
+
+
+def test_empty_file(tmp_path, capsys):
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    for action in ("info", "summary"):
+        assert "[empty-file]" in assert_bad_input(capsys, empty, "mcap", action, empty)
+    # a writer killed before its first flush leaves an empty file: an empty bag, 0 of 0 bytes
+    status, out, _ = hiergame(capsys, "mcap", "recover", empty, tmp_path / "new", "--json")
+    d = json.loads(out)
+    assert status == 0 and (d["messages"], d["bytes_read"], d["bytes_total"],
+                            d["bytes_dropped"], d["stopped"]) == (0, 0, 0, 0,
+                                                                  "empty file (0 bytes)")
+    status, out, _ = hiergame(capsys, "mcap", "recover", empty, tmp_path / "text")
+    assert status == 0 and "(0 of 0 bytes; stopped at empty file (0 bytes))" in out
+    assert mcap_io.bag_info(tmp_path / "new").messages == 0
+
+
+def test_magic_only_file(tmp_path, capsys):
+    magic = tmp_path / "magic.mcap"
+    magic.write_bytes(b"\x89MCAP0\r\n")
+    for action in ("info", "summary"):
+        err = assert_bad_input(capsys, magic, "mcap", action, magic)
+        assert "[unfinished] only 8 bytes" in err and "Errno" not in err
+        assert "hiergame mcap recover" in err
+    status, out, _ = hiergame(capsys, "mcap", "recover", magic, tmp_path / "new", "--json")
+    d = json.loads(out)
+    assert status == 0 and (d["messages"], d["bytes_read"], d["bytes_total"],
+                            d["bytes_dropped"]) == (0, 8, 8, 0)
+
+
+def test_partial_magic_counts_what_the_file_has(tmp_path, capsys):
+    part = tmp_path / "part.mcap"
+    part.write_bytes(b"\x89MCA")
+    status, out, _ = hiergame(capsys, "mcap", "recover", part, tmp_path / "new", "--json")
+    d = json.loads(out)
+    assert status == 0 and (d["bytes_read"], d["bytes_total"], d["bytes_dropped"]) == (4, 4, 0)
+
+
+def test_recover_refuses_the_source_as_destination(bag, tmp_path, capsys):
+    err = assert_bad_input(capsys, bag, "mcap", "recover", bag, bag)
+    assert "[output-is-input]" in err

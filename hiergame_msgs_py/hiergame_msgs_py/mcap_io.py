@@ -55,7 +55,8 @@ from . import definitions
 
 __all__ = ["BagError", "WriterConfig", "DEFAULT_QOS", "BagWriter", "BagMessage", "TopicInfo",
            "BagInfo", "RecoveryReport", "message_class", "type_name_of", "read_bag", "bag_info",
-           "mcap_path", "recover", "main"]
+           "mcap_path", "recover", "main", "CorruptChunk", "read_readable",
+           "check_finished"]
 
 #: rosbag2 metadata version written (Humble..Jazzy read it; rosbags reads up to 8).
 METADATA_VERSION = 8
@@ -365,9 +366,116 @@ class BagInfo:
     profile: str
 
 
+#: Bytes of the smallest finished MCAP file: magic, footer record (opcode, length, two offsets,
+#: CRC) and magic again; anything shorter cannot hold a summary section.
+_MIN_FINISHED = 2 * len(_MAGIC) + 1 + 8 + 8 + 8 + 4
+_RECOVER_HINT = "`hiergame mcap recover {file} NEW_BAG` copies the complete chunks"
+
+
+def check_finished(file: Path) -> int:
+    """The size of ``file`` if it can be a finished MCAP file; else a :class:`BagError`.
+
+    Catches what the mcap reader reports badly: an empty file, a bad magic, a file shorter
+    than magic + footer + magic (it used to raise ``[Errno 22] Invalid argument`` from a seek
+    before the start) and a file without the closing magic (an unfinished recording).
+    """
+    size = file.stat().st_size
+    if size == 0:
+        raise BagError(f"{file}: [empty-file] the file is empty (0 bytes); not an MCAP file")
+    with open(file, "rb") as stream:
+        head = stream.read(len(_MAGIC))
+        stream.seek(max(size - len(_MAGIC), 0))
+        tail = stream.read(len(_MAGIC))
+    if not (head == _MAGIC or (size < len(_MAGIC) and _MAGIC.startswith(head))):
+        raise BagError(f"{file}: [bad-magic] not an MCAP file (bad magic)")
+    if size < _MIN_FINISHED or tail != _MAGIC:
+        raise BagError(f"{file}: [unfinished] only {size} bytes and no footer: an unfinished "
+                       f"recording; " + _RECOVER_HINT.format(file=file))
+    return size
+
+
+@dataclass(frozen=True)
+class CorruptChunk:
+    """A chunk of a finished bag that cannot be read (CRC, decompression or framing).
+
+    ``offset`` and ``length`` locate its record in the file; the log-time range and topics
+    come from the summary section's chunk index (what the chunk held).
+    """
+
+    offset: int
+    length: int
+    start_ns: int
+    end_ns: int
+    topics: tuple[str, ...]
+    error: str
+
+
+def read_readable(path: Path | str, topics: Iterable[str] | None = None,
+                  corrupt: list | None = None) -> Iterator[BagMessage]:
+    """The messages of every readable chunk of a finished bag, in file order.
+
+    Unlike :func:`read_bag` a corrupt chunk does not end the reading: it is appended to
+    ``corrupt`` (a list, as a :class:`CorruptChunk`) and the next chunk is read.  Chunks are
+    located through the summary section's chunk indexes, so the summary must be intact.
+    """
+    file = mcap_path(path)
+    check_finished(file)
+    wanted = None if topics is None else set(topics)
+    with open(file, "rb") as stream:
+        summary = _summary(file, stream)
+        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            stream.seek(index.chunk_start_offset)
+            raw = stream.read(index.chunk_length)
+            try:
+                records = _chunk_records(raw)
+            except _CORRUPT as exc:
+                if corrupt is not None:
+                    corrupt.append(_corrupt_chunk(index, summary, exc))
+                continue
+            for record in records:
+                channel = summary.channels.get(getattr(record, "channel_id", -1))
+                if not isinstance(record, Message) or channel is None or \
+                        (wanted is not None and channel.topic not in wanted):
+                    continue
+                schema = summary.schemas.get(channel.schema_id)
+                yield BagMessage(channel.topic, schema.name if schema else "",
+                                 record.log_time, record.publish_time, record.data)
+
+
+def _summary(file: Path, stream):
+    """The summary section of a finished file, or a :class:`BagError`."""
+    try:
+        summary = make_reader(stream).get_summary()
+    except (McapError, struct.error, ValueError, OSError) as exc:
+        raise BagError(f"{file}: [bad-summary] the summary section is unreadable ({exc}); "
+                       + _RECOVER_HINT.format(file=file)) from None
+    if summary is None:
+        raise BagError(f"{file}: [no-summary] the MCAP file has no summary section "
+                       f"(unfinished recording?); " + _RECOVER_HINT.format(file=file))
+    return summary
+
+
+def _chunk_records(raw: bytes) -> list:
+    """The records inside one chunk record (opcode, length, body), CRC-checked."""
+    opcode, length = struct.unpack_from("<BQ", raw, 0)
+    if opcode != Opcode.CHUNK or 9 + length != len(raw):
+        raise ValueError(f"expected a chunk record of {len(raw)} bytes, found opcode "
+                         f"{opcode:#04x} of length {length}")
+    return _decode_record(opcode, raw[9:])
+
+
+def _corrupt_chunk(index, summary, exc: Exception) -> CorruptChunk:
+    """A :class:`CorruptChunk` from a chunk index and the error its reading raised."""
+    topics = sorted({summary.channels[c].topic for c in index.message_index_offsets
+                     if c in summary.channels})
+    return CorruptChunk(index.chunk_start_offset, index.chunk_length, index.message_start_time,
+                        index.message_end_time, tuple(topics), f"{type(exc).__name__}: {exc}")
+
+
 def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
     """The messages of a finished bag (directory or .mcap file) in file order."""
     file = mcap_path(path)
+    check_finished(file)
     wanted = None if topics is None else set(topics)
     with open(file, "rb") as stream:
         try:
@@ -376,22 +484,23 @@ def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[
                 if wanted is None or channel.topic in wanted:
                     yield BagMessage(channel.topic, schema.name if schema else "",
                                      message.log_time, message.publish_time, message.data)
-        except (McapError, struct.error, ValueError) as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({exc}); a torn recording can "
-                           f"be recovered with `python -m hiergame_msgs_py.mcap_io recover`"
-                           ) from None
+        except _CORRUPT as exc:
+            raise BagError(f"{file}: not a complete MCAP file ({type(exc).__name__}: {exc}); "
+                           + _RECOVER_HINT.format(file=file)) from None
 
 
 def bag_info(path: Path | str) -> BagInfo:
     """Topics, counts, chunks and time span of a finished bag."""
     file = mcap_path(path)
+    check_finished(file)
     with open(file, "rb") as stream:
         try:
             reader = make_reader(stream)
             header = reader.get_header()
             summary = reader.get_summary()
-        except (McapError, struct.error, ValueError) as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({exc})") from None
+        except (McapError, struct.error, ValueError, OSError) as exc:
+            raise BagError(f"{file}: not a complete MCAP file ({exc}); "
+                           + _RECOVER_HINT.format(file=file)) from None
     if summary is None or summary.statistics is None:
         raise BagError(f"{file}: the MCAP file has no summary section (unfinished recording?)")
     stats = summary.statistics
@@ -455,7 +564,9 @@ def recover(source: Path | str, destination: Path | str,
     data = file.read_bytes()
     if not (data.startswith(_MAGIC) or _MAGIC.startswith(data)):
         raise BagError(f"{file}: not an MCAP file (bad magic)")
-    state = _Scan()
+    state = _Scan(min(len(_MAGIC), len(data)))
+    if not data:  # a writer killed before its first flush leaves an empty file
+        state.stopped = "empty file (0 bytes)"
     writer = BagWriter(destination, config)
     try:
         for offset, opcode, body in _records(data):
@@ -470,12 +581,12 @@ def recover(source: Path | str, destination: Path | str,
 class _Scan:
     """Recovery state: schemas and channels seen, what was copied, where and why it stopped."""
 
-    def __init__(self) -> None:
+    def __init__(self, read: int) -> None:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.topics: dict[str, int] = {}
         self.count = self.chunks = 0
-        self.read = len(_MAGIC)
+        self.read = read  # the magic (or the part of it the file has)
         self.stopped = "end of data (torn file)"
 
     def take(self, writer: BagWriter, offset: int, opcode: int, body: bytes) -> bool:

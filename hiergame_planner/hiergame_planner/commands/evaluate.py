@@ -20,6 +20,7 @@ import time
 from ..config import Config
 from ..estimation.config import EstimationConfig
 from ..models import MODELS, get
+from .outputs import add_force, check_output, dataset_inputs
 
 
 def add_parser(subparsers) -> None:
@@ -27,7 +28,10 @@ def add_parser(subparsers) -> None:
         "evaluate", help="estimate and evaluate the behaviour models on a dataset (report)")
     parser.add_argument("--dataset", required=True,
                         help="default, interaction:DIR or interaction:DIR#REC")
-    parser.add_argument("--out", required=True, help="output directory (created)")
+    parser.add_argument("--out", required=True,
+                        help="output directory (created; an existing non-empty one only with "
+                             "--force; never one holding the dataset's files)")
+    add_force(parser)
     parser.add_argument("--models", nargs="+", metavar="NAME",
                         help="behaviour model names (default: all 30)")
     parser.add_argument("--splits", type=int, default=EstimationConfig.splits,
@@ -88,6 +92,7 @@ def run(args) -> int:
 
     progress = Progress()
     try:
+        check_output(args.out, "dir", dataset_inputs(args.dataset), args.force)
         models = tuple(get(n) for n in args.models) if args.models else MODELS
         core = Config.from_yaml(args.config) if args.config else Config()
         cfg = dataclasses.replace(core.estimation, splits=args.splits, seed=args.seed,

@@ -40,6 +40,7 @@ from ..ground_truth import agreement_summary, truth_window
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
+from .outputs import add_force, check_output, dataset_inputs
 
 
 def add_parser(subparsers) -> None:
@@ -48,7 +49,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--dataset", required=True,
                         help="interaction:DIR, interaction:DIR#REC or default")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--out", help="write one JSON line per game to this file")
+    parser.add_argument("--out", help="write one JSON line per game to this file (never an "
+                                      "input file; an existing file only with --force)")
+    add_force(parser)
     parser.add_argument("--start", type=float, help="first planning time [s]")
     parser.add_argument("--end", type=float, help="last planning time [s]")
     parser.add_argument("--config", help="YAML configuration file (hiergame_planner.config)")
@@ -62,6 +65,8 @@ def run(args) -> int:
     try:
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.out:
+            check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
         core = Config.from_yaml(args.config) if args.config else Config()
         recording = _open(args.dataset)
         imap = IntersectionMap.load(recording.map_path,

@@ -14,8 +14,11 @@
     new bag and says what it kept (messages per topic) and how many bytes it dropped.
 
 PATH is a bag directory (``metadata.yaml`` + ``.mcap``) or a ``.mcap`` file.  Bad input (no
-such path, not an MCAP file, an unfinished file, an undecodable message) exits with status 2
-and one line naming the file.  Messages are decoded only through
+such path, an empty file, not an MCAP file, an unfinished file, an undecodable message) exits
+with status 2 and one line naming the file and a reason code.  A finished file with corrupt
+chunks (issue 13, D3): ``info`` and ``summary`` show what the readable chunks hold, list each
+corrupt chunk (byte offset, length, log-time range and topics from the chunk index) and exit
+with status 2 and one line pointing to ``recover``.  Messages are decoded only through
 :mod:`hiergame_msgs_py.convert`, so fields added to the messages need no change here.
 ``python -m hiergame_msgs_py.mcap_io info|recover`` prints the same text (:func:`format_info`,
 :func:`format_recovery`).
@@ -62,7 +65,8 @@ def add_parser(subparsers) -> None:
     summary.add_argument("path", type=Path, help="bag directory or .mcap file")
     recover = actions.add_parser("recover", help="copy the complete chunks of a torn bag")
     recover.add_argument("source", type=Path, help="torn bag directory or .mcap file")
-    recover.add_argument("destination", type=Path, help="new bag directory (must not exist)")
+    recover.add_argument("destination", type=Path,
+                         help="new bag directory (must not exist, never the source)")
     for action in (info, summary, recover):
         action.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
@@ -72,15 +76,33 @@ def run(args) -> int:
     """Run one action; bad input gives exit status 2 and one line naming the file."""
     from mcap.exceptions import McapError
 
+    from .outputs import OutputError
+
     path = args.source if args.action == "recover" else args.path
     try:
         out = _ACTIONS[args.action](args)
+    except OutputError as exc:
+        print(f"hiergame mcap {args.action}: error: {exc}", file=sys.stderr)
+        return 2
     except (McapError, struct.error, ValueError, OSError) as exc:  # BagError is a ValueError
         print(f"hiergame mcap {args.action}: error: {_bad_input(exc, path)}", file=sys.stderr)
         return 2
     print(json.dumps(_jsonable(out), indent=1) if args.json else _FORMATS[args.action](out),
           end="\n" if args.json else "")
+    if out.get("corrupt_chunks"):
+        print(f"hiergame mcap {args.action}: error: {corrupt_line(out)}", file=sys.stderr)
+        return 2
     return 0
+
+
+def corrupt_line(d: Mapping[str, Any]) -> str:
+    """The one-line error of a bag with corrupt chunks: the first one and the way out."""
+    bad, first = d["corrupt_chunks"], d["corrupt_chunks"][0]
+    return (f"{d['file']}: [corrupt-chunk] {len(bad)} of {d['chunks']} chunks unreadable, "
+            f"first at byte {first['offset']} (log time {first['start']:.3f} .. "
+            f"{first['end']:.3f} s, topics {', '.join(first['topics']) or '-'}); the readable "
+            f"chunks are shown; `hiergame mcap recover {d['file']} NEW_BAG` copies the "
+            f"complete chunks before it")
 
 
 def _bad_input(exc: Exception, path: Path) -> str:
@@ -108,7 +130,8 @@ def describe(path: Path | str) -> dict:
     info = mcap_io.bag_info(path)
     encodings = _encodings(info.file)
     spans: dict[str, list[int]] = {}
-    for m in mcap_io.read_bag(info.file):
+    corrupt: list = []
+    for m in mcap_io.read_readable(info.file, corrupt=corrupt):
         span = spans.setdefault(m.topic, [m.log_time_ns, m.log_time_ns])
         span[0], span[1] = min(span[0], m.log_time_ns), max(span[1], m.log_time_ns)
     topics = {}
@@ -121,7 +144,25 @@ def describe(path: Path | str) -> dict:
             "messages": info.messages, "chunks": info.chunks,
             "start_ns": info.start_ns, "end_ns": info.end_ns,
             "start": info.start_ns / _NS, "end": info.end_ns / _NS,
-            "duration": (info.end_ns - info.start_ns) / _NS, "topics": topics}
+            "duration": (info.end_ns - info.start_ns) / _NS, "topics": topics,
+            "corrupt_chunks": [corrupt_dict(c) for c in corrupt]}
+
+
+def corrupt_dict(c) -> dict:
+    """A ``mcap_io.CorruptChunk`` as a dict (times also in seconds)."""
+    return {"offset": c.offset, "length": c.length, "start_ns": c.start_ns, "end_ns": c.end_ns,
+            "start": c.start_ns / _NS, "end": c.end_ns / _NS, "topics": list(c.topics),
+            "error": c.error}
+
+
+def _corrupt_lines(d: Mapping[str, Any]) -> list[str]:
+    """Text lines listing the corrupt chunks of :func:`describe` or :func:`summarise`."""
+    if not d.get("corrupt_chunks"):
+        return []
+    return [f"corrupt chunks ({len(d['corrupt_chunks'])}; their messages are not counted "
+            f"above):"] + [f"  byte {c['offset']} (+{c['length']}): log time {c['start']:.3f} "
+                           f".. {c['end']:.3f} s, topics {', '.join(c['topics']) or '-'}: "
+                           f"{c['error']}" for c in d["corrupt_chunks"]]
 
 
 def _encodings(file: Path) -> dict[str, dict[str, str]]:
@@ -148,7 +189,7 @@ def format_info(d: Mapping[str, Any]) -> str:
              "encoding": f"{t['message_encoding']}/{t['schema_encoding']}",
              "first [s]": _fmt(t["first"], ".3f"), "last [s]": _fmt(t["last"], ".3f")}
             for topic, t in d["topics"].items()]
-    return "\n".join([head, *_indented_table(rows, "topics")]) + "\n"
+    return "\n".join([head, *_indented_table(rows, "topics"), *_corrupt_lines(d)]) + "\n"
 
 
 # ------------------------------------------------------------------------------ summary
@@ -158,7 +199,9 @@ def summarise(path: Path | str) -> dict:
     from hiergame_msgs_py import mcap_io
 
     file = mcap_io.mcap_path(path)
-    evaluations, summaries = read_evaluations(file)
+    corrupt: list = []
+    evaluations, summaries = read_evaluations(file, corrupt)
+    chunks = mcap_io.bag_info(file).chunks if corrupt else None
     fit = summaries[-1] if summaries else None
     stats = error_statistics(evaluations)
     fits = {m.model: m for m in fit.models} if fit else {}
@@ -170,21 +213,23 @@ def summarise(path: Path | str) -> dict:
             "summary": None if fit is None else {
                 "dataset": fit.dataset, "time": fit.time, "games": fit.games,
                 "splits": fit.splits, "seed": fit.seed},
-            "models": models}
+            "models": models, "chunks": chunks,
+            "corrupt_chunks": [corrupt_dict(c) for c in corrupt]}
 
 
-def read_evaluations(file: Path) -> tuple[list, list]:
+def read_evaluations(file: Path, corrupt: list | None = None) -> tuple[list, list]:
     """The EvaluationRecords of ``/hiergame/evaluation`` and the EvaluationSummaryRecords of
     ``/hiergame/evaluation_summary``, in file order, decoded through ``convert``.
 
     An undecodable or wrongly typed message is a ``ValueError`` naming file, topic and index.
+    Corrupt chunks are skipped and appended to ``corrupt`` (``mcap_io.read_readable``).
     """
     from hiergame_msgs_py import convert, mcap_io
 
     decoders = {EVALUATION: (EVALUATION_TYPE, convert.evaluation_from_msg),
                 EVALUATION_SUMMARY: (EVALUATION_SUMMARY_TYPE, convert.summary_from_msg)}
     out: dict[str, list] = {EVALUATION: [], EVALUATION_SUMMARY: []}
-    for m in mcap_io.read_bag(file, topics=decoders):
+    for m in mcap_io.read_readable(file, topics=decoders, corrupt=corrupt):
         msg_type, decode = decoders[m.topic]
         where = f"{file}: {m.topic} message {len(out[m.topic])}"
         if m.msg_type != msg_type:
@@ -256,7 +301,7 @@ def format_summary(d: Mapping[str, Any]) -> str:
         lines.append(f"last summary: dataset {s['dataset']}, {s['games']} games, "
                      f"{s['splits']} splits, seed {s['seed']}, time {s['time']:.3f} s")
     rows = [_summary_row(name, m) for name, m in d["models"].items()]
-    return "\n".join([*lines, *_indented_table(rows, "models")]) + "\n"
+    return "\n".join([*lines, *_indented_table(rows, "models"), *_corrupt_lines(d)]) + "\n"
 
 
 def _summary_row(name: str, m: Mapping[str, Any]) -> dict:
@@ -276,6 +321,10 @@ def recover_bag(source: Path | str, destination: Path | str) -> dict:
     """``mcap_io.recover`` of ``source`` into the new bag ``destination``, as a dict."""
     from hiergame_msgs_py import mcap_io
 
+    from .outputs import check_output
+
+    file = mcap_io.mcap_path(source)
+    check_output(destination, "bag", [file, *([source] if Path(source).is_dir() else [])])
     return recovery_dict(mcap_io.recover(source, destination))
 
 

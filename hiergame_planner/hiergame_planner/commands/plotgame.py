@@ -19,6 +19,7 @@ import numpy as np
 
 from ..lattice import SCHEMES
 from ..spec import ManoeuvreKind, Mode
+from .outputs import add_force, check_output, dataset_inputs
 
 #: One colour per manoeuvre kind (tab10), fixed so that figures are comparable.
 KIND_COLOURS = {k: c for k, c in zip(ManoeuvreKind, (
@@ -33,7 +34,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--time", type=float, required=True,
                         help="planning time [s] (a multiple of the 1 s planning period)")
     parser.add_argument("--subject", required=True, help="subject vehicle id")
-    parser.add_argument("--out", required=True, help="output PNG file")
+    parser.add_argument("--out", required=True,
+                        help="output PNG file (an existing one only with --force)")
+    add_force(parser)
     parser.add_argument("--scheme", default="S(1+B)", choices=SCHEMES,
                         help="sampling scheme whose trajectories are drawn (default S(1+B))")
     parser.set_defaults(func=run)
@@ -43,6 +46,7 @@ def run(args) -> int:
     from ..scene.builder import BuilderConfig, GameBuilder
     from ..scene.lanelet_map import IntersectionMap, MapConfig
     try:
+        check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
         from replay.dataset import open_dataset
         recording = open_dataset(args.dataset)
         imap = IntersectionMap.load(recording.map_path,

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import sys
 
+from .outputs import check_output, dataset_inputs
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -41,6 +43,7 @@ def run(args) -> int:
             return 2
         end = (args.start or 0.0) + args.duration
     try:
+        check_output(args.out, "bag", dataset_inputs(args.dataset))
         result = run_pipeline(args.dataset, args.out, args.start, end, args.config,
                               tuple(args.models or ()), domain_id=args.domain_id)
     except (ValueError, OSError, KeyError, HarnessError) as exc:

@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from .outputs import add_force, check_output, dataset_inputs
+
 __all__ = ["add_parser", "run_generate", "run_plot", "plot_frame"]
 
 _ROAD = "#9a9a9a"
@@ -27,7 +29,10 @@ def add_parser(subparsers) -> None:
     gen = subparsers.add_parser(
         "generate-scenario",
         help="generate the signalized-intersection scenario as an INTERACTION recording")
-    gen.add_argument("--out", required=True, help="output directory (created if needed)")
+    gen.add_argument("--out", required=True,
+                     help="output directory (created if needed; an existing non-empty one only "
+                          "with --force; never the cached default scenario)")
+    add_force(gen)
     gen.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     gen.add_argument("--duration", type=float, default=None,
                      help="seconds of recorded traffic (default 600)")
@@ -41,7 +46,9 @@ def add_parser(subparsers) -> None:
     plot.add_argument("--dataset", default="default",
                       help="dataset name: default, interaction:DIR or interaction:DIR#REC")
     plot.add_argument("--time", type=float, required=True, help="time in seconds")
-    plot.add_argument("--out", required=True, help="PNG file to write")
+    plot.add_argument("--out", required=True,
+                      help="PNG file to write (an existing one only with --force)")
+    add_force(plot)
     plot.add_argument("--extent", type=float, default=70.0,
                       help="half width (m) of the drawn square around the map centre")
     plot.set_defaults(func=run_plot)
@@ -55,6 +62,7 @@ def run_generate(args) -> int:
         overrides = {k: v for k, v in (("seed", args.seed), ("duration", args.duration),
                                        ("warmup", args.warmup)) if v is not None}
         params = ScenarioParams(**overrides)
+        check_output(args.out, "dir", dataset_inputs("default"), args.force)
         started = time.perf_counter()
         scenario = simulate_scenario(params)
         out = write_scenario(scenario, args.out)
@@ -87,6 +95,7 @@ def run_plot(args) -> int:
     from replay.dataset import open_dataset
 
     try:
+        check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
         recording = open_dataset(args.dataset)
         if not recording.start - 1e-9 <= args.time <= recording.end + 1e-9:
             raise ValueError(f"--time {args.time} is outside the recording "
