@@ -242,10 +242,10 @@ def test_plot_game_cli_writes_a_png(tmp_path, capsys, ep0):
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     assert cli_main(["plot-game", "--dataset", name, "--time", "29", "--subject", "1",
-                     "--out", str(out)]) == 2
+                     "--out", str(out), "--force"]) == 2
     assert "not a subject vehicle" in capsys.readouterr().err
     assert cli_main(["plot-game", "--dataset", name, "--time", "29.5", "--subject", "9",
-                     "--out", str(out)]) == 2
+                     "--out", str(out), "--force"]) == 2
     assert "not a planning step" in capsys.readouterr().err
 
 

@@ -385,7 +385,7 @@ def test_cli_generates_and_plots(tmp_path, capsys):
                      "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     assert cli.main(["plot-scenario", "--dataset", f"interaction:{out}", "--time", "99",
-                     "--out", str(png)]) == 2
+                     "--out", str(png), "--force"]) == 2
     assert "outside the recording" in capsys.readouterr().err
     assert cli.main(["generate-scenario", "--out", str(tmp_path / "x"), "--duration",
                      "-3"]) == 2
