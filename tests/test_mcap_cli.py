@@ -495,3 +495,22 @@ def test_partial_magic_counts_what_the_file_has(tmp_path, capsys):
 def test_recover_refuses_the_source_as_destination(bag, tmp_path, capsys):
     err = assert_bad_input(capsys, bag, "mcap", "recover", bag, bag)
     assert "[output-is-input]" in err
+
+
+def test_64_zero_bytes_anywhere_never_give_a_traceback(bag, tmp_path, capsys):
+    """Every 32nd position of the file zeroed (64 bytes): exit 0, or 2 with one line."""
+    data = mcap_io.mcap_path(bag).read_bytes()
+    damaged = tmp_path / "damaged.mcap"
+    outcomes = set()
+    for offset in range(0, len(data), 32):
+        z = bytearray(data)
+        z[offset:offset + 64] = bytes(len(z[offset:offset + 64]))
+        damaged.write_bytes(bytes(z))
+        for action in ("info", "summary"):
+            status, _, err = hiergame(capsys, "mcap", action, damaged)
+            assert status in (0, 2) and (status == 0 or len(err.strip().splitlines()) == 1), \
+                (offset, action, err)
+            code = re.search(r"\[([a-z-]+)\]", err)
+            assert status == 0 or code, err
+            outcomes.add(code.group(1) if status else "ok")
+    assert {"corrupt-chunk", "bad-magic", "unfinished", "ok"} <= outcomes

@@ -125,13 +125,13 @@ def mcap_path(path: Path | str) -> Path:
     if path.is_file():
         return path
     if not path.is_dir():
-        raise BagError(f"{path}: no such bag directory or MCAP file")
+        raise BagError(f"{path}: [no-such-path] no such bag directory or MCAP file")
     named = path / f"{path.name}_0.mcap"
     if named.is_file():
         return named
     files = sorted(path.glob("*.mcap"))
     if len(files) != 1:
-        raise BagError(f"{path}: expected one .mcap file, found {[f.name for f in files]}")
+        raise BagError(f"{path}: [ambiguous-bag] expected one .mcap file, found {[f.name for f in files]}")
     return files[0]
 
 
@@ -485,7 +485,8 @@ def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[
                     yield BagMessage(channel.topic, schema.name if schema else "",
                                      message.log_time, message.publish_time, message.data)
         except _CORRUPT as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({type(exc).__name__}: {exc}); "
+            raise BagError(f"{file}: [corrupt-record] not a complete MCAP file "
+                           f"({type(exc).__name__}: {exc}); "
                            + _RECOVER_HINT.format(file=file)) from None
 
 
@@ -499,11 +500,17 @@ def bag_info(path: Path | str) -> BagInfo:
             header = reader.get_header()
             summary = reader.get_summary()
         except (McapError, struct.error, ValueError, OSError) as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({exc}); "
+            raise BagError(f"{file}: [bad-summary] not a complete MCAP file ({exc}); "
                            + _RECOVER_HINT.format(file=file)) from None
     if summary is None or summary.statistics is None:
-        raise BagError(f"{file}: the MCAP file has no summary section (unfinished recording?)")
+        raise BagError(f"{file}: [no-summary] the MCAP file has no summary section "
+                       f"(unfinished recording?); " + _RECOVER_HINT.format(file=file))
     stats = summary.statistics
+    missing = sorted({c.schema_id for c in summary.channels.values()} - set(summary.schemas))
+    if missing:
+        raise BagError(f"{file}: [bad-summary] the summary section names schema {missing[0]} "
+                       f"but holds no such schema (a damaged summary); "
+                       + _RECOVER_HINT.format(file=file))
     topics = {c.topic: TopicInfo(summary.schemas[c.schema_id].name,
                                  stats.channel_message_counts.get(c.id, 0))
               for c in summary.channels.values()}
@@ -563,7 +570,7 @@ def recover(source: Path | str, destination: Path | str,
     file = mcap_path(source)
     data = file.read_bytes()
     if not (data.startswith(_MAGIC) or _MAGIC.startswith(data)):
-        raise BagError(f"{file}: not an MCAP file (bad magic)")
+        raise BagError(f"{file}: [bad-magic] not an MCAP file (bad magic)")
     state = _Scan(min(len(_MAGIC), len(data)))
     if not data:  # a writer killed before its first flush leaves an empty file
         state.stopped = "empty file (0 bytes)"

@@ -114,7 +114,7 @@ def _bad_input(exc: Exception, path: Path) -> str:
     if isinstance(exc, (ValueError, OSError)):
         text = str(exc)
         return text if str(path) in text else f"{path}: {text}"
-    return f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})"
+    return f"{path}: [not-mcap] not a readable MCAP file ({type(exc).__name__}: {exc})"
 
 
 # ------------------------------------------------------------------------------ info
@@ -233,11 +233,12 @@ def read_evaluations(file: Path, corrupt: list | None = None) -> tuple[list, lis
         msg_type, decode = decoders[m.topic]
         where = f"{file}: {m.topic} message {len(out[m.topic])}"
         if m.msg_type != msg_type:
-            raise ValueError(f"{where} has type {m.msg_type}, expected {msg_type}")
+            raise ValueError(f"{where} has type {m.msg_type}, expected {msg_type} "
+                             f"[wrong-type]")
         try:
             out[m.topic].append(decode(m.decode()))
         except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from None
+            raise ValueError(f"{where}: [undecodable] {exc}") from None
     return out[EVALUATION], out[EVALUATION_SUMMARY]
 
 
