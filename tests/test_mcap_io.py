@@ -26,6 +26,7 @@ from mcap.reader import make_reader  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
 from hiergame_msgs_py import convert as cv, definitions as defs, mcap_io  # noqa: E402
+from hiergame_msgs_py.cdr import CanonicalCdr  # noqa: E402
 from hiergame_msgs_py.mcap_io import BagError, BagWriter, WriterConfig  # noqa: E402
 from hiergame_msgs_py.records import Decision, GameInfo  # noqa: E402
 from hiergame_planner.examples import illustrative_games  # noqa: E402
@@ -45,12 +46,18 @@ def frame(k: int) -> Frame:
 
 
 def write_frames(path: Path, n: int, config: WriterConfig = BATCH) -> list[bytes]:
+    """Write n frames; returns the bytes the bag holds (canonical CDR unless switched off)."""
     payloads = [serialize_message(cv.frame_to_msg(frame(k))) for k in range(n)]
     with BagWriter(path, config) as bag:
         bag.add_topic(AGENTS, "hiergame_msgs/msg/AgentStateArray")
         for k, data in enumerate(payloads):
             bag.write(AGENTS, data, k * 100_000_000)
-    return payloads
+    if not config.canonical_cdr:
+        return payloads
+    cdr = CanonicalCdr()
+    cdr.add("hiergame_msgs/msg/AgentStateArray",
+            defs.full_text("hiergame_msgs/msg/AgentStateArray"))
+    return [cdr.canonical(p, "hiergame_msgs/msg/AgentStateArray") for p in payloads]
 
 
 def test_bag_round_trip_and_rosbag2_layout(tmp_path):
@@ -303,7 +310,7 @@ def test_raw_writing_and_recovery_need_no_rclpy(tmp_path):
         from hiergame_msgs_py.mcap_io import BagWriter, WriterConfig, recover, read_bag
         with BagWriter({str(tmp_path / 'raw')!r}, WriterConfig(wall_clock_flush=False)) as bag:
             bag.add_topic("/x", "std_msgs/msg/Header")
-            bag.write("/x", b"\\x00\\x01\\x00\\x00" + bytes(12), 5)
+            bag.write("/x", b"\\x00\\x01\\x00\\x00" + bytes(8) + b"\\x01" + bytes(4), 5)
         r = recover({str(tmp_path / 'raw')!r}, {str(tmp_path / 'copy')!r})
         print(r.messages, r.complete, len(list(read_bag({str(tmp_path / 'copy')!r}))))
     """)

@@ -10,7 +10,8 @@ Crash safety (a SIGKILL loses at most ``flush_period`` of data): messages are gr
 compressed chunks; a chunk is closed and written through to the operating system
 
 * before a message whose log time is ``flush_period`` or more after the chunk's first message
-  (data clock: deterministic, so the same input gives byte-identical files), and
+  (data clock: deterministic, so the same sequence of ``write`` calls gives byte-identical
+  files; messages are re-encoded with zeroed CDR padding, see ``canonical_cdr``), and
 * by a background timer once its first message has waited ``flush_period`` of wall-clock time
   (for live recording when messages stop coming; off with ``wall_clock_flush=False``), and
 * when it exceeds ``chunk_size`` bytes (the mcap writer's own rule).
@@ -52,6 +53,7 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from . import definitions
+from .cdr import CanonicalCdr, CdrError
 
 __all__ = ["BagError", "WriterConfig", "DEFAULT_QOS", "BagWriter", "BagMessage", "TopicInfo",
            "BagInfo", "RecoveryReport", "message_class", "type_name_of", "read_bag", "bag_info",
@@ -87,6 +89,9 @@ class WriterConfig:
     wall_clock_flush: run the wall-clock timer (off for byte-identical batch output).
     compression: ``zstd``, ``lz4`` or ``none`` (per chunk).
     fsync: also ``os.fsync`` after each flush (survives power loss, not only a killed process).
+    canonical_cdr: re-encode every message with zeroed CDR padding (:mod:`.cdr`), so that the
+        bytes depend on the values only; rmw leaves the padding uninitialised (issue 13, D8).
+        Off in :func:`recover`, which copies bytes verbatim.
     """
 
     chunk_size: int = 1 << 20
@@ -94,6 +99,7 @@ class WriterConfig:
     wall_clock_flush: bool = True
     compression: str = "zstd"
     fsync: bool = False
+    canonical_cdr: bool = True
 
     def __post_init__(self) -> None:
         if self.chunk_size <= 0 or not self.flush_period > 0:
@@ -171,6 +177,7 @@ class BagWriter:
                                                     f"{mcap.__version__}")
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
+        self._cdr = CanonicalCdr() if config.canonical_cdr else None
         self._lock = threading.RLock()
         self._chunk_start: int | None = None   # log time of the open chunk's first message
         self._chunk_wall: float | None = None  # wall time it arrived
@@ -201,6 +208,12 @@ class BagWriter:
                 return
             if msg_type not in self._schemas:
                 text = definitions.full_text(msg_type) if definition is None else definition
+                if self._cdr is not None:
+                    try:
+                        self._cdr.add(msg_type, text)
+                    except CdrError as exc:
+                        raise BagError(f"{self.file}: [bad-schema] topic {topic}: {exc}"
+                                       ) from None
                 self._schemas[msg_type] = self._writer.register_schema(
                     msg_type, "ros2msg", text.encode("utf-8"))
             digest = definitions.type_hash(msg_type) if type_hash is None else type_hash
@@ -221,6 +234,12 @@ class BagWriter:
             entry = self._topics.get(topic)
             if entry is None:
                 raise BagError(f"{self.file}: topic {topic!r} is not registered (add_topic)")
+            if self._cdr is not None:
+                try:
+                    data = self._cdr.canonical(data, entry.msg_type)
+                except CdrError as exc:
+                    raise BagError(f"{self.file}: [bad-cdr] topic {topic} at log time "
+                                   f"{log_time_ns} ns: {exc}") from None
             if self._chunk_start is not None and \
                     abs(log_time_ns - self._chunk_start) >= self._period_ns:
                 self._flush_locked()
@@ -559,7 +578,8 @@ def _records(data: bytes) -> Iterator[tuple[int, int, bytes]]:
 
 
 def recover(source: Path | str, destination: Path | str,
-            config: WriterConfig = WriterConfig(wall_clock_flush=False)) -> RecoveryReport:
+            config: WriterConfig = WriterConfig(wall_clock_flush=False, canonical_cdr=False)
+            ) -> RecoveryReport:
     """Copy every complete chunk (and unchunked message) of a possibly torn bag into a new bag.
 
     Reads the source record by record; a chunk counts when it is whole and its CRC and

@@ -1,0 +1,107 @@
+"""Canonical CDR (issue 13, D8): bags whose bytes depend on the message values only.
+
+rmw leaves CDR alignment padding uninitialised, so ``serialize_message`` of one message gives
+different bytes in different processes.  The writer re-encodes with zero padding; checked here
+across two fresh interpreters (the way two ``hiergame run`` differ), for the message types
+whose padding varied (GameEvaluation, EvaluationSummary, AgentStateArray), against the values
+(decoded back with rclpy), and for malformed bytes.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from ros_env import require_interfaces
+
+require_interfaces()
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from hiergame_msgs_py import convert as cv, definitions as defs, mcap_io  # noqa: E402
+from hiergame_msgs_py.cdr import CanonicalCdr, CdrError  # noqa: E402
+from hiergame_msgs_py.mcap_io import BagError, BagWriter, WriterConfig  # noqa: E402
+from replay.dataset import AgentState, Frame  # noqa: E402
+
+TESTS = Path(__file__).resolve().parent
+AGENTS_TYPE = "hiergame_msgs/msg/AgentStateArray"
+
+#: Written in a fresh interpreter: the records of test_mcap_cli serialized by rclpy.
+WRITE = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    import test_mcap_cli as t
+    from hiergame_msgs_py.mcap_io import BagWriter, WriterConfig
+    with BagWriter({out!r}, WriterConfig(wall_clock_flush=False,
+                                         canonical_cdr={canonical})) as bag:
+        for time, topic, msg in t.timeline():
+            bag.write_message(topic, msg, round(time * 1e9))
+""")
+
+
+def write_in_subprocess(out: Path, canonical: bool = True) -> bytes:
+    script = WRITE.format(tests=str(TESTS), out=str(out), canonical=canonical)
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=300,
+                   capture_output=True)
+    return mcap_io.mcap_path(out).read_bytes()
+
+
+def test_two_processes_write_byte_identical_bags(tmp_path):
+    first, second = (write_in_subprocess(tmp_path / run / "bag") for run in ("a", "b"))
+    assert first == second
+    assert (tmp_path / "a" / "bag" / "metadata.yaml").read_bytes() == \
+        (tmp_path / "b" / "bag" / "metadata.yaml").read_bytes()
+
+
+def test_without_canonical_cdr_the_values_are_still_the_same(tmp_path):
+    """What holds with raw rmw bytes too: same topics, counts, times and decoded values."""
+    raw = tmp_path / "raw"
+    write_in_subprocess(raw, canonical=False)
+    write_in_subprocess(tmp_path / "canonical")
+    a = list(mcap_io.read_bag(raw))
+    b = list(mcap_io.read_bag(tmp_path / "canonical"))
+    assert [(m.topic, m.log_time_ns, len(m.data)) for m in a] == \
+        [(m.topic, m.log_time_ns, len(m.data)) for m in b]
+    assert [repr(m.decode()) for m in a] == [repr(m.decode()) for m in b]
+
+
+def cdr_of(msg_type: str) -> CanonicalCdr:
+    cdr = CanonicalCdr()
+    cdr.add(msg_type, defs.full_text(msg_type))
+    return cdr
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(finite, finite, finite, st.floats(0, 40), st.booleans()),
+                min_size=0, max_size=5), st.integers(0, 10_000))
+def test_canonical_bytes_decode_to_the_same_frame(agents, k):
+    frame = Frame(k / 10, k, tuple(
+        AgentState(str(i + 1), "car" if car else "pedestrian/bicycle", k / 10, x, y, yaw, v,
+                   0.0, 4.5 if car else math.nan, 1.8 if car else math.nan)
+        for i, (x, y, yaw, v, car) in enumerate(agents)))
+    msg = cv.frame_to_msg(frame)
+    raw = serialize_message(msg)
+    cdr = cdr_of(AGENTS_TYPE)
+    canonical = cdr.canonical(raw, AGENTS_TYPE)
+    assert len(canonical) == len(raw)
+    assert repr(deserialize_message(canonical, type(msg))) == repr(msg)
+    assert cdr.canonical(canonical, AGENTS_TYPE) == canonical  # a fixed point
+
+
+def test_malformed_bytes_are_a_bag_error_naming_the_topic(tmp_path):
+    with BagWriter(tmp_path / "bag", WriterConfig(wall_clock_flush=False)) as bag:
+        bag.add_topic("/hiergame/agents", AGENTS_TYPE)
+        with pytest.raises(BagError, match=r"\[bad-cdr\] topic /hiergame/agents at log time 7"):
+            bag.write("/hiergame/agents", b"\x00\x01\x00\x00\xff", 7)
+    with pytest.raises(CdrError, match="not registered"):
+        CanonicalCdr().canonical(b"", AGENTS_TYPE)
+    with pytest.raises(CdrError, match="does not parse"):
+        CanonicalCdr().add("pkg/msg/Bad", "int32[ x")
