@@ -105,3 +105,26 @@ def test_malformed_bytes_are_a_bag_error_naming_the_topic(tmp_path):
         CanonicalCdr().canonical(b"", AGENTS_TYPE)
     with pytest.raises(CdrError, match="does not parse"):
         CanonicalCdr().add("pkg/msg/Bad", "int32[ x")
+
+
+def test_equal_stamps_on_two_topics_give_the_same_bytes_in_either_arrival_order(tmp_path):
+    """/clock and /hiergame/map_markers stamped alike swap on arrival; the file does not."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Header
+
+    def record(out: Path, order: list[tuple[str, object, int]]) -> bytes:
+        with BagWriter(out, WriterConfig(wall_clock_flush=False)) as bag:
+            for topic, msg, ns in order:
+                bag.write_message(topic, msg, ns)
+        return mcap_io.mcap_path(out).read_bytes()
+
+    clock = [("/clock", Clock(clock=cv.to_stamp(t)), round(t * 1e9)) for t in (0.0, 0.5, 1.0)]
+    marker = ("/hiergame/map_markers", Header(frame_id="map"), 0)
+    late = ("/hiergame/agents", cv.frame_to_msg(Frame(0.5, 5, ())), 500_000_000)
+    first = record(tmp_path / "a" / "bag", [marker, clock[0], clock[1], late, clock[2]])
+    second = record(tmp_path / "b" / "bag", [clock[0], clock[1], marker, clock[2], late])
+    assert first == second
+    read = [(m.topic, m.log_time_ns) for m in mcap_io.read_bag(tmp_path / "a" / "bag")]
+    assert read == [("/clock", 0), ("/hiergame/map_markers", 0), ("/clock", 500_000_000),
+                    ("/hiergame/agents", 500_000_000), ("/clock", 1_000_000_000)]
+    assert mcap_io.bag_info(tmp_path / "a" / "bag").chunks == 2  # [0, 1) s and [1, 2) s

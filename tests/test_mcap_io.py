@@ -100,8 +100,12 @@ def test_bag_round_trip_and_rosbag2_layout(tmp_path):
         names = [m.name for m in reader.iter_metadata()]
         assert names == ["rosbag2"]
 
+    # the file is in (log time, topic) order (sort_on_close): frame 10 and the game share 1.0 s
     messages = list(mcap_io.read_bag(bag))
-    assert [m.topic for m in messages] == [AGENTS] * 20 + ["/hiergame/games", "/hiergame/decisions"]
+    assert [m.topic for m in messages] == [AGENTS] * 11 + ["/hiergame/games",
+                                                           "/hiergame/decisions"] + [AGENTS] * 9
+    messages = [m for m in messages if m.topic == AGENTS] + \
+        [m for m in messages if m.topic != AGENTS]
     assert [cv.frame_from_msg(m.decode()) for m in messages[:20]] == [frame(k) for k in range(20)]
     spec, game_info = cv.game_from_msg(messages[20].decode())
     assert game_info == GameInfo("g", "demo", 1.0, 10) and spec.shape == (2, 2)

@@ -54,6 +54,7 @@ from mcap.writer import CompressionType, Writer
 
 from . import definitions
 from .cdr import CanonicalCdr, CdrError
+from .mcap_sort import rewrite_sorted
 
 __all__ = ["BagError", "WriterConfig", "DEFAULT_QOS", "BagWriter", "BagMessage", "TopicInfo",
            "BagInfo", "RecoveryReport", "message_class", "type_name_of", "read_bag", "bag_info",
@@ -92,6 +93,9 @@ class WriterConfig:
     canonical_cdr: re-encode every message with zeroed CDR padding (:mod:`.cdr`), so that the
         bytes depend on the values only; rmw leaves the padding uninitialised (issue 13, D8).
         Off in :func:`recover`, which copies bytes verbatim.
+    sort_on_close: at ``close`` rewrite the file in canonical order (:mod:`.mcap_sort`:
+        messages by log time, topic, sequence; channels by topic), so that equal messages
+        give equal bytes however topics interleaved on arrival (D8).  Off in :func:`recover`.
     """
 
     chunk_size: int = 1 << 20
@@ -100,6 +104,7 @@ class WriterConfig:
     compression: str = "zstd"
     fsync: bool = False
     canonical_cdr: bool = True
+    sort_on_close: bool = True
 
     def __post_init__(self) -> None:
         if self.chunk_size <= 0 or not self.flush_period > 0:
@@ -173,8 +178,8 @@ class BagWriter:
         self._stream = open(self.file, "wb")
         self._writer = Writer(self._stream, chunk_size=config.chunk_size,
                               compression=_COMPRESSION[config.compression])
-        self._writer.start(profile="ros2", library=f"hiergame_msgs_py mcap_io; mcap "
-                                                    f"{mcap.__version__}")
+        self._library = f"hiergame_msgs_py mcap_io; mcap {mcap.__version__}"
+        self._writer.start(profile="ros2", library=self._library)
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
         self._cdr = CanonicalCdr() if config.canonical_cdr else None
@@ -310,6 +315,11 @@ class BagWriter:
             self._closed = True
         if self._timer is not None:
             self._timer.join()
+        if self.config.sort_on_close and self._count:
+            rewrite_sorted(self.file, meta, library=self._library,
+                           chunk_size=self.config.chunk_size,
+                           compression=_COMPRESSION[self.config.compression],
+                           period_ns=self._period_ns)
         (self.path / "metadata.yaml").write_text(meta, encoding="utf-8")
         return bag_info(self.path)
 
@@ -327,11 +337,16 @@ class BagWriter:
                                     "serialization_format": "cdr",
                                     "offered_qos_profiles": t.qos,
                                     "type_description_hash": t.type_hash},
-                 "message_count": t.count} for t in self._topics.values()],
+                 "message_count": t.count} for t in self._ordered_topics()],
             "compression_format": "", "compression_mode": "",
             "files": [{"path": self.file.name, **span, "message_count": self._count}],
             "custom_data": dict(self.custom_data), "ros_distro": "jazzy"}
         return yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+
+    def _ordered_topics(self) -> list[_Topic]:
+        """Topics in registration order, or by name when the file is sorted on close."""
+        topics = list(self._topics.values())
+        return sorted(topics, key=lambda t: t.name) if self.config.sort_on_close else topics
 
     def _check_open(self) -> None:
         if self._closed:
@@ -578,8 +593,8 @@ def _records(data: bytes) -> Iterator[tuple[int, int, bytes]]:
 
 
 def recover(source: Path | str, destination: Path | str,
-            config: WriterConfig = WriterConfig(wall_clock_flush=False, canonical_cdr=False)
-            ) -> RecoveryReport:
+            config: WriterConfig = WriterConfig(wall_clock_flush=False, canonical_cdr=False,
+                                                sort_on_close=False)) -> RecoveryReport:
     """Copy every complete chunk (and unchunked message) of a possibly torn bag into a new bag.
 
     Reads the source record by record; a chunk counts when it is whole and its CRC and
