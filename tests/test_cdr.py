@@ -128,3 +128,22 @@ def test_equal_stamps_on_two_topics_give_the_same_bytes_in_either_arrival_order(
     assert read == [("/clock", 0), ("/hiergame/map_markers", 0), ("/clock", 500_000_000),
                     ("/hiergame/agents", 500_000_000), ("/clock", 1_000_000_000)]
     assert mcap_io.bag_info(tmp_path / "a" / "bag").chunks == 2  # [0, 1) s and [1, 2) s
+
+
+def test_dds_tail_padding_is_kept_and_zeroed():
+    """A 45-byte TrafficSignalArray arrives over DDS as 48 bytes (options 0x0003)."""
+    from hiergame_msgs.msg import TrafficSignal, TrafficSignalArray
+
+    name = "hiergame_msgs/msg/TrafficSignalArray"
+    msg = TrafficSignalArray(signals=[TrafficSignal(id="1", state=1, has_next_change=True,
+                                                    time_to_change=3.0, next_state=2)])
+    raw = serialize_message(msg)
+    assert len(raw) == 45
+    received = raw[:2] + b"\x00\x03" + raw[4:] + b"\xaa\xbb\xcc"
+    canonical = cdr_of(name).canonical(received, name)
+    assert len(canonical) == 48 and canonical[:4] == received[:4]
+    assert canonical[-3:] == bytes(3)
+    assert canonical[4:45] == cdr_of(name).canonical(raw, name)[4:]
+    assert repr(deserialize_message(canonical, type(msg))) == repr(msg)
+    with pytest.raises(CdrError, match="do not decode|re-encode to"):
+        cdr_of(name).canonical(raw + bytes(7), name)

@@ -5,7 +5,9 @@ node publishes) leave the alignment padding of CDR uninitialised: the same messa
 different bytes in different processes.  :class:`CanonicalCdr` decodes the bytes with the
 topic's own schema text (``ros2msg``, as the bag stores it) and encodes them again with
 rosbags' pure-Python CDR encoder, which writes zero padding.  The values are unchanged (the
-decoded message is the same); the bytes are then a function of the values only.
+decoded message is the same); the bytes are then a function of the values only.  A message
+received over DDS ends with up to 3 bytes padding it to a multiple of 4 (announced in the
+encapsulation options); they are kept, zeroed, so the length never changes.
 
 It needs neither rclpy nor the generated messages: the types come from the schema text.
 """
@@ -50,7 +52,12 @@ class CanonicalCdr:
         except Exception as exc:  # truncated or malformed bytes
             raise CdrError(f"{msg_type}: {len(data)} bytes do not decode as its CDR "
                            f"({type(exc).__name__}: {_one_line(exc)})") from None
-        if len(out) != len(data):
+        tail = len(data) - len(out)
+        if 0 < tail < 4 and len(data) % 4 == 0:
+            # DDS pads the payload to a multiple of 4 and says so in the encapsulation
+            # options (bytes 2-3); keep both, with the padding zeroed
+            return bytes(data[:4]) + out[4:] + bytes(tail)
+        if tail:
             raise CdrError(f"{msg_type}: {len(data)} bytes re-encode to {len(out)} bytes "
                            f"(trailing data or a schema that differs from the sender's)")
         return out
