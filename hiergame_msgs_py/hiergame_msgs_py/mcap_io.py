@@ -19,6 +19,8 @@ compressed chunks; a chunk is closed and written through to the operating system
 Hence after ``write`` returns for a message at log time t, every message logged before
 t - flush_period is in a complete chunk on disk.  A killed writer leaves no summary section and
 no ``metadata.yaml``; :func:`recover` copies every complete chunk into a new valid bag.
+A finished file with a corrupt chunk is read chunk by chunk by
+:func:`hiergame_msgs_py.mcap_damage.read_readable`.
 Command line: ``python -m hiergame_msgs_py.mcap_io recover TORN_BAG NEW_BAG`` and
 ``python -m hiergame_msgs_py.mcap_io info BAG``.
 
@@ -58,8 +60,7 @@ from .mcap_sort import rewrite_sorted
 
 __all__ = ["BagError", "WriterConfig", "DEFAULT_QOS", "BagWriter", "BagMessage", "TopicInfo",
            "BagInfo", "RecoveryReport", "message_class", "type_name_of", "read_bag", "bag_info",
-           "mcap_path", "recover", "main", "CorruptChunk", "read_readable",
-           "check_finished"]
+           "mcap_path", "recover", "main", "check_finished"]
 
 #: rosbag2 metadata version written (Humble..Jazzy read it; rosbags reads up to 8).
 METADATA_VERSION = 8
@@ -426,84 +427,6 @@ def check_finished(file: Path) -> int:
         raise BagError(f"{file}: [unfinished] only {size} bytes and no footer: an unfinished "
                        f"recording; " + _RECOVER_HINT.format(file=file))
     return size
-
-
-@dataclass(frozen=True)
-class CorruptChunk:
-    """A chunk of a finished bag that cannot be read (CRC, decompression or framing).
-
-    ``offset`` and ``length`` locate its record in the file; the log-time range and topics
-    come from the summary section's chunk index (what the chunk held).
-    """
-
-    offset: int
-    length: int
-    start_ns: int
-    end_ns: int
-    topics: tuple[str, ...]
-    error: str
-
-
-def read_readable(path: Path | str, topics: Iterable[str] | None = None,
-                  corrupt: list | None = None) -> Iterator[BagMessage]:
-    """The messages of every readable chunk of a finished bag, in file order.
-
-    Unlike :func:`read_bag` a corrupt chunk does not end the reading: it is appended to
-    ``corrupt`` (a list, as a :class:`CorruptChunk`) and the next chunk is read.  Chunks are
-    located through the summary section's chunk indexes, so the summary must be intact.
-    """
-    file = mcap_path(path)
-    check_finished(file)
-    wanted = None if topics is None else set(topics)
-    with open(file, "rb") as stream:
-        summary = _summary(file, stream)
-        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-            stream.seek(index.chunk_start_offset)
-            raw = stream.read(index.chunk_length)
-            try:
-                records = _chunk_records(raw)
-            except _CORRUPT as exc:
-                if corrupt is not None:
-                    corrupt.append(_corrupt_chunk(index, summary, exc))
-                continue
-            for record in records:
-                channel = summary.channels.get(getattr(record, "channel_id", -1))
-                if not isinstance(record, Message) or channel is None or \
-                        (wanted is not None and channel.topic not in wanted):
-                    continue
-                schema = summary.schemas.get(channel.schema_id)
-                yield BagMessage(channel.topic, schema.name if schema else "",
-                                 record.log_time, record.publish_time, record.data)
-
-
-def _summary(file: Path, stream):
-    """The summary section of a finished file, or a :class:`BagError`."""
-    try:
-        summary = make_reader(stream).get_summary()
-    except (McapError, struct.error, ValueError, OSError) as exc:
-        raise BagError(f"{file}: [bad-summary] the summary section is unreadable ({exc}); "
-                       + _RECOVER_HINT.format(file=file)) from None
-    if summary is None:
-        raise BagError(f"{file}: [no-summary] the MCAP file has no summary section "
-                       f"(unfinished recording?); " + _RECOVER_HINT.format(file=file))
-    return summary
-
-
-def _chunk_records(raw: bytes) -> list:
-    """The records inside one chunk record (opcode, length, body), CRC-checked."""
-    opcode, length = struct.unpack_from("<BQ", raw, 0)
-    if opcode != Opcode.CHUNK or 9 + length != len(raw):
-        raise ValueError(f"expected a chunk record of {len(raw)} bytes, found opcode "
-                         f"{opcode:#04x} of length {length}")
-    return _decode_record(opcode, raw[9:])
-
-
-def _corrupt_chunk(index, summary, exc: Exception) -> CorruptChunk:
-    """A :class:`CorruptChunk` from a chunk index and the error its reading raised."""
-    topics = sorted({summary.channels[c].topic for c in index.message_index_offsets
-                     if c in summary.channels})
-    return CorruptChunk(index.chunk_start_offset, index.chunk_length, index.message_start_time,
-                        index.message_end_time, tuple(topics), f"{type(exc).__name__}: {exc}")
 
 
 def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:

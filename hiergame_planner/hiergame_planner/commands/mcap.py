@@ -127,11 +127,13 @@ def describe(path: Path | str) -> dict:
     """
     from hiergame_msgs_py import mcap_io
 
+    from hiergame_msgs_py.mcap_damage import read_readable
+
     info = mcap_io.bag_info(path)
     encodings = _encodings(info.file)
     spans: dict[str, list[int]] = {}
     corrupt: list = []
-    for m in mcap_io.read_readable(info.file, corrupt=corrupt):
+    for m in read_readable(info.file, corrupt=corrupt):
         span = spans.setdefault(m.topic, [m.log_time_ns, m.log_time_ns])
         span[0], span[1] = min(span[0], m.log_time_ns), max(span[1], m.log_time_ns)
     topics = {}
@@ -149,7 +151,7 @@ def describe(path: Path | str) -> dict:
 
 
 def corrupt_dict(c) -> dict:
-    """A ``mcap_io.CorruptChunk`` as a dict (times also in seconds)."""
+    """A ``mcap_damage.CorruptChunk`` as a dict (times also in seconds)."""
     return {"offset": c.offset, "length": c.length, "start_ns": c.start_ns, "end_ns": c.end_ns,
             "start": c.start_ns / _NS, "end": c.end_ns / _NS, "topics": list(c.topics),
             "error": c.error}
@@ -222,14 +224,15 @@ def read_evaluations(file: Path, corrupt: list | None = None) -> tuple[list, lis
     ``/hiergame/evaluation_summary``, in file order, decoded through ``convert``.
 
     An undecodable or wrongly typed message is a ``ValueError`` naming file, topic and index.
-    Corrupt chunks are skipped and appended to ``corrupt`` (``mcap_io.read_readable``).
+    Corrupt chunks are skipped and appended to ``corrupt`` (``mcap_damage.read_readable``).
     """
-    from hiergame_msgs_py import convert, mcap_io
+    from hiergame_msgs_py import convert
+    from hiergame_msgs_py.mcap_damage import read_readable
 
     decoders = {EVALUATION: (EVALUATION_TYPE, convert.evaluation_from_msg),
                 EVALUATION_SUMMARY: (EVALUATION_SUMMARY_TYPE, convert.summary_from_msg)}
     out: dict[str, list] = {EVALUATION: [], EVALUATION_SUMMARY: []}
-    for m in mcap_io.read_readable(file, topics=decoders, corrupt=corrupt):
+    for m in read_readable(file, topics=decoders, corrupt=corrupt):
         msg_type, decode = decoders[m.topic]
         where = f"{file}: {m.topic} message {len(out[m.topic])}"
         if m.msg_type != msg_type:
