@@ -10,7 +10,8 @@ Crash safety (a SIGKILL loses at most ``flush_period`` of data): messages are gr
 compressed chunks; a chunk is closed and written through to the operating system
 
 * before a message whose log time is ``flush_period`` or more after the chunk's first message
-  (data clock: deterministic, so the same input gives byte-identical files), and
+  (data clock: deterministic, so the same sequence of ``write`` calls gives byte-identical
+  files; messages are re-encoded with zeroed CDR padding, see ``canonical_cdr``), and
 * by a background timer once its first message has waited ``flush_period`` of wall-clock time
   (for live recording when messages stop coming; off with ``wall_clock_flush=False``), and
 * when it exceeds ``chunk_size`` bytes (the mcap writer's own rule).
@@ -18,6 +19,8 @@ compressed chunks; a chunk is closed and written through to the operating system
 Hence after ``write`` returns for a message at log time t, every message logged before
 t - flush_period is in a complete chunk on disk.  A killed writer leaves no summary section and
 no ``metadata.yaml``; :func:`recover` copies every complete chunk into a new valid bag.
+A finished file with a corrupt chunk is read chunk by chunk by
+:func:`hiergame_msgs_py.mcap_damage.read_readable`.
 Command line: ``python -m hiergame_msgs_py.mcap_io recover TORN_BAG NEW_BAG`` and
 ``python -m hiergame_msgs_py.mcap_io info BAG``.
 
@@ -52,10 +55,12 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from . import definitions
+from .cdr import CanonicalCdr, CdrError
+from .mcap_sort import rewrite_sorted
 
 __all__ = ["BagError", "WriterConfig", "DEFAULT_QOS", "BagWriter", "BagMessage", "TopicInfo",
            "BagInfo", "RecoveryReport", "message_class", "type_name_of", "read_bag", "bag_info",
-           "mcap_path", "recover", "main"]
+           "mcap_path", "recover", "main", "check_finished"]
 
 #: rosbag2 metadata version written (Humble..Jazzy read it; rosbags reads up to 8).
 METADATA_VERSION = 8
@@ -86,6 +91,12 @@ class WriterConfig:
     wall_clock_flush: run the wall-clock timer (off for byte-identical batch output).
     compression: ``zstd``, ``lz4`` or ``none`` (per chunk).
     fsync: also ``os.fsync`` after each flush (survives power loss, not only a killed process).
+    canonical_cdr: re-encode every message with zeroed CDR padding (:mod:`.cdr`), so that the
+        bytes depend on the values only; rmw leaves the padding uninitialised (issue 13, D8).
+        Off in :func:`recover`, which copies bytes verbatim.
+    sort_on_close: at ``close`` rewrite the file in canonical order (:mod:`.mcap_sort`:
+        messages by log time, topic, sequence; channels by topic), so that equal messages
+        give equal bytes however topics interleaved on arrival (D8).  Off in :func:`recover`.
     """
 
     chunk_size: int = 1 << 20
@@ -93,6 +104,8 @@ class WriterConfig:
     wall_clock_flush: bool = True
     compression: str = "zstd"
     fsync: bool = False
+    canonical_cdr: bool = True
+    sort_on_close: bool = True
 
     def __post_init__(self) -> None:
         if self.chunk_size <= 0 or not self.flush_period > 0:
@@ -124,13 +137,13 @@ def mcap_path(path: Path | str) -> Path:
     if path.is_file():
         return path
     if not path.is_dir():
-        raise BagError(f"{path}: no such bag directory or MCAP file")
+        raise BagError(f"{path}: [no-such-path] no such bag directory or MCAP file")
     named = path / f"{path.name}_0.mcap"
     if named.is_file():
         return named
     files = sorted(path.glob("*.mcap"))
     if len(files) != 1:
-        raise BagError(f"{path}: expected one .mcap file, found {[f.name for f in files]}")
+        raise BagError(f"{path}: [ambiguous-bag] expected one .mcap file, found {[f.name for f in files]}")
     return files[0]
 
 
@@ -166,10 +179,11 @@ class BagWriter:
         self._stream = open(self.file, "wb")
         self._writer = Writer(self._stream, chunk_size=config.chunk_size,
                               compression=_COMPRESSION[config.compression])
-        self._writer.start(profile="ros2", library=f"hiergame_msgs_py mcap_io; mcap "
-                                                    f"{mcap.__version__}")
+        self._library = f"hiergame_msgs_py mcap_io; mcap {mcap.__version__}"
+        self._writer.start(profile="ros2", library=self._library)
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
+        self._cdr = CanonicalCdr() if config.canonical_cdr else None
         self._lock = threading.RLock()
         self._chunk_start: int | None = None   # log time of the open chunk's first message
         self._chunk_wall: float | None = None  # wall time it arrived
@@ -200,6 +214,12 @@ class BagWriter:
                 return
             if msg_type not in self._schemas:
                 text = definitions.full_text(msg_type) if definition is None else definition
+                if self._cdr is not None:
+                    try:
+                        self._cdr.add(msg_type, text)
+                    except CdrError as exc:
+                        raise BagError(f"{self.file}: [bad-schema] topic {topic}: {exc}"
+                                       ) from None
                 self._schemas[msg_type] = self._writer.register_schema(
                     msg_type, "ros2msg", text.encode("utf-8"))
             digest = definitions.type_hash(msg_type) if type_hash is None else type_hash
@@ -220,6 +240,12 @@ class BagWriter:
             entry = self._topics.get(topic)
             if entry is None:
                 raise BagError(f"{self.file}: topic {topic!r} is not registered (add_topic)")
+            if self._cdr is not None:
+                try:
+                    data = self._cdr.canonical(data, entry.msg_type)
+                except CdrError as exc:
+                    raise BagError(f"{self.file}: [bad-cdr] topic {topic} at log time "
+                                   f"{log_time_ns} ns: {exc}") from None
             if self._chunk_start is not None and \
                     abs(log_time_ns - self._chunk_start) >= self._period_ns:
                 self._flush_locked()
@@ -290,6 +316,11 @@ class BagWriter:
             self._closed = True
         if self._timer is not None:
             self._timer.join()
+        if self.config.sort_on_close and self._count:
+            rewrite_sorted(self.file, meta, library=self._library,
+                           chunk_size=self.config.chunk_size,
+                           compression=_COMPRESSION[self.config.compression],
+                           period_ns=self._period_ns)
         (self.path / "metadata.yaml").write_text(meta, encoding="utf-8")
         return bag_info(self.path)
 
@@ -307,11 +338,16 @@ class BagWriter:
                                     "serialization_format": "cdr",
                                     "offered_qos_profiles": t.qos,
                                     "type_description_hash": t.type_hash},
-                 "message_count": t.count} for t in self._topics.values()],
+                 "message_count": t.count} for t in self._ordered_topics()],
             "compression_format": "", "compression_mode": "",
             "files": [{"path": self.file.name, **span, "message_count": self._count}],
             "custom_data": dict(self.custom_data), "ros_distro": "jazzy"}
         return yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+
+    def _ordered_topics(self) -> list[_Topic]:
+        """Topics in registration order, or by name when the file is sorted on close."""
+        topics = list(self._topics.values())
+        return sorted(topics, key=lambda t: t.name) if self.config.sort_on_close else topics
 
     def _check_open(self) -> None:
         if self._closed:
@@ -365,9 +401,38 @@ class BagInfo:
     profile: str
 
 
+#: Bytes of the smallest finished MCAP file: magic, footer record (opcode, length, two offsets,
+#: CRC) and magic again; anything shorter cannot hold a summary section.
+_MIN_FINISHED = 2 * len(_MAGIC) + 1 + 8 + 8 + 8 + 4
+_RECOVER_HINT = "`hiergame mcap recover {file} NEW_BAG` copies the complete chunks"
+
+
+def check_finished(file: Path) -> int:
+    """The size of ``file`` if it can be a finished MCAP file; else a :class:`BagError`.
+
+    Catches what the mcap reader reports badly: an empty file, a bad magic, a file shorter
+    than magic + footer + magic (it used to raise ``[Errno 22] Invalid argument`` from a seek
+    before the start) and a file without the closing magic (an unfinished recording).
+    """
+    size = file.stat().st_size
+    if size == 0:
+        raise BagError(f"{file}: [empty-file] the file is empty (0 bytes); not an MCAP file")
+    with open(file, "rb") as stream:
+        head = stream.read(len(_MAGIC))
+        stream.seek(max(size - len(_MAGIC), 0))
+        tail = stream.read(len(_MAGIC))
+    if not (head == _MAGIC or (size < len(_MAGIC) and _MAGIC.startswith(head))):
+        raise BagError(f"{file}: [bad-magic] not an MCAP file (bad magic)")
+    if size < _MIN_FINISHED or tail != _MAGIC:
+        raise BagError(f"{file}: [unfinished] only {size} bytes and no footer: an unfinished "
+                       f"recording; " + _RECOVER_HINT.format(file=file))
+    return size
+
+
 def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
     """The messages of a finished bag (directory or .mcap file) in file order."""
     file = mcap_path(path)
+    check_finished(file)
     wanted = None if topics is None else set(topics)
     with open(file, "rb") as stream:
         try:
@@ -376,25 +441,33 @@ def read_bag(path: Path | str, topics: Iterable[str] | None = None) -> Iterator[
                 if wanted is None or channel.topic in wanted:
                     yield BagMessage(channel.topic, schema.name if schema else "",
                                      message.log_time, message.publish_time, message.data)
-        except (McapError, struct.error, ValueError) as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({exc}); a torn recording can "
-                           f"be recovered with `python -m hiergame_msgs_py.mcap_io recover`"
-                           ) from None
+        except _CORRUPT as exc:
+            raise BagError(f"{file}: [corrupt-record] not a complete MCAP file "
+                           f"({type(exc).__name__}: {exc}); "
+                           + _RECOVER_HINT.format(file=file)) from None
 
 
 def bag_info(path: Path | str) -> BagInfo:
     """Topics, counts, chunks and time span of a finished bag."""
     file = mcap_path(path)
+    check_finished(file)
     with open(file, "rb") as stream:
         try:
             reader = make_reader(stream)
             header = reader.get_header()
             summary = reader.get_summary()
-        except (McapError, struct.error, ValueError) as exc:
-            raise BagError(f"{file}: not a complete MCAP file ({exc})") from None
+        except (McapError, struct.error, ValueError, OSError) as exc:
+            raise BagError(f"{file}: [bad-summary] not a complete MCAP file ({exc}); "
+                           + _RECOVER_HINT.format(file=file)) from None
     if summary is None or summary.statistics is None:
-        raise BagError(f"{file}: the MCAP file has no summary section (unfinished recording?)")
+        raise BagError(f"{file}: [no-summary] the MCAP file has no summary section "
+                       f"(unfinished recording?); " + _RECOVER_HINT.format(file=file))
     stats = summary.statistics
+    missing = sorted({c.schema_id for c in summary.channels.values()} - set(summary.schemas))
+    if missing:
+        raise BagError(f"{file}: [bad-summary] the summary section names schema {missing[0]} "
+                       f"but holds no such schema (a damaged summary); "
+                       + _RECOVER_HINT.format(file=file))
     topics = {c.topic: TopicInfo(summary.schemas[c.schema_id].name,
                                  stats.channel_message_counts.get(c.id, 0))
               for c in summary.channels.values()}
@@ -443,7 +516,8 @@ def _records(data: bytes) -> Iterator[tuple[int, int, bytes]]:
 
 
 def recover(source: Path | str, destination: Path | str,
-            config: WriterConfig = WriterConfig(wall_clock_flush=False)) -> RecoveryReport:
+            config: WriterConfig = WriterConfig(wall_clock_flush=False, canonical_cdr=False,
+                                                sort_on_close=False)) -> RecoveryReport:
     """Copy every complete chunk (and unchunked message) of a possibly torn bag into a new bag.
 
     Reads the source record by record; a chunk counts when it is whole and its CRC and
@@ -454,8 +528,10 @@ def recover(source: Path | str, destination: Path | str,
     file = mcap_path(source)
     data = file.read_bytes()
     if not (data.startswith(_MAGIC) or _MAGIC.startswith(data)):
-        raise BagError(f"{file}: not an MCAP file (bad magic)")
-    state = _Scan()
+        raise BagError(f"{file}: [bad-magic] not an MCAP file (bad magic)")
+    state = _Scan(min(len(_MAGIC), len(data)))
+    if not data:  # a writer killed before its first flush leaves an empty file
+        state.stopped = "empty file (0 bytes)"
     writer = BagWriter(destination, config)
     try:
         for offset, opcode, body in _records(data):
@@ -470,12 +546,12 @@ def recover(source: Path | str, destination: Path | str,
 class _Scan:
     """Recovery state: schemas and channels seen, what was copied, where and why it stopped."""
 
-    def __init__(self) -> None:
+    def __init__(self, read: int) -> None:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.topics: dict[str, int] = {}
         self.count = self.chunks = 0
-        self.read = len(_MAGIC)
+        self.read = read  # the magic (or the part of it the file has)
         self.stopped = "end of data (torn file)"
 
     def take(self, writer: BagWriter, offset: int, opcode: int, body: bytes) -> bool:
