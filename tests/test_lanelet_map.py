@@ -238,7 +238,7 @@ def test_missing_and_garbage_files_name_the_file(tmp_path):
         IntersectionMap.load(tmp_path / "nowhere.osm")
     garbage = tmp_path / "garbage.osm"
     garbage.write_text("this is not xml")
-    with pytest.raises(MapError, match="garbage.osm: lanelet2 could not parse"):
+    with pytest.raises(MapError, match=r"garbage.osm:1: not well-formed XML: syntax error"):
         IntersectionMap.load(garbage)
     with pytest.raises(MapError, match="not a regular file"):
         IntersectionMap.load(tmp_path)
@@ -252,8 +252,8 @@ def test_load_error_points_at_the_line(tmp_path):
                    '  </way>\n</osm>\n')
     with pytest.raises(MapError) as info:
         IntersectionMap.load(bad)
-    assert info.value.line == 4 and info.value.field == "id 7"
-    assert str(bad) + ":4" in str(info.value) and "nonexisting points" in str(info.value)
+    assert info.value.line == 5 and info.value.field == "way 7"
+    assert str(bad) + ":5" in str(info.value) and "nonexisting points" in str(info.value)
     assert isinstance(info.value, ValueError)
 
 

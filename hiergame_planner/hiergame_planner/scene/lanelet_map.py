@@ -47,6 +47,7 @@ from lanelet2 import traffic_rules as llrules
 
 from ..spec import CollisionType
 from . import geometry as geo
+from .osm_check import MapError, read_osm
 from .tasks import Turn
 
 __all__ = [
@@ -57,17 +58,6 @@ __all__ = [
 
 #: The only traffic-rule location compiled into the lanelet2 wheel (see module docstring).
 TRAFFIC_RULES_LOCATION = "de"
-
-
-class MapError(ValueError):
-    """A map file that is missing, unreadable, or inconsistent; names the file (and line)."""
-
-    def __init__(self, path: str | Path, message: str, *, line: int | None = None,
-                 field: str | None = None):
-        self.path, self.line, self.field = Path(path), line, field
-        where = f"{path}:{line}" if line else str(path)
-        what = f" [{field}]" if field else ""
-        super().__init__(f"{where}{what}: {message}")
 
 
 @dataclass(frozen=True)
@@ -314,6 +304,7 @@ def _load_lanelet_map(path: Path, config: MapConfig):
             fh.read(1)
     except OSError as exc:
         raise MapError(path, f"cannot read the map file: {exc.strerror or exc}") from exc
+    read_osm(path)  # DTDs, bad coordinates, dangling references: refused before lanelet2
     projector = llproj.UtmProjector(llio.Origin(*config.origin))
     try:
         lmap, errors = llio.loadRobust(str(path), projector)
