@@ -3,15 +3,19 @@
 ``hiergame map-info --map FILE.osm [--json] [--details]`` prints :meth:`IntersectionMap.summary`
 (lanelets, junction lanelets by turn, conflict pairs by class, crosswalks, stop lines,
 regulatory elements).  With ``--dataset interaction:DIR`` (the map defaults to the recording's)
-it also map-matches every vehicle track and prints :func:`map_fit_report`.
+it also map-matches every vehicle track and prints :func:`map_fit_report`.  ``--repairs`` lists
+the repairs made on load (lanelet borders drawn as chained ways, joined; scene/osm_repair.py);
+each repair is also a ``MapRepairWarning`` on stderr.
 """
 from __future__ import annotations
 
 import json
 import sys
+import warnings
 
 from ..scene.lanelet_map import IntersectionMap, MapConfig
 from ..scene.matching import map_fit_report
+from ..scene.osm_repair import MapRepairWarning
 
 
 def add_parser(subparsers) -> None:
@@ -22,6 +26,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
     parser.add_argument("--details", action="store_true",
                         help="also list conflicts, crosswalks, stop lines and rules")
+    parser.add_argument("--repairs", action="store_true",
+                        help="list the repairs made on load (chained lanelet borders joined)")
     parser.set_defaults(func=run)
 
 
@@ -32,10 +38,12 @@ def run(args) -> int:
             raise ValueError("give --map FILE.osm or --dataset NAME")
         map_path = args.map_path or recording.map_path
         origin = tuple(recording.map_origin) if recording is not None else (0.0, 0.0)
-        imap = IntersectionMap.load(map_path, MapConfig(origin=origin))
+        imap = _load(map_path, MapConfig(origin=origin))
         out = {"summary": imap.summary()}
         if args.details:
             out["details"] = details(imap)
+        if args.repairs:
+            out["repairs"] = [r.describe() for r in imap.repairs]
         if recording is not None:
             out["track_fit"] = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()})
     except ValueError as exc:  # MapError, DatasetError, MatchError are ValueErrors
@@ -43,6 +51,19 @@ def run(args) -> int:
         return 2
     print(json.dumps(out, indent=1) if args.json else format_text(out))
     return 0
+
+
+def _load(map_path, config: MapConfig) -> IntersectionMap:
+    """Load the map, printing each repair warning as one stderr line."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MapRepairWarning)
+        imap = IntersectionMap.load(map_path, config)
+    for w in caught:
+        if issubclass(w.category, MapRepairWarning):
+            print(f"hiergame map-info: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return imap
 
 
 def _open(name: str):
@@ -91,6 +112,9 @@ def format_text(out: dict) -> str:
             lines.append(f"== {section.replace('_', ' ')}")
             for key, value in out[section].items():
                 lines += _flat(key.replace("_", " "), value)
+    if "repairs" in out:
+        lines.append(f"== repairs ({len(out['repairs'])})")
+        lines += [f"   {r}" for r in out["repairs"]]
     if "details" in out:
         lines.append("== details")
         for key, value in out["details"].items():

@@ -29,6 +29,8 @@ from __future__ import annotations
 import enum
 import math
 import re
+import tempfile
+import warnings
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +50,7 @@ from lanelet2 import traffic_rules as llrules
 from ..spec import CollisionType
 from . import geometry as geo
 from .osm_check import MapError, read_osm
+from .osm_repair import BorderRepair, MapRepairWarning, apply_repairs, plan_border_repairs
 from .tasks import Turn
 
 __all__ = [
@@ -304,10 +307,13 @@ def _load_lanelet_map(path: Path, config: MapConfig):
             fh.read(1)
     except OSError as exc:
         raise MapError(path, f"cannot read the map file: {exc.strerror or exc}") from exc
-    read_osm(path)  # DTDs, bad coordinates, dangling references: refused before lanelet2
+    doc = read_osm(path)  # DTDs, bad coordinates, dangling references: refused before lanelet2
+    repairs = plan_border_repairs(doc)  # chained borders joined, the rest refused
+    for repair in repairs:
+        warnings.warn(f"{path}: {repair.describe()}", MapRepairWarning, stacklevel=3)
     projector = llproj.UtmProjector(llio.Origin(*config.origin))
     try:
-        lmap, errors = llio.loadRobust(str(path), projector)
+        lmap, errors = _lanelet2_load(path, doc, repairs, projector)
     except RuntimeError as exc:
         raise MapError(path, f"lanelet2 could not parse the map: {exc}") from exc
     messages = [str(e).strip() for e in errors if str(e).strip()]
@@ -317,7 +323,17 @@ def _load_lanelet_map(path: Path, config: MapConfig):
         line = _line_of_id(path, match.group(1)) if match else None
         raise MapError(path, f"{len(details)} load error(s), first: {details[0]}",
                        line=line, field=f"id {match.group(1)}" if match else None)
-    return lmap, projector
+    return lmap, projector, repairs
+
+
+def _lanelet2_load(path: Path, doc, repairs, projector):
+    """``loadRobust`` on the file itself, or on a repaired copy in a temporary directory."""
+    if not repairs:
+        return llio.loadRobust(str(path), projector)
+    with tempfile.TemporaryDirectory(prefix="hiergame-map-") as tmp:
+        fixed = Path(tmp) / path.name
+        fixed.write_bytes(apply_repairs(doc, path.read_bytes(), repairs))
+        return llio.loadRobust(str(fixed), projector)
 
 
 # ------------------------------------------------------------------------ conflict classes
@@ -518,8 +534,11 @@ class IntersectionMap:
     and the column order of every vectorised lookup (:meth:`contains`, :meth:`project`).
     """
 
-    def __init__(self, path: Path, lanelet_map, projector, config: MapConfig):
+    def __init__(self, path: Path, lanelet_map, projector, config: MapConfig,
+                 repairs: tuple[BorderRepair, ...] = ()):
         self.path = Path(path)
+        #: chained lanelet borders joined on load (osm_repair), listed by map-info --repairs
+        self.repairs = tuple(repairs)
         self.config = config
         self.lanelet_map = lanelet_map
         self.projector = projector
@@ -538,8 +557,8 @@ class IntersectionMap:
         """Load an OSM Lanelet2 map; a :class:`MapError` names the file on any problem."""
         config = config or MapConfig()
         path = Path(path)
-        lanelet_map, projector = _load_lanelet_map(path, config)
-        return cls(path, lanelet_map, projector, config)
+        lanelet_map, projector, repairs = _load_lanelet_map(path, config)
+        return cls(path, lanelet_map, projector, config, repairs)
 
     # ---------------------------------------------------------------------------- lanelets
     def _build_lanelets(self) -> None:
@@ -918,4 +937,5 @@ class IntersectionMap:
             "unpaired_pedestrian_markings": len(self.unpaired_markings),
             "stop_lines": len(self.stop_lines),
             "regulatory_elements": dict(self.regulatory_element_counts),
+            "repairs": len(self.repairs),
         }

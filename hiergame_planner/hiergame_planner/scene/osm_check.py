@@ -80,6 +80,7 @@ class OsmMember:
     ref: int
     role: str
     line: int
+    offset: int = -1  #: byte offset of ``<member`` in the file (for border repair)
 
 
 @dataclass(frozen=True)
@@ -193,7 +194,8 @@ class _Reader:
                 raise self.fail(f"member type {kind!r} is not node, way or relation",
                                 "osm-member-type", field=field)
             ref = self._int(attrs.get("ref"), "member ref", field, "osm-reference")
-            item["items"].append(OsmMember(kind, ref, attrs.get("role", ""), line))
+            item["items"].append(OsmMember(kind, ref, attrs.get("role", ""), line,
+                                           self.parser.CurrentByteIndex))
 
     def _finish(self, item: dict) -> None:
         tags = MappingProxyType(dict(item["tags"]))
