@@ -5,8 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-_WAY = re.compile(r"(  <way id='(\d+)'[^>]*>\n)((?:    <nd ref='\d+' />\n)+)((?:    <tag [^\n]*\n)*)"
-                  r"(  </way>\n)")
+_WAY = re.compile(r"(  <way id='(\d+)'[^>]*>\n)((?:    <nd ref='\d+' />\n)+)"
+                  r"((?:    <tag [^\n]*\n)*)(  </way>\n)")
 
 
 def cut_way(text: str, way_id: int, cuts: list[int], new_ids: list[int], *,

@@ -141,3 +141,29 @@ def test_map_info_lists_repairs(tmp_path, ep0_text, capsys):
     assert captured.err.count("\n") == 1 and "hiergame map-info: warning:" in captured.err
     assert "== repairs (1)" in captured.out
     assert "lanelet 30000 right border drawn as 2 chained ways (10002, 900001)" in captured.out
+
+
+def test_unclosed_unused_area_is_dropped_with_a_warning(tmp_path, ep0_text, ep0_summary):
+    """Before: lanelet2 'Could not complete boundary around linestring 10012' (3 errors)."""
+    gap = "    <member type='way' ref='10072' role='outer' />\n"
+    assert gap in ep0_text
+    imap, messages = _load(write(tmp_path, ep0_text.replace(gap, "")))
+    assert [r.describe() for r in imap.repairs] == [
+        "line 2090: area 1771728 has an unclosed outer ring and no lanelet or rule uses it; "
+        "dropped"] and len(messages) == 1
+    summary = imap.summary()
+    summary.pop("map")
+    assert summary.pop("repairs") == 1
+    assert summary == {k: v for k, v in ep0_summary.items() if k != "repairs"}
+    assert len(imap.lanelet_map.areaLayer) == 0
+
+
+def test_unclosed_area_in_use_is_refused(tmp_path, ep0_text):
+    gap = "    <member type='way' ref='10072' role='outer' />\n"
+    user = ("  <relation id='990000'>\n    <member type='relation' ref='1771728' role='refers' />"
+            "\n    <tag k='type' v='regulatory_element' />\n  </relation>\n</osm>")
+    text = ep0_text.replace(gap, "").replace("</osm>", user)
+    with pytest.raises(MapError) as info:
+        IntersectionMap.load(write(tmp_path, text))
+    assert (info.value.line, info.value.reason) == (2090, "osm-area")
+    assert "area 1771728 has an unclosed outer ring but relation 990000 uses it" in str(info.value)

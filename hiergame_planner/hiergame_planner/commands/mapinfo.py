@@ -4,7 +4,8 @@
 (lanelets, junction lanelets by turn, conflict pairs by class, crosswalks, stop lines,
 regulatory elements).  With ``--dataset interaction:DIR`` (the map defaults to the recording's)
 it also map-matches every vehicle track and prints :func:`map_fit_report`.  ``--repairs`` lists
-the repairs made on load (lanelet borders drawn as chained ways, joined; scene/osm_repair.py);
+the repairs made on load (lanelet borders drawn as chained ways joined, unclosed areas that
+nothing uses dropped; scene/osm_repair.py);
 each repair is also a ``MapRepairWarning`` on stderr.
 """
 from __future__ import annotations
@@ -27,7 +28,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--details", action="store_true",
                         help="also list conflicts, crosswalks, stop lines and rules")
     parser.add_argument("--repairs", action="store_true",
-                        help="list the repairs made on load (chained lanelet borders joined)")
+                        help="list the repairs made on load (chained borders joined, "
+                             "unused unclosed areas dropped)")
     parser.set_defaults(func=run)
 
 

@@ -50,7 +50,7 @@ from lanelet2 import traffic_rules as llrules
 from ..spec import CollisionType
 from . import geometry as geo
 from .osm_check import MapError, read_osm
-from .osm_repair import BorderRepair, MapRepairWarning, apply_repairs, plan_border_repairs
+from .osm_repair import AreaRepair, BorderRepair, MapRepairWarning, apply_repairs, plan_repairs
 from .tasks import Turn
 
 __all__ = [
@@ -308,7 +308,7 @@ def _load_lanelet_map(path: Path, config: MapConfig):
     except OSError as exc:
         raise MapError(path, f"cannot read the map file: {exc.strerror or exc}") from exc
     doc = read_osm(path)  # DTDs, bad coordinates, dangling references: refused before lanelet2
-    repairs = plan_border_repairs(doc)  # chained borders joined, the rest refused
+    repairs = plan_repairs(doc)  # chained borders joined, unused open areas dropped
     for repair in repairs:
         warnings.warn(f"{path}: {repair.describe()}", MapRepairWarning, stacklevel=3)
     projector = llproj.UtmProjector(llio.Origin(*config.origin))
@@ -535,9 +535,9 @@ class IntersectionMap:
     """
 
     def __init__(self, path: Path, lanelet_map, projector, config: MapConfig,
-                 repairs: tuple[BorderRepair, ...] = ()):
+                 repairs: tuple[BorderRepair | AreaRepair, ...] = ()):
         self.path = Path(path)
-        #: chained lanelet borders joined on load (osm_repair), listed by map-info --repairs
+        #: repairs made on load (osm_repair: borders joined, areas dropped); map-info --repairs
         self.repairs = tuple(repairs)
         self.config = config
         self.lanelet_map = lanelet_map

@@ -91,6 +91,8 @@ class OsmRelation:
     members: tuple[OsmMember, ...]
     tags: Mapping[str, str]
     line: int
+    #: byte offsets [start, end) of the whole element in the file (for dropping it)
+    span: tuple[int, int] = (-1, -1)
 
 
 @dataclass(frozen=True)
@@ -144,6 +146,7 @@ class _Reader:
 
     def end(self, tag: str) -> None:
         if self.depth == 2 and self.open is not None:
+            self.open["end"] = self.parser.CurrentByteIndex
             self._finish(self.open)
             self.open = None
         self.depth -= 1
@@ -164,7 +167,8 @@ class _Reader:
         if kind == "node":
             lat, lon = (self._coordinate(attrs.get(k), k, eid) for k in ("lat", "lon"))
             self.nodes[eid] = OsmNode(eid, lat, lon, line)
-        self.open = {"kind": kind, "id": eid, "line": line, "tags": {}, "items": []}
+        self.open = {"kind": kind, "id": eid, "line": line, "tags": {}, "items": [],
+                     "start": self.parser.CurrentByteIndex}
 
     def _coordinate(self, text: str | None, key: str, node_id: int) -> float:
         field = f"node {node_id}"
@@ -205,7 +209,7 @@ class _Reader:
                                            item["line"], tuple(l for _, l in refs))
         elif item["kind"] == "relation":
             self.relations[item["id"]] = OsmRelation(item["id"], tuple(item["items"]), tags,
-                                                     item["line"])
+                                                     item["line"], (item["start"], item["end"]))
 
     def check_references(self) -> None:
         """Every ``nd`` and ``member`` names an element of the file (checked after reading,

@@ -14,13 +14,16 @@ segfaults -- so such a map must never reach lanelet2 unrepaired.
   and ``subtype`` (else the line type of the joined border would be a guess).  The chain keeps
   the direction of the first listed way.  One :class:`BorderRepair` (and one
   :class:`MapRepairWarning`) per joined border;
+* a ``multipolygon`` area whose outer (or inner) ways do not close into rings is dropped when
+  no relation refers to it (:class:`AreaRepair`), refused otherwise (reason ``osm-area``);
 * anything else -- no border, a non-way border member, a way of fewer than two nodes, pieces
   that do not chain, fork, close into a loop or differ in line type -- is refused with a
   :class:`~.osm_check.MapError` naming the relation and the line (reason ``osm-border``).
 
 :func:`apply_repairs` rewrites the file bytes: the first member of a repaired border points at a
 new way with the joined nodes, the other members become XML comments, and the new ways are
-appended before ``</osm>``.  Line breaks are kept, so every original element keeps its line.
+appended before ``</osm>``; dropped areas become comments.  Line breaks are kept, so every
+original element keeps its line.
 """
 from __future__ import annotations
 
@@ -31,7 +34,8 @@ from xml.sax.saxutils import quoteattr
 
 from .osm_check import MapError, OsmDocument, OsmMember, OsmRelation, OsmWay
 
-__all__ = ["BorderRepair", "MapRepairWarning", "plan_border_repairs", "apply_repairs"]
+__all__ = ["BorderRepair", "AreaRepair", "MapRepairWarning", "plan_border_repairs",
+           "plan_area_repairs", "plan_repairs", "apply_repairs"]
 
 _ROLES = ("left", "right")
 _SAME_TAGS = ("type", "subtype")
@@ -59,6 +63,20 @@ class BorderRepair:
         return (f"line {self.line}: lanelet {self.lanelet} {self.role} border drawn as "
                 f"{len(self.ways)} chained ways ({pieces}) joined into way {self.new_way} "
                 f"({len(self.nodes)} nodes)")
+
+
+@dataclass(frozen=True)
+class AreaRepair:
+    """A ``multipolygon`` area whose rings do not close and that nothing refers to: dropped."""
+
+    area: int
+    role: str
+    line: int
+
+    def describe(self) -> str:
+        """One line for warnings and ``hiergame map-info --repairs``."""
+        return (f"line {self.line}: area {self.area} has an unclosed {self.role} ring and no "
+                "lanelet or rule uses it; dropped")
 
 
 def _refuse(doc: OsmDocument, rel: OsmRelation, message: str, line: int | None = None):
@@ -141,6 +159,46 @@ def plan_border_repairs(doc: OsmDocument) -> tuple[BorderRepair, ...]:
     return tuple(repairs)
 
 
+def _rings_close(pieces: list[OsmWay]) -> bool:
+    """Whether the ways of one ring role close into rings: every end node is shared by an
+    even number of way ends (a closed way on its own counts twice)."""
+    ends = Counter(n for w in pieces for n in (w.nodes[0], w.nodes[-1]))
+    return bool(pieces) and all(c % 2 == 0 for c in ends.values())
+
+
+def plan_area_repairs(doc: OsmDocument) -> tuple[AreaRepair, ...]:
+    """Unclosed multipolygon areas that no relation refers to (dropped); an unclosed area that
+    is referred to is refused (:class:`MapError`, reason ``osm-area``)."""
+    used = {m.ref: r.id for r in doc.relations.values() for m in r.members
+            if m.type == "relation"}
+    repairs = []
+    for rel in doc.relations.values():
+        if rel.tags.get("type") != "multipolygon":
+            continue
+        for role in ("outer", "inner"):
+            pieces = [doc.ways[m.ref] for m in rel.members if m.role == role and m.type == "way"]
+            if (pieces or role == "outer") and not _rings_close(pieces):
+                if rel.id in used:
+                    raise MapError(doc.path, f"area {rel.id} has an unclosed {role} ring but "
+                                             f"relation {used[rel.id]} uses it", line=rel.line,
+                                   field=f"relation {rel.id}", reason="osm-area")
+                repairs.append(AreaRepair(rel.id, role, rel.line))
+                break
+    return tuple(repairs)
+
+
+def plan_repairs(doc: OsmDocument) -> tuple[BorderRepair | AreaRepair, ...]:
+    """Every repair the map needs (borders first, then areas); refuses what is ambiguous."""
+    return plan_border_repairs(doc) + plan_area_repairs(doc)
+
+
+def _relation_span(data: bytes, rel: OsmRelation) -> tuple[int, int]:
+    start, end = rel.span
+    if data.startswith(b"</", end):  # expat points at the end tag of a non-empty element
+        end = data.index(b">", end) + 1
+    return start, end
+
+
 def _member_span(data: bytes, member: OsmMember) -> tuple[int, int]:
     match = _MEMBER_END.match(data, member.offset)
     if match is None:  # validated XML, so only a <member>...</member> with content lands here
@@ -155,10 +213,16 @@ def _new_way(repair: BorderRepair, tags) -> bytes:
     return ("\n".join(lines + ["  </way>", ""])).encode()
 
 
-def apply_repairs(doc: OsmDocument, data: bytes, repairs: tuple[BorderRepair, ...]) -> bytes:
+def apply_repairs(doc: OsmDocument, data: bytes,
+                  repairs: tuple[BorderRepair | AreaRepair, ...]) -> bytes:
     """The map bytes with every repair applied, original line numbers kept."""
     edits = []
     for r in repairs:
+        if isinstance(r, AreaRepair):
+            start, end = _relation_span(data, doc.relations[r.area])
+            edits.append((start, end, f"<!-- area {r.area} dropped -->".encode()
+                          + b"\n" * data.count(b"\n", start, end)))
+            continue
         members = [m for m in doc.relations[r.lanelet].members if m.role == r.role]
         for k, m in enumerate(members):
             start, end = _member_span(data, m)
@@ -172,5 +236,6 @@ def apply_repairs(doc: OsmDocument, data: bytes, repairs: tuple[BorderRepair, ..
         pos = end
     rest = data[pos:]
     close = rest.rfind(b"</osm>")
-    ways = b"".join(_new_way(r, doc.ways[r.ways[0]].tags) for r in repairs)
+    ways = b"".join(_new_way(r, doc.ways[r.ways[0]].tags) for r in repairs
+                    if isinstance(r, BorderRepair))
     return b"".join(out) + rest[:close] + ways + rest[close:]
