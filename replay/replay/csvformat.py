@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import codecs
 import csv
-import io
 import math
 import re
 from pathlib import Path
@@ -21,7 +20,13 @@ from .errors import DatasetError, SkipLog, report
 
 __all__ = ["CsvTable", "parse_int", "parse_float", "parse_token"]
 
-_INT_RE = re.compile(r"^[+-]?\d+$")
+#: ASCII decimal literals only: ``str.isdigit``/``float()`` also accept full-width and
+#: Arabic-Indic digits and ``_`` separators (``"９６５.5"``, ``"9_6_5.1"``), which no CSV writer
+#: of the dataset produces (issue 13, D6); ``[0-9]`` (not ``\d``, which is Unicode) keeps them out.
+#: Line ends of the files (module docstring): ``\r\n``, ``\r`` or ``\n``.
+_LINE_END_RE = re.compile(r"\r\n|\r|\n")
+_INT_RE = re.compile(r"^[+-]?[0-9]+$")
+_FLOAT_RE = re.compile(r"^[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
 
 
 class CsvTable:
@@ -36,13 +41,9 @@ class CsvTable:
         self.path = Path(path)
         self.error = error
         self.log = log
-        self._handle = io.StringIO(self._decode(log), newline="")
-        self._reader = csv.reader(self._handle)
-        try:
-            self.header = self._read_header(columns)
-        except BaseException:
-            self._handle.close()
-            raise
+        #: physical lines without their terminators; ``_lines[0]`` is line 1 (the header)
+        self._lines: list[str] | None = _LINE_END_RE.split(self._decode(log))
+        self.header = self._read_header(columns)
         #: column name -> 0-based position in the file
         self.index = {name: i for i, name in enumerate(self.header)}
 
@@ -73,11 +74,12 @@ class CsvTable:
                           column_index=column_index, reason=reason)
 
     def _read_header(self, columns: Sequence[str]) -> list[str]:
-        try:
-            header = [name.strip() for name in next(self._reader)]
-        except StopIteration:
+        assert self._lines is not None
+        if not self._lines[0] and len(self._lines) == 1:
             raise self._fail("empty file: expected a header line "
-                             + ",".join(columns), "missing-header") from None
+                             + ",".join(columns), "missing-header")
+        try:
+            header = [name.strip() for name in _split_line(self._lines[0])]
         except csv.Error as exc:
             raise self._fail(f"unreadable header: {exc}", "csv-syntax") from None
         seen: set[str] = set()
@@ -103,31 +105,36 @@ class CsvTable:
 
     def close(self) -> None:
         """Release the decoded text (also done when :meth:`rows` is exhausted)."""
-        self._handle.close()
+        self._lines = None
 
     def rows(self) -> Iterator[tuple[int, dict[str, str]]]:
         """Yield ``(line, {column: raw text})`` per data row; bad rows go through ``report``
-        (raise in strict mode, skip and log in lenient mode)."""
-        log = self.log
+        (raise in strict mode, skip and log in lenient mode).
+
+        Each physical line is one row, parsed on its own: no field of these formats spans
+        lines, so an unterminated quote is reported on the line that opens it and, in lenient
+        mode, costs exactly that one (counted) row (issue 13, D5).
+        """
+        if self._lines is None:
+            raise ValueError(f"{self.path}: rows() called on a closed table")
+        log, lines = self.log, self._lines
         width = len(self.header)
-        with self._handle:
-            while True:
-                try:
-                    fields = next(self._reader)
-                except StopIteration:
-                    return
-                except csv.Error as exc:
-                    report(self._fail(f"unreadable CSV row: {exc}", "csv-syntax",
-                                      line=self._reader.line_num), log)
+        try:
+            for line, text in enumerate(lines[1:], start=2):
+                if not text.strip():
                     continue
-                line = self._reader.line_num
-                if not fields or (len(fields) == 1 and not fields[0].strip()):
+                try:
+                    fields = _split_line(text)
+                except csv.Error as exc:
+                    report(self._fail(_csv_detail(exc), "csv-syntax", line=line), log)
                     continue
                 if len(fields) != width:
                     report(self._fail(f"expected {width} fields, found {len(fields)}",
                                       "field-count", line=line), log)
                     continue
                 yield line, {name: fields[i].strip() for i, name in enumerate(self.header)}
+        finally:
+            self.close()
 
     def field_error(self, line: int, column: str, detail: str, reason: str) -> DatasetError:
         """The error for one field: located at ``line`` and the column's position."""
@@ -135,23 +142,42 @@ class CsvTable:
                           column_index=self.index[column] + 1)
 
 
+def _split_line(text: str) -> list[str]:
+    """The fields of one physical line (RFC 4180 quoting, strict: a quote must close)."""
+    return next(csv.reader([text], strict=True), [])
+
+
+def _csv_detail(exc: csv.Error) -> str:
+    """A readable explanation of a csv syntax error on one line."""
+    if "unexpected end of data" in str(exc):
+        return ("unterminated quote: a quoted field opened on this line does not close on it "
+                "(fields never span lines)")
+    return f"unreadable CSV row: {exc}"
+
+
 def parse_int(table: CsvTable, line: int, row: dict[str, str], column: str) -> int:
     """The field as an integer literal (``12``, not ``12.0``), else a located error."""
     text = row[column]
-    if not _INT_RE.match(text):
+    if not _INT_RE.fullmatch(text):
         raise table.field_error(line, column, f"expected an integer, found {text!r}",
                                 "non-integer")
     return int(text)
 
 
 def parse_float(table: CsvTable, line: int, row: dict[str, str], column: str) -> float:
-    """The field as a finite float, else a located error (``nan``/``inf`` are rejected)."""
+    """The field as a finite ASCII decimal (``-1.5``, ``2e3``), else a located error.
+
+    ``nan``/``inf`` (and overflowing literals) are ``non-finite``; anything the strict pattern
+    does not match, e.g. non-ASCII digits or ``_`` separators, is ``non-numeric``.
+    """
     text = row[column]
     try:
         value = float(text)
     except ValueError:
-        raise table.field_error(line, column, f"expected a number, found {text!r}",
-                                "non-numeric") from None
+        value = None
+    if value is None or (_FLOAT_RE.fullmatch(text) is None and math.isfinite(value)):
+        raise table.field_error(line, column, f"expected an ASCII decimal number, found "
+                                f"{text!r}", "non-numeric") from None
     if not math.isfinite(value):
         raise table.field_error(line, column, f"expected a finite number, found {text!r}",
                                 "non-finite")
