@@ -64,10 +64,10 @@ def test_accepted_numbers_are_exactly_the_ascii_decimals(text):
 
 def test_plain_decimals_still_read(tmp_path):
     lines = vehicle_lines()
-    lines[0] = "1,1,100,car,+1.5e0,.5,2.,0.0,-0.0,4.5,1.8"
+    lines[0] = "1,1,100,car,+2.025e-1,3.,.205e1,0.0,-0.0,4.5,1.8"
     rec = open_dataset(f"interaction:{write_dir(tmp_path, lines, False)}")
     track = rec.track("1")
-    assert (track.x[0], track.y[0], track.vx[0]) == (1.5, 0.5, 2.0)
+    assert (track.x[0], track.y[0], track.vx[0]) == (0.2025, 3.0, 2.05)
 
 
 # ------------------------------------------------------------------ D5: quotes stay on their line
@@ -118,3 +118,63 @@ def test_every_line_end_form_keeps_line_numbers(tmp_path):
         with pytest.raises(InteractionFormatError) as info:
             open_dataset(f"interaction:{directory}")
         assert (info.value.line, info.value.reason) == (5, "unknown-agent-type")
+
+
+# ------------------------------------------------------------------ plausibility (reader.*)
+def _row(frame: int, x: float, vx: float = 2.0) -> str:
+    return f"1,{frame},{frame * 100},car,{x:.3f},3.0,{vx},0.0,0.0,4.5,1.8"
+
+
+@pytest.mark.parametrize("frame,row,column,reason", [
+    (40, _row(40, 8.0, vx=1000.0), "vx", "implausible-speed"),      # 1000 m/s
+    (40, _row(40, 58.0), "x", "position-jump"),                      # 50 m in 0.1 s
+    (40, _row(40, 10.0), "x", "position-inconsistent"),              # 2 m off: 22 vs 2 m/s
+])
+def test_implausible_rows_are_errors_in_strict_mode(tmp_path, frame, row, column, reason):
+    lines = long_track(100)
+    lines[frame - 1] = row  # file line frame + 1
+    directory = write_dir(tmp_path, lines, False)
+    with pytest.raises(InteractionFormatError) as info:
+        open_dataset(f"interaction:{directory}")
+    err = info.value
+    assert (err.line, err.column, err.reason) == (frame + 1, column, reason)
+    assert "track 1" in str(err)
+
+
+def test_lenient_skips_exactly_the_outlier_and_counts_it(tmp_path):
+    lines = long_track(100)
+    lines[39] = _row(40, 58.0)          # one-row 50 m jump
+    lines[59] = _row(60, 12.0, 1000.0)  # one absurd speed
+    rec = open_dataset(f"interaction:{write_dir(tmp_path, lines, False)}", lenient=True)
+    assert dict(rec.skipped) == {"implausible-speed": 1, "position-jump": 1}
+    assert [r.line for r in rec.skipped_rows] == [41, 61]
+    track = rec.track("1")
+    assert len(track) == 98 and 40 not in track.frame_id and 41 in track.frame_id
+    assert track.x.max() < 20.1  # the jump did not enter the track
+
+
+def test_pedestrian_limit_and_configured_limits(tmp_path):
+    from replay.interaction import ReaderConfig, read_interaction
+    peds = [f"P1,{f},{f * 100},pedestrian/bicycle,{2.0 * f:.1f},8.0,20.0,0.0"
+            for f in range(1, 11)]
+    directory = write_dir(tmp_path, long_track(10), peds)
+    with pytest.raises(InteractionFormatError) as info:
+        read_interaction(directory)
+    assert (info.value.line, info.value.reason) == (2, "implausible-speed")
+    assert info.value.file.endswith("pedestrian_tracks_000.csv")
+    rec = read_interaction(directory, config=ReaderConfig(max_pedestrian_speed=25.0))
+    assert len(rec.track("P1")) == 10
+    with pytest.raises(ValueError, match="reader.max_speed_mismatch"):
+        ReaderConfig(max_speed_mismatch=0.0)
+
+
+def test_config_lenient_is_the_default_of_the_readers(tmp_path):
+    from replay.interaction import ReaderConfig
+    lines = long_track(20)
+    lines[4] = _row(5, 50.0)
+    directory = write_dir(tmp_path, lines, False)
+    rec = open_dataset(f"interaction:{directory}", config=ReaderConfig(lenient=True))
+    assert dict(rec.skipped) == {"position-jump": 1}
+    with pytest.raises(InteractionFormatError):
+        open_dataset(f"interaction:{directory}", lenient=False,
+                     config=ReaderConfig(lenient=True))

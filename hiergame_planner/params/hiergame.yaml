@@ -81,6 +81,10 @@ reader:
   bicycle_width: 0.6
   bicycle_min_median_speed: 3.0
   kinematics: {window: 11, polyorder: 2, min_heading_speed: 0.2}
+  max_vehicle_speed: 60.0
+  max_pedestrian_speed: 15.0
+  max_speed_mismatch: 5.0
+  lenient: false
 estimation: {splits: 30, test_fraction: 0.25, seed: 0, zero_policy: replace_uniform, zero_tolerance: 1.0e-12,
   zero_low: 1.0e-09, zero_high: 1.0e-07, negative_tolerance: 1.0e-09, subjects_only: true, ql1_method: paper,
   em_tolerance: 1.0e-08, em_max_iter: 200, alpha_tolerance: 1.0e-08, lambda_floor: 1.0e-06, glm_max_iter: 100,

@@ -378,11 +378,12 @@ class Recording:
                 f"signals={'none' if self.signals is None else len(self.signals.signal_ids)})")
 
 
-def open_dataset(name: str, *, lenient: bool = False,
+def open_dataset(name: str, *, lenient: bool | None = None,
                  config: ReaderConfig | None = None) -> Recording:
     """Open a dataset by its command-line name (module docstring lists the forms).
 
-    ``lenient`` skips bad rows and counts them in ``Recording.skipped`` instead of raising.
+    ``lenient`` skips bad rows and counts them in ``Recording.skipped`` instead of raising;
+    ``None`` takes ``config.lenient`` (``reader.lenient``, default strict).
     ``config`` is an optional :class:`replay.interaction.ReaderConfig`.
     """
     from .interaction import ReaderConfig, read_interaction

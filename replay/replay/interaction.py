@@ -37,7 +37,12 @@ line and column; the reason code in brackets)
 * per track: frame ids strictly increasing in file order (``duplicate-frame`` if the pair
   (track, frame) was seen before, ``frame-out-of-order`` if smaller than the last one) and
   consecutive (``frame-gap``; strict mode only, since in lenient mode skipped rows make gaps);
-  ``agent_type``, ``length``, ``width`` constant (``track-attribute-changed``).
+  ``agent_type``, ``length``, ``width`` constant (``track-attribute-changed``);
+* plausibility against :class:`ReaderConfig`'s physical limits: recorded speed at most
+  ``max_vehicle_speed`` / ``max_pedestrian_speed`` (``implausible-speed``); the displacement
+  from the track's previous accepted row, per elapsed time, at most that speed
+  (``position-jump``) and within ``max_speed_mismatch`` of the two rows' mean recorded speed
+  (``position-inconsistent``).
 
 Strict mode raises at the first violation.  Lenient mode skips the offending row, counts it in
 ``Recording.skipped[reason]`` and lists it in ``Recording.skipped_rows``; a track keeps its
@@ -105,6 +110,18 @@ class ReaderConfig:
     bicycle_min_median_speed: m/s; a ``pedestrian/bicycle`` track with a higher median speed
         is a bicycle (module docstring).
     kinematics: the acceleration / heading filter (:class:`replay.kinematics.KinematicsFilter`).
+    max_vehicle_speed: m/s; a vehicle row whose recorded speed ``hypot(vx, vy)``, or whose
+        displacement from the track's previous row per elapsed time, exceeds it is implausible
+        (``implausible-speed``, ``position-jump``).  60 m/s = 216 km/h: no road vehicle at an
+        intersection goes faster, and a one-row 50 m jump (500 m/s) is far above it.
+    max_pedestrian_speed: m/s; the same limit for rows of the pedestrian file (walkers and
+        cyclists): 15 m/s = 54 km/h, above a sprinting cyclist.
+    max_speed_mismatch: m/s; the largest allowed difference between the displacement-implied
+        speed ``|p_i - p_prev| / dt`` and the mean recorded speed of the two rows
+        (``position-inconsistent``).  5 m/s is a position 0.5 m off its velocity within one
+        10 Hz frame; the real sample stays below 0.7 m/s.
+    lenient: skip and count bad rows instead of raising at the first one (the CLI's
+        ``--lenient``; an explicit ``lenient=`` argument of the readers overrides it).
     """
 
     pedestrian_length: float = 0.5
@@ -113,6 +130,17 @@ class ReaderConfig:
     bicycle_width: float = 0.6
     bicycle_min_median_speed: float = 3.0
     kinematics: KinematicsFilter = field(default_factory=KinematicsFilter)
+    max_vehicle_speed: float = 60.0
+    max_pedestrian_speed: float = 15.0
+    max_speed_mismatch: float = 5.0
+    lenient: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("max_vehicle_speed", "max_pedestrian_speed", "max_speed_mismatch"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0.0 < value < float("inf")):
+                raise ValueError(f"reader.{name} must be a positive finite speed in m/s, "
+                                 f"got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -185,14 +213,15 @@ def locate_recording(directory: str | Path, recording: str | None = None) -> Rec
 class _RawTrack:
     """Rows of one track while reading: columns as lists, constant attributes from row one."""
 
-    __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "seen",
-                 "x", "y", "vx", "vy", "psi")
+    __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "lines",
+                 "seen", "x", "y", "vx", "vy", "psi")
 
     def __init__(self, agent_id: str, source_type: str, length: float, width: float,
                  line: int) -> None:
         self.agent_id, self.source_type = agent_id, source_type
         self.length, self.width, self.line = length, width, line
         self.frames: list[int] = []
+        self.lines: list[int] = []
         self.seen: set[int] = set()
         self.x: list[float] = []
         self.y: list[float] = []
@@ -267,8 +296,41 @@ def _track_rule(table: CsvTable, line: int, track: _RawTrack, values: dict,
     return None
 
 
-def _read_rows(path: Path, kind: _Kind, log: SkipLog | None) -> dict[str, _RawTrack]:
+def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
+                  max_speed: float, max_mismatch: float) -> InteractionFormatError | None:
+    """The physical limit ``values`` breaks (speed, jump, position vs velocity), or ``None``.
+
+    The previous row is the track's last *accepted* row, so in lenient mode a one-row outlier
+    costs exactly that row and the next row is checked against the one before the outlier.
+    """
+    where = f"track {track.agent_id}"
+    v = float(np.hypot(values["vx"], values["vy"]))
+    if v > max_speed:
+        return table.field_error(line, "vx", f"{where}: speed {v:.2f} m/s exceeds the limit "
+                                 f"{max_speed:g} m/s", "implausible-speed")
+    if not track.frames:
+        return None
+    dt = (values["frame_id"] - track.frames[-1]) * FRAME_PERIOD
+    moved = float(np.hypot(values["x"] - track.x[-1], values["y"] - track.y[-1]))
+    implied = moved / dt
+    if implied > max_speed:
+        return table.field_error(line, "x", f"{where}: moved {moved:.2f} m in {dt:.1f} s "
+                                 f"since line {track.lines[-1]} ({implied:.1f} m/s, limit "
+                                 f"{max_speed:g} m/s)", "position-jump")
+    recorded = 0.5 * (v + float(np.hypot(track.vx[-1], track.vy[-1])))
+    if abs(implied - recorded) > max_mismatch:
+        return table.field_error(line, "x", f"{where}: moved {moved:.2f} m in {dt:.1f} s "
+                                 f"since line {track.lines[-1]} ({implied:.2f} m/s) but the "
+                                 f"recorded speed is {recorded:.2f} m/s (limit "
+                                 f"{max_mismatch:g} m/s)", "position-inconsistent")
+    return None
+
+
+def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
+               config: ReaderConfig | None = None) -> dict[str, _RawTrack]:
     """All valid rows of one track file, grouped by track (file order within each track)."""
+    config = ReaderConfig() if config is None else config
+    max_speed = config.max_vehicle_speed if kind.has_pose else config.max_pedestrian_speed
     tracks: dict[str, _RawTrack] = {}
     with CsvTable(path, kind.columns, InteractionFormatError, log) as table:
         for line, row in table.rows():
@@ -283,11 +345,13 @@ def _read_rows(path: Path, kind: _Kind, log: SkipLog | None) -> dict[str, _RawTr
                 track = tracks[agent_id] = _RawTrack(agent_id, values["agent_type"],
                                                      values.get("length", 0.0),
                                                      values.get("width", 0.0), line)
-            error = _track_rule(table, line, track, values, strict=log is None)
+            error = _track_rule(table, line, track, values, strict=log is None) or \
+                _plausibility(table, line, track, values, max_speed, config.max_speed_mismatch)
             if error is not None:
                 report(error, log)
                 continue
             track.frames.append(values["frame_id"])
+            track.lines.append(line)
             track.seen.add(values["frame_id"])
             for name in ("x", "y", "vx", "vy"):
                 getattr(track, name).append(values[name])
@@ -329,18 +393,19 @@ def _check_signals_cover(signals: SignalTimeline | None, tracks: dict[str, Track
 
 
 def read_interaction(directory: str | Path, recording: str | None = None, *,
-                     lenient: bool = False, config: ReaderConfig | None = None,
+                     lenient: bool | None = None, config: ReaderConfig | None = None,
                      source: str | None = None) -> Recording:
     """Read one recording of an INTERACTION-format directory (module docstring).
 
-    ``lenient=True`` skips bad rows (counted in ``Recording.skipped``) instead of raising.
+    ``lenient=True`` skips bad rows (counted in ``Recording.skipped``) instead of raising;
+    ``None`` takes ``config.lenient``.
     """
     config = ReaderConfig() if config is None else config
     files = locate_recording(directory, recording)
-    log = SkipLog() if lenient else None
-    raw = _read_rows(files.vehicle_csv, _VEHICLE, log)
+    log = SkipLog() if (config.lenient if lenient is None else lenient) else None
+    raw = _read_rows(files.vehicle_csv, _VEHICLE, log, config)
     if files.pedestrian_csv is not None:
-        raw.update(_read_rows(files.pedestrian_csv, _PEDESTRIAN, log))
+        raw.update(_read_rows(files.pedestrian_csv, _PEDESTRIAN, log, config))
     vehicles = sum(1 for r in raw.values() if r.source_type in VEHICLE_TYPES)
     if vehicles == 0:
         raise InteractionFormatError("no valid vehicle rows", file=files.vehicle_csv,
