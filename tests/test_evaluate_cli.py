@@ -87,4 +87,4 @@ def test_bad_input_exits_with_a_message(tmp_path, capsys):
     assert code == 2 and "hiergame evaluate: error:" in capsys.readouterr().err
     code = cli.main(["evaluate", "--dataset", f"interaction:{EP0}", "--start", "500",
                      "--out", str(tmp_path / "z")])
-    assert code == 2 and "no usable game" in capsys.readouterr().err
+    assert code == 2 and "covers 0.1 .. 200.0 s [empty-window]" in capsys.readouterr().err

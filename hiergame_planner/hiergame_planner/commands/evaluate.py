@@ -20,6 +20,7 @@ import time
 from ..config import Config
 from ..estimation.config import EstimationConfig
 from ..models import MODELS, get
+from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
 from .outputs import add_force, check_output, dataset_inputs
 
 
@@ -40,6 +41,7 @@ def add_parser(subparsers) -> None:
                         help="seed of the splits and zero replacements (default 0)")
     parser.add_argument("--start", type=float, help="first planning time [s]")
     parser.add_argument("--end", type=float, help="last planning time [s]")
+    add_lenient_option(parser)
     parser.add_argument("--config", help="YAML file of the core configuration")
     parser.add_argument("--zero-policy", default=EstimationConfig.zero_policy,
                         choices=("replace_uniform", "epsilon", "drop"),
@@ -98,7 +100,9 @@ def run(args) -> int:
         cfg = dataclasses.replace(core.estimation, splits=args.splits, seed=args.seed,
                                   zero_policy=args.zero_policy,
                                   subjects_only=not args.all_agents, ql1_method=args.ql1_method)
-        recording = _open(args.dataset)
+        recording = open_recording(args.dataset, reader_config(args.lenient, core.reader),
+                                   "hiergame evaluate")
+        check_window(recording, args.start, args.end)
         imap = IntersectionMap.load(recording.map_path, dataclasses.replace(
             core.map, origin=tuple(recording.map_origin)))
         builder_cfg = dataclasses.replace(core.builder, start=args.start, end=args.end)
@@ -136,8 +140,3 @@ def _truth_lines(recording, table, core: Config) -> list[str]:
         return []
     summary = agreement_summary(truth, subjects_from_table(table), *truth_window(core))
     return truth_section(summary, core)
-
-
-def _open(name: str):
-    from replay.dataset import open_dataset
-    return open_dataset(name)

@@ -40,6 +40,7 @@ from ..ground_truth import agreement_summary, truth_window
 from ..scene.builder import BuiltGame, GameBuilder
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
+from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
 from .outputs import add_force, check_output, dataset_inputs
 
 
@@ -54,6 +55,7 @@ def add_parser(subparsers) -> None:
     add_force(parser)
     parser.add_argument("--start", type=float, help="first planning time [s]")
     parser.add_argument("--end", type=float, help="last planning time [s]")
+    add_lenient_option(parser)
     parser.add_argument("--config", help="YAML configuration file (hiergame_planner.config)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="processes building planning steps in parallel; the games are "
@@ -68,7 +70,9 @@ def run(args) -> int:
         if args.out:
             check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
         core = Config.from_yaml(args.config) if args.config else Config()
-        recording = _open(args.dataset)
+        recording = open_recording(args.dataset, reader_config(args.lenient, core.reader),
+                                   "hiergame games")
+        check_window(recording, args.start, args.end)
         imap = IntersectionMap.load(recording.map_path,
                                     dataclasses.replace(core.map,
                                                         origin=tuple(recording.map_origin)))
@@ -99,11 +103,6 @@ def run(args) -> int:
     print(json.dumps(out, indent=1) if args.json else format_text(out), end="" if not args.json
           else "\n")
     return 0
-
-
-def _open(name: str):
-    from replay.dataset import open_dataset
-    return open_dataset(name)
 
 
 def _truth(recording):

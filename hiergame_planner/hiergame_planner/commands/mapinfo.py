@@ -12,6 +12,7 @@ import sys
 
 from ..scene.lanelet_map import IntersectionMap, MapConfig
 from ..scene.matching import map_fit_report
+from .dataset_input import add_lenient_option, open_recording, reader_config
 
 
 def add_parser(subparsers) -> None:
@@ -20,6 +21,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--map", dest="map_path", help="Lanelet2 .osm file (lat/lon)")
     parser.add_argument("--dataset", help="also map-match its vehicle tracks, e.g. interaction:DIR")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+    add_lenient_option(parser)
     parser.add_argument("--details", action="store_true",
                         help="also list conflicts, crosswalks, stop lines and rules")
     parser.set_defaults(func=run)
@@ -27,7 +29,8 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     try:
-        recording = _open(args.dataset) if args.dataset else None
+        recording = open_recording(args.dataset, reader_config(args.lenient),
+                                   "hiergame map-info") if args.dataset else None
         if args.map_path is None and recording is None:
             raise ValueError("give --map FILE.osm or --dataset NAME")
         map_path = args.map_path or recording.map_path
@@ -43,11 +46,6 @@ def run(args) -> int:
         return 2
     print(json.dumps(out, indent=1) if args.json else format_text(out))
     return 0
-
-
-def _open(name: str):
-    from replay.dataset import open_dataset  # only needed in dataset mode
-    return open_dataset(name)
 
 
 def details(imap: IntersectionMap) -> dict:

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..lattice import SCHEMES
 from ..spec import ManoeuvreKind, Mode
+from .dataset_input import add_lenient_option, open_recording, reader_config
 from .outputs import add_force, check_output, dataset_inputs
 
 #: One colour per manoeuvre kind (tab10), fixed so that figures are comparable.
@@ -37,6 +38,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", required=True,
                         help="output PNG file (an existing one only with --force)")
     add_force(parser)
+    add_lenient_option(parser)
     parser.add_argument("--scheme", default="S(1+B)", choices=SCHEMES,
                         help="sampling scheme whose trajectories are drawn (default S(1+B))")
     parser.set_defaults(func=run)
@@ -47,8 +49,8 @@ def run(args) -> int:
     from ..scene.lanelet_map import IntersectionMap, MapConfig
     try:
         check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
-        from replay.dataset import open_dataset
-        recording = open_dataset(args.dataset)
+        recording = open_recording(args.dataset, reader_config(args.lenient),
+                                   "hiergame plot-game")
         imap = IntersectionMap.load(recording.map_path,
                                     MapConfig(origin=tuple(recording.map_origin)))
         builder = GameBuilder(recording, imap, BuilderConfig(schemes=(args.scheme,)))

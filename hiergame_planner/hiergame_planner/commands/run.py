@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 
+from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
 from .outputs import check_output, dataset_inputs
 
 
@@ -29,6 +30,7 @@ def add_parser(subparsers) -> None:
                         help="behaviour model names (default: all 30)")
     parser.add_argument("--config", default="", help="YAML file of the core configuration")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the run's DDS traffic")
+    add_lenient_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -44,8 +46,10 @@ def run(args) -> int:
         end = (args.start or 0.0) + args.duration
     try:
         check_output(args.out, "bag", dataset_inputs(args.dataset))
+        _check_input(args, end)
         result = run_pipeline(args.dataset, args.out, args.start, end, args.config,
-                              tuple(args.models or ()), domain_id=args.domain_id)
+                              tuple(args.models or ()), domain_id=args.domain_id,
+                              params={"reader.lenient": True} if args.lenient else None)
     except (ValueError, OSError, KeyError, HarnessError) as exc:
         print(f"hiergame run: error: {exc}", file=sys.stderr)
         return 2
@@ -59,3 +63,13 @@ def run(args) -> int:
     if result.result is not None:
         print(f"report: {result.bag}/report/report.md")
     return 0
+
+
+def _check_input(args, end: float | None) -> None:
+    """Read the dataset once up front: the skip summary (``--lenient``) and the empty-window
+    check, before any node starts (the replay node reads it again with the same config)."""
+    from ..config import Config
+
+    base = Config.from_yaml(args.config).reader if args.config else None
+    recording = open_recording(args.dataset, reader_config(args.lenient, base), "hiergame run")
+    check_window(recording, args.start, end)

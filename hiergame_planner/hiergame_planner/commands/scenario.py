@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from .dataset_input import add_lenient_option, open_recording, reader_config
 from .outputs import add_force, check_output, dataset_inputs
 
 __all__ = ["add_parser", "run_generate", "run_plot", "plot_frame"]
@@ -49,6 +50,7 @@ def add_parser(subparsers) -> None:
     plot.add_argument("--out", required=True,
                       help="PNG file to write (an existing one only with --force)")
     add_force(plot)
+    add_lenient_option(plot)
     plot.add_argument("--extent", type=float, default=70.0,
                       help="half width (m) of the drawn square around the map centre")
     plot.set_defaults(func=run_plot)
@@ -92,11 +94,10 @@ def run_generate(args) -> int:
 
 def run_plot(args) -> int:
     """Open the dataset, draw the frame nearest to ``--time``; exit 2 on bad input."""
-    from replay.dataset import open_dataset
-
     try:
         check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
-        recording = open_dataset(args.dataset)
+        recording = open_recording(args.dataset, reader_config(args.lenient),
+                                   "hiergame plot-scenario")
         if not recording.start - 1e-9 <= args.time <= recording.end + 1e-9:
             raise ValueError(f"--time {args.time} is outside the recording "
                              f"({recording.start:.1f} .. {recording.end:.1f} s)")

@@ -1,0 +1,73 @@
+"""Dataset input shared by every command that reads one: ``--lenient`` and the window check.
+
+* ``--lenient`` (issue 13): bad rows are skipped, each one counted, instead of stopping at the
+  first; the command prints a skip summary on stderr (:func:`skip_summary`) so no row is lost
+  without a word.  It sets ``reader.lenient`` (:class:`replay.interaction.ReaderConfig`).
+* Empty windows (issue 13): ``--start``/``--end`` that are reversed or lie wholly outside the
+  data select nothing; that is an error naming the data's time range, never "0 games".
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+from replay.errors import DatasetError
+
+#: How many skipped rows the summary lists one by one (the counts cover all of them).
+SHOWN_SKIPS = 5
+
+
+def add_lenient_option(parser) -> None:
+    """Add ``--lenient`` to a sub-command that reads a dataset."""
+    parser.add_argument("--lenient", action="store_true",
+                        help="skip bad dataset rows (each counted, summary on stderr) instead "
+                             "of stopping at the first (reader.lenient)")
+
+
+def reader_config(lenient: bool, base=None):
+    """``base`` (the ``reader`` section of a loaded config; default: the defaults) with
+    ``--lenient`` applied."""
+    from replay.interaction import ReaderConfig
+
+    base = ReaderConfig() if base is None else base
+    return dataclasses.replace(base, lenient=True) if lenient else base
+
+
+def open_recording(name: str, reader, command: str):
+    """Open dataset ``name`` with ``reader`` (a ReaderConfig); in lenient mode print the skip
+    summary to stderr, prefixed with the command (``hiergame games``)."""
+    from replay.dataset import open_dataset
+
+    recording = open_dataset(name, config=reader)
+    if reader.lenient:
+        print(f"{command}: {skip_summary(recording)}", file=sys.stderr)
+    return recording
+
+
+def skip_summary(recording) -> str:
+    """``lenient: N rows skipped (reason n, ...)`` and the first rows' messages, or 0 rows."""
+    total = len(recording.skipped_rows)
+    if not total:
+        return "lenient: 0 rows skipped"
+    counts = ", ".join(f"{reason} {n}" for reason, n in recording.skipped.items())
+    lines = [f"lenient: {total} row{'s' if total != 1 else ''} skipped ({counts})"]
+    lines += [f"  skipped {row.message}" for row in recording.skipped_rows[:SHOWN_SKIPS]]
+    if total > SHOWN_SKIPS:
+        lines.append(f"  ... and {total - SHOWN_SKIPS} more")
+    return "\n".join(lines)
+
+
+def check_window(recording, start: float | None, end: float | None) -> None:
+    """Raise a ``DatasetError`` [empty-window] if ``start..end`` [s] selects no frame of
+    ``recording``: reversed, or wholly before or after the data (``None``: unbounded)."""
+    lo, hi = recording.start, recording.end
+    covers = f"{recording.source} covers {lo:.1f} .. {hi:.1f} s"
+    if start is not None and end is not None and start > end:
+        raise DatasetError(f"--start {start:g} is after --end {end:g}; {covers}",
+                           reason="empty-window")
+    if start is not None and start > hi + 1e-9:
+        raise DatasetError(f"--start {start:g} s is after the data; {covers}",
+                           reason="empty-window")
+    if end is not None and end < lo - 1e-9:
+        raise DatasetError(f"--end {end:g} s is before the data; {covers}",
+                           reason="empty-window")
