@@ -92,3 +92,28 @@ def test_lenient_map_info_counts_nothing_on_clean_data(capsys):
     require_ep0()
     assert cli.main(["map-info", "--dataset", f"interaction:{EP0}", "--lenient"]) == 0
     assert "hiergame map-info: lenient: 0 rows skipped" in capsys.readouterr().err
+
+
+def test_shifted_track_error_names_both_files_and_the_first_position(tmp_path, capsys):
+    require_ep0()
+    directory = tmp_path / "ep0_shifted"
+    directory.mkdir()
+    shutil.copy(EP0 / "DR_USA_Intersection_EP0.osm", directory)
+    lines = (EP0 / "vehicle_tracks_000.csv").read_text().splitlines()
+    out = [lines[0]]
+    for line in lines[1:]:
+        fields = line.split(",")
+        if fields[0] == "1":  # the whole of track 1, 2 km east: consistent, but off the map
+            fields[4] = f"{float(fields[4]) + 2000.0:.3f}"
+        out.append(",".join(fields))
+    (directory / "vehicle_tracks_000.csv").write_text("\n".join(out) + "\n")
+    first_x = float(lines[1].split(",")[4]) + 2000.0
+    first_y = float(lines[1].split(",")[5])
+    code = cli.main(["games", "--dataset", f"interaction:{directory}", "--start", "10",
+                     "--end", "10", "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert f"track 1 of {directory / 'vehicle_tracks_000.csv'}: no lanelet within 6.0 m" in err
+    assert f"(first at x={first_x:.2f}, y={first_y:.2f})" in err
+    assert f"in map {directory / 'DR_USA_Intersection_EP0.osm'}" in err
+    assert "[no-lanelet-near]" in err

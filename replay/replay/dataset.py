@@ -138,7 +138,8 @@ class Track:
 
     ``frame_id`` is strictly increasing (it has gaps only where a lenient read skipped rows);
     ``t = frame_id / FRAME_RATE``.  ``source_type`` is the type as written in the file (e.g.
-    ``pedestrian/bicycle``), ``agent_type`` the normalised type.
+    ``pedestrian/bicycle``), ``agent_type`` the normalised type; ``source_file`` the file the
+    track was read from ('' if not read from a file), for error messages.
     """
 
     agent_id: str
@@ -155,6 +156,7 @@ class Track:
     vx: np.ndarray
     vy: np.ndarray
     source_type: str = ""
+    source_file: str = ""
 
     _ARRAYS = ("t", "x", "y", "yaw", "v", "a", "vx", "vy")
 

@@ -214,12 +214,13 @@ class _RawTrack:
     """Rows of one track while reading: columns as lists, constant attributes from row one."""
 
     __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "lines",
-                 "seen", "x", "y", "vx", "vy", "psi")
+                 "seen", "x", "y", "vx", "vy", "psi", "file")
 
     def __init__(self, agent_id: str, source_type: str, length: float, width: float,
                  line: int) -> None:
         self.agent_id, self.source_type = agent_id, source_type
         self.length, self.width, self.line = length, width, line
+        self.file = ""
         self.frames: list[int] = []
         self.lines: list[int] = []
         self.seen: set[int] = set()
@@ -345,6 +346,7 @@ def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
                 track = tracks[agent_id] = _RawTrack(agent_id, values["agent_type"],
                                                      values.get("length", 0.0),
                                                      values.get("width", 0.0), line)
+                track.file = str(path)
             error = _track_rule(table, line, track, values, strict=log is None) or \
                 _plausibility(table, line, track, values, max_speed, config.max_speed_mismatch)
             if error is not None:
@@ -378,7 +380,8 @@ def _build_track(raw: _RawTrack, config: ReaderConfig) -> Track:
                          else (config.pedestrian_length, config.pedestrian_width))
         yaw = heading_from_velocity(x, y, vx, vy, config.kinematics)
     return Track(raw.agent_id, agent_type, float(length), float(width), frames,
-                 frames / FRAME_RATE, x, y, yaw, v, a, vx, vy, source_type=raw.source_type)
+                 frames / FRAME_RATE, x, y, yaw, v, a, vx, vy, source_type=raw.source_type,
+                 source_file=raw.file)
 
 
 def _check_signals_cover(signals: SignalTimeline | None, tracks: dict[str, Track],

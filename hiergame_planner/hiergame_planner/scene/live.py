@@ -356,7 +356,8 @@ def track_matches(imap: IntersectionMap, tracks: Sequence["Track"], config=None)
     publishes with each state (the same matching the recorded builder does)."""
     from .matching import match_track
 
-    return {t.agent_id: match_track(imap, t.x, t.y, t.yaw, config, track_id=t.agent_id)
+    return {t.agent_id: match_track(imap, t.x, t.y, t.yaw, config, track_id=t.agent_id,
+                                    source=getattr(t, "source_file", ""))
             for t in tracks if t.is_vehicle}
 
 

@@ -289,8 +289,11 @@ def intent_match(imap: IntersectionMap, route: Sequence[int], lanelet_ids, s) ->
 
 
 def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = None,
-                track_id: str = "") -> MatchResult:
-    """Match a whole track (arrays x, y, yaw in the map frame) to a lanelet route."""
+                track_id: str = "", source: str = "") -> MatchResult:
+    """Match a whole track (arrays x, y, yaw in the map frame) to a lanelet route.
+
+    ``source`` (the track's file, if known) only makes errors name where the track came from.
+    """
     cfg = config or MatchConfig()
     x, y, yaw = _validate(x, y, yaw, track_id)
     boxed = imap.near(x, y, cfg.candidate_radius_m)  # cheap bounding-box prefilter
@@ -299,8 +302,7 @@ def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = N
         inside_boxed = imap.contains(x, y)[:, boxed]
         keep = ((proj.dist <= cfg.candidate_radius_m) | inside_boxed).any(axis=0)
     if not len(boxed) or not keep.any():
-        raise MatchError(f"track {track_id or '?'}: no lanelet within "
-                         f"{cfg.candidate_radius_m} m of any of its {len(x)} points")
+        raise MatchError(_far_from_map(imap, x, y, cfg, track_id, source))
     states = imap.ids[boxed[keep]].tolist()
     dist, heading, inside = proj.dist[:, keep], proj.heading[:, keep], inside_boxed[:, keep]
     emission = (-0.5 * (dist / cfg.sigma_offset_m) ** 2
@@ -337,6 +339,18 @@ def audit_route(imap: IntersectionMap, lanelet_ids) -> list[tuple[int, int, int]
     return bad
 
 
+def _far_from_map(imap: IntersectionMap, x, y, cfg: MatchConfig, track_id: str,
+                  source: str) -> str:
+    """The message for a track nowhere near the map: both files and the first position, since
+    the usual cause is a wrong map or tracks in another frame (issue 13)."""
+    origin = getattr(getattr(imap, "config", None), "origin", None)
+    frame = f" (projection origin {tuple(origin)})" if origin is not None else ""
+    return (f"track {track_id or '?'}{f' of {source}' if source else ''}: no lanelet within "
+            f"{cfg.candidate_radius_m} m of any of its {len(x)} points (first at x={x[0]:.2f}, "
+            f"y={y[0]:.2f}) in map {imap.path}{frame}; is this the recording's map, and are "
+            f"the tracks in its frame? [no-lanelet-near]")
+
+
 def _as_items(tracks) -> list[tuple[str, object]]:
     if isinstance(tracks, Mapping):
         return [(str(k), v) for k, v in tracks.items()]
@@ -361,7 +375,8 @@ def map_fit_report(imap: IntersectionMap, tracks: Mapping[str, object] | Iterabl
     tasks = {t.value: 0 for t in Task}
     per_track = []
     for track_id, track in items:
-        result = match_track(imap, track.x, track.y, track.yaw, cfg, track_id=track_id)
+        result = match_track(imap, track.x, track.y, track.yaw, cfg, track_id=track_id,
+                             source=getattr(track, "source_file", ""))
         half_width = float(getattr(track, "width", 2 * cfg.default_half_width_m)) / 2
         inside.append(result.inside)
         overlap.append(result.outside_distance <= half_width)

@@ -323,7 +323,8 @@ class TrackScene:
             raise SceneError(f"track {track.agent_id}: {len(track)} points but a match of "
                              f"{len(match.lanelet_ids)}")
         self.match: MatchResult = match if match is not None else match_track(
-            imap, track.x, track.y, track.yaw, match_cfg, track_id=track.agent_id)
+            imap, track.x, track.y, track.yaw, match_cfg, track_id=track.agent_id,
+            source=getattr(track, "source_file", ""))
         self.route = self.match.route
         self.route_offset = self._route_offsets()
         self.route_index = self._route_index()
