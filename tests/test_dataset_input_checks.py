@@ -44,7 +44,7 @@ def test_non_ascii_digits_are_rejected_with_location(tmp_path, column, index, te
 def test_accepted_numbers_are_exactly_the_ascii_decimals(text):
     """Brute force against the specification: a field is accepted iff it is an ASCII decimal
     literal with a finite value (whitespace around a field is stripped by the reader)."""
-    from replay.csvformat import CsvTable, parse_float
+    from replay.csvformat import parse_float
 
     class _Table:  # the located-error factory of CsvTable, without a file
         def field_error(self, line, column, detail, reason):
@@ -59,7 +59,6 @@ def test_accepted_numbers_are_exactly_the_ascii_decimals(text):
     assert accepted == expected
     if accepted:
         assert value == float(text)
-    assert CsvTable  # the real reader is exercised by the file tests above
 
 
 def test_plain_decimals_still_read(tmp_path):

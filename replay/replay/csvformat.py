@@ -5,7 +5,10 @@ Header and field checks live here once, so every reader reports problems the sam
 and column (name and 1-based index).  Files are UTF-8 (a BOM is allowed; a line that is not
 UTF-8 is reported with reason ``encoding``), with ``\n``, ``\r\n`` or ``\r`` line ends.
 Completely empty lines carry no data and are ignored; surrounding whitespace of a field is
-stripped.  Everything else is either parsed exactly or reported.
+stripped.  Each physical line is one row: quoting works within a line, but no field spans
+lines, so an unterminated quote is a ``csv-syntax`` error of the line that opens it.  Numbers
+are ASCII decimals only (no other Unicode digits, no ``_``).  Everything else is either parsed
+exactly or reported.
 """
 from __future__ import annotations
 

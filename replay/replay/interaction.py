@@ -26,11 +26,12 @@ line and column; the reason code in brackets)
 ----------------------------------------------------------------------------------------------
 * header: exactly the columns above, any order (``missing-column``, ``extra-column``,
   ``duplicate-column``); always fatal, also in lenient mode;
-* every row has as many fields as the header (``field-count``);
+* one row per physical line, quotes closed on it (``csv-syntax``); as many fields as the
+  header (``field-count``);
 * ``track_id``: vehicles a non-negative decimal integer, pedestrians ``P`` + integer (``bad-id``);
 * ``frame_id``, ``timestamp_ms``: integer literals (``non-integer``), ``frame_id >= 0``
   (``negative-frame``), and ``timestamp_ms == 100 * frame_id`` (10 Hz, ``timestamp-mismatch``);
-* numbers: finite decimals (``non-numeric``, ``non-finite``); ``length, width > 0``
+* numbers: finite ASCII decimals (``non-numeric``, ``non-finite``); ``length, width > 0``
   (``non-positive``);
 * ``agent_type``: vehicles ``car``, ``truck``, ``bus``, ``motorcycle``; pedestrian file
   ``pedestrian/bicycle``, ``pedestrian`` or ``bicycle`` (``unknown-agent-type``);
