@@ -138,7 +138,8 @@ class Track:
 
     ``frame_id`` is strictly increasing (it has gaps only where a lenient read skipped rows);
     ``t = frame_id / FRAME_RATE``.  ``source_type`` is the type as written in the file (e.g.
-    ``pedestrian/bicycle``), ``agent_type`` the normalised type.
+    ``pedestrian/bicycle``), ``agent_type`` the normalised type; ``source_file`` the file the
+    track was read from ('' if not read from a file), for error messages.
     """
 
     agent_id: str
@@ -155,6 +156,7 @@ class Track:
     vx: np.ndarray
     vy: np.ndarray
     source_type: str = ""
+    source_file: str = ""
 
     _ARRAYS = ("t", "x", "y", "yaw", "v", "a", "vx", "vy")
 
@@ -378,11 +380,12 @@ class Recording:
                 f"signals={'none' if self.signals is None else len(self.signals.signal_ids)})")
 
 
-def open_dataset(name: str, *, lenient: bool = False,
+def open_dataset(name: str, *, lenient: bool | None = None,
                  config: ReaderConfig | None = None) -> Recording:
     """Open a dataset by its command-line name (module docstring lists the forms).
 
-    ``lenient`` skips bad rows and counts them in ``Recording.skipped`` instead of raising.
+    ``lenient`` skips bad rows and counts them in ``Recording.skipped`` instead of raising;
+    ``None`` takes ``config.lenient`` (``reader.lenient``, default strict).
     ``config`` is an optional :class:`replay.interaction.ReaderConfig`.
     """
     from .interaction import ReaderConfig, read_interaction

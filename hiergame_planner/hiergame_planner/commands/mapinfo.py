@@ -17,6 +17,7 @@ import warnings
 from ..scene.lanelet_map import IntersectionMap, MapConfig
 from ..scene.matching import map_fit_report
 from ..scene.osm_repair import MapRepairWarning
+from .dataset_input import add_lenient_option, open_recording, reader_config
 
 
 def add_parser(subparsers) -> None:
@@ -25,6 +26,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--map", dest="map_path", help="Lanelet2 .osm file (lat/lon)")
     parser.add_argument("--dataset", help="also map-match its vehicle tracks, e.g. interaction:DIR")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+    add_lenient_option(parser)
     parser.add_argument("--details", action="store_true",
                         help="also list conflicts, crosswalks, stop lines and rules")
     parser.add_argument("--repairs", action="store_true",
@@ -35,7 +37,8 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     try:
-        recording = _open(args.dataset) if args.dataset else None
+        recording = open_recording(args.dataset, reader_config(args.lenient),
+                                   "hiergame map-info") if args.dataset else None
         if args.map_path is None and recording is None:
             raise ValueError("give --map FILE.osm or --dataset NAME")
         map_path = args.map_path or recording.map_path
@@ -66,11 +69,6 @@ def _load(map_path, config: MapConfig) -> IntersectionMap:
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return imap
-
-
-def _open(name: str):
-    from replay.dataset import open_dataset  # only needed in dataset mode
-    return open_dataset(name)
 
 
 def details(imap: IntersectionMap) -> dict:
