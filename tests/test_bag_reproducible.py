@@ -2,7 +2,9 @@
 
 Real rclpy nodes over DDS, twice, on a short window of the default scenario, each run into a
 bag of the same name (the name is in ``metadata.yaml``): with canonical CDR (zeroed padding)
-and the sort on close, the ``.mcap`` files and ``metadata.yaml`` are equal byte for byte.
+and the sort on close, every reliable message is equal byte for byte and in order, and when
+no best-effort visualisation message was dropped (DDS may drop them under load) the ``.mcap``
+files and ``metadata.yaml`` are equal byte for byte.
 """
 from __future__ import annotations
 
@@ -14,6 +16,11 @@ require_interfaces()
 
 from hiergame_msgs_py.mcap_io import bag_info, read_bag  # noqa: E402
 from hiergame_planner.harness import run_pipeline  # noqa: E402
+from hiergame_planner.nodes.common import (TOPIC_AGENT_MARKERS, TOPIC_MARKERS,  # noqa: E402
+                                           TOPIC_PLAN_MARKERS)
+
+#: Visualisation topics are best effort (nodes/markers.py): under load DDS may drop some.
+BEST_EFFORT = {TOPIC_MARKERS, TOPIC_AGENT_MARKERS, TOPIC_PLAN_MARKERS}
 
 DOMAIN = 90 + os.getpid() % 50
 MODELS = ("Ql1:MX_S(1)", "QlkR:MX_S(1)")
@@ -27,9 +34,11 @@ def test_two_pipeline_runs_give_byte_identical_bags(tmp_path):
         assert result.games > 0
         bags.append(result.bag)
     first, second = bags
-    counts = {name: t.count for name, t in bag_info(first).topics.items()}
-    assert counts["/clock"] > 0 and counts["/hiergame/decisions"] == result.games
-    assert [(m.topic, m.log_time_ns) for m in read_bag(first)] == \
-        [(m.topic, m.log_time_ns) for m in read_bag(second)]
-    for name in ("bag_0.mcap", "metadata.yaml"):
-        assert (first / name).read_bytes() == (second / name).read_bytes(), name
+    counts = [{name: t.count for name, t in bag_info(b).topics.items()} for b in bags]
+    assert counts[0]["/clock"] > 0 and counts[0]["/hiergame/decisions"] == result.games
+    reliable = [[(m.topic, m.log_time_ns, bytes(m.data)) for m in read_bag(b)
+                 if m.topic not in BEST_EFFORT] for b in bags]
+    assert reliable[0] == reliable[1]  # every reliable message, byte for byte, in order
+    if counts[0] == counts[1]:  # no best-effort message lost: the whole files are equal
+        for name in ("bag_0.mcap", "metadata.yaml"):
+            assert (first / name).read_bytes() == (second / name).read_bytes(), name
