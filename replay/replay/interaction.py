@@ -63,6 +63,7 @@ this reader, and signals with :func:`replay.signals.write_signals`.
 from __future__ import annotations
 
 import csv
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -214,7 +215,7 @@ def locate_recording(directory: str | Path, recording: str | None = None) -> Rec
 class _RawTrack:
     """Rows of one track while reading: columns as lists, constant attributes from row one."""
 
-    __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "lines",
+    __slots__ = ("agent_id", "source_type", "length", "width", "line", "frames", "last_line",
                  "seen", "x", "y", "vx", "vy", "psi", "file")
 
     def __init__(self, agent_id: str, source_type: str, length: float, width: float,
@@ -223,7 +224,7 @@ class _RawTrack:
         self.length, self.width, self.line = length, width, line
         self.file = ""
         self.frames: list[int] = []
-        self.lines: list[int] = []
+        self.last_line = line  # line of the last accepted row
         self.seen: set[int] = set()
         self.x: list[float] = []
         self.y: list[float] = []
@@ -306,23 +307,23 @@ def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
     costs exactly that row and the next row is checked against the one before the outlier.
     """
     where = f"track {track.agent_id}"
-    v = float(np.hypot(values["vx"], values["vy"]))
+    v = math.hypot(values["vx"], values["vy"])
     if v > max_speed:
         return table.field_error(line, "vx", f"{where}: speed {v:.2f} m/s exceeds the limit "
                                  f"{max_speed:g} m/s", "implausible-speed")
     if not track.frames:
         return None
     dt = (values["frame_id"] - track.frames[-1]) * FRAME_PERIOD
-    moved = float(np.hypot(values["x"] - track.x[-1], values["y"] - track.y[-1]))
+    moved = math.hypot(values["x"] - track.x[-1], values["y"] - track.y[-1])
     implied = moved / dt
     if implied > max_speed:
         return table.field_error(line, "x", f"{where}: moved {moved:.2f} m in {dt:.1f} s "
-                                 f"since line {track.lines[-1]} ({implied:.1f} m/s, limit "
+                                 f"since line {track.last_line} ({implied:.1f} m/s, limit "
                                  f"{max_speed:g} m/s)", "position-jump")
-    recorded = 0.5 * (v + float(np.hypot(track.vx[-1], track.vy[-1])))
+    recorded = 0.5 * (v + math.hypot(track.vx[-1], track.vy[-1]))
     if abs(implied - recorded) > max_mismatch:
         return table.field_error(line, "x", f"{where}: moved {moved:.2f} m in {dt:.1f} s "
-                                 f"since line {track.lines[-1]} ({implied:.2f} m/s) but the "
+                                 f"since line {track.last_line} ({implied:.2f} m/s) but the "
                                  f"recorded speed is {recorded:.2f} m/s (limit "
                                  f"{max_mismatch:g} m/s)", "position-inconsistent")
     return None
@@ -354,7 +355,7 @@ def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
                 report(error, log)
                 continue
             track.frames.append(values["frame_id"])
-            track.lines.append(line)
+            track.last_line = line
             track.seen.add(values["frame_id"])
             for name in ("x", "y", "vx", "vy"):
                 getattr(track, name).append(values[name])

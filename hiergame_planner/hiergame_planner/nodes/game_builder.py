@@ -206,7 +206,7 @@ class GameBuilderNode(PipelineNode):
             self.stats["unpaired"] += 1
             self.get_logger().warning(f"signals on {TOPIC_SIGNALS} at t={stamp:.3f} s have no "
                                       f"frame (frames went on to t={t:.3f} s) [unpaired-signals]")
-        self._quiet_since, self._armed = time.monotonic(), False
+        self._heard()
 
     def _check_end(self) -> None:
         """After the replay's end and all its frames: the end of the games stream."""
@@ -223,7 +223,7 @@ class GameBuilderNode(PipelineNode):
 
     def _build(self, msg, frame, intents, signals, age: float | None) -> None:
         """Games of one frame with its ``SignalState`` (or the last known one, ``age`` s old)."""
-        from hiergame_msgs_py.convert import MessageError, game_set_to_msg
+        from hiergame_msgs_py.convert import game_set_to_msg
         from hiergame_msgs_py.records import GameInfo
 
         from ..scene.live import StreamError
@@ -232,7 +232,7 @@ class GameBuilderNode(PipelineNode):
         try:
             built_games = self.builder.add(frame, intents, used)
         except StreamError as exc:
-            raise _located(exc, msg, MessageError) from None
+            raise _located(exc, msg) from None
         for built in built_games:
             meta = built.meta
             dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
@@ -241,17 +241,19 @@ class GameBuilderNode(PipelineNode):
             self.games_sent += 1
 
 
-def _located(exc, msg, error_type) -> ValueError:
+def _located(exc, msg) -> ValueError:
     """A :class:`StreamError` about one agent as a ``MessageError`` naming its field in the
     message (``agents[3].route[1]``), so the log line says topic, stamp, field and reason."""
+    from hiergame_msgs_py.convert import MessageError
+
     if exc.agent_id is None:
         return exc
     index = next((k for k, a in enumerate(msg.agents) if a.id == exc.agent_id), None)
     if index is None:
         return exc
     field = f"agents[{index}]" + (f".{exc.field}" if exc.field else "")
-    return error_type("hiergame_msgs/msg/AgentStateArray", field,
-                      f"{exc.detail} [{exc.reason}]")
+    return MessageError("hiergame_msgs/msg/AgentStateArray", field,
+                        f"{exc.detail} [{exc.reason}]")
 
 
 def main(argv=None) -> int:
