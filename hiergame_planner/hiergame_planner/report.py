@@ -40,7 +40,8 @@ from .estimation.errors import (BASELINES, PREVIOUS_BASELINE, PROCEED_BASELINE, 
                                 WAIT_BASELINE)
 from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE, metamodel_summary
 from .estimation.results import EvaluationResult
-from .report_paper import HEADLINE_TEXT, PAPER, paper_section, paper_vs_here  # noqa: F401
+from .report_paper import (HEADLINE_TEXT, PAPER, _fmt, paper_section,  # noqa: F401
+                           paper_vs_here)
 
 FLOAT_FORMAT = "%.10g"
 DPI = 110
@@ -187,14 +188,6 @@ def plot_confusions(result: EvaluationResult, path: Path) -> Path:
 
 
 # ----------------------------------------------------------------------------- report
-
-def _fmt(value, digits: int = 3) -> str:
-    if value is None or (isinstance(value, float) and not np.isfinite(value)):
-        return "-"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    return f"{value:.{digits}g}" if abs(value) >= 1e4 else f"{value:.{digits}f}"
-
 
 def lambda_section(result: EvaluationResult) -> list[str]:
     """The per-model table: headline lambda, the authors' pooled recipe, AIC raw and /1000."""

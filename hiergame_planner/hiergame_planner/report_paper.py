@@ -15,7 +15,6 @@ ranking (the figure's other values are not in the text), the row says so.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -66,9 +65,13 @@ def _meta(name: str) -> str:
     return name.split(":")[0].split("_")[0]
 
 
-def _num(value: float, digits: int = 3) -> str:
-    if not np.isfinite(value):
+def _fmt(value, digits: int = 3) -> str:
+    """A report number: ``-`` for None / NaN, integers as such, else ``digits`` decimals
+    (significant digits from 1e4 on)."""
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "-"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
     return f"{value:.{digits}g}" if abs(value) >= 1e4 else f"{value:.{digits}f}"
 
 
@@ -80,7 +83,7 @@ def _ranked(lam: pd.DataFrame, column: str, largest: bool) -> pd.DataFrame:
 
 def _top(lam: pd.DataFrame, column: str, largest: bool, k: int = 5, digits: int = 3) -> str:
     ranked = _ranked(lam, column, largest).head(k)
-    return "; ".join(f"{r['model']} {_num(r[column], digits)}" for _, r in ranked.iterrows()) \
+    return "; ".join(f"{r['model']} {_fmt(r[column], digits)}" for _, r in ranked.iterrows()) \
         or "-"
 
 
@@ -90,14 +93,14 @@ def lambda_rows(result: EvaluationResult, info: dict) -> list[PaperRow]:
     paper = PAPER["best_lambda"]
     rows = []
     best = _ranked(lam, "lambda", True).head(1)
-    here = "-" if best.empty else (f"{best['model'].iloc[0]} {_num(best['lambda'].iloc[0])} "
-                                   f"+- {_num(best['se'].iloc[0])}")
+    here = "-" if best.empty else (f"{best['model'].iloc[0]} {_fmt(best['lambda'].iloc[0])} "
+                                   f"+- {_fmt(best['se'].iloc[0])}")
     rows.append(PaperRow("highest lambda", f"{paper[0]} {paper[1]} +- {paper[2]}", here,
                          HEADLINE_TEXT[result.cfg.headline]))
     if result.cfg.headline != "pooled" and "lambda_pooled" in lam:
         best = _ranked(lam, "lambda_pooled", True).head(1)
         here = "-" if best.empty else (f"{best['model'].iloc[0]} "
-                                       f"{_num(best['lambda_pooled'].iloc[0])}")
+                                       f"{_fmt(best['lambda_pooled'].iloc[0])}")
         rows.append(PaperRow("highest lambda, authors' pooled recipe",
                              f"{paper[0]} {paper[1]}", here, HEADLINE_TEXT["pooled"]))
     return rows

@@ -221,8 +221,8 @@ def lambda_table(fits: dict[str, ModelFit], held: pd.DataFrame | None = None,
     the merged rare levels, notes and the held-out summary."""
     out = []
     for name, mf in fits.items():
-        lam, se = mf.headline(cfg.headline)
         mle, pooled = mf.headline("mle"), mf.headline("pooled")
+        lam, se = pooled if cfg.headline == "pooled" else mle
         alpha, lam0 = mf.mixture(cfg.headline)
         row = {"model": name, "lambda": lam, "se": se, "aic": mf.aic, "n": mf.fit.n,
                "zeros": mf.prep.zeros, "aic_per_1000": mf.aic / 1000.0,
