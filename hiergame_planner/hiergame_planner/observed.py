@@ -419,11 +419,12 @@ def observe(track, t0: float, context: LabelContext,
         return ObservedAction(None, None, False, None, period_past, period_reason, False, False,
                               v_start, math.nan, config.method)
     horizon_reason, horizon_past = _window(t, t0, horizon.horizon, config, who)
-    trajectory, _ = observed_trajectory(track, t0, horizon, config)
     v_end = float(np.interp(t0 + horizon.planning_period, t, v))
     raw, proceeding, stationary = classify(v_start, v_end, context, config)
     rule_label = closest_available(raw, context.available) if context.available else raw
     observed = _covered(track, t0, horizon, config)
+    # a complete window is covered whole: the covered states are the observed trajectory
+    trajectory = None if horizon_reason else observed
     peak = _peak_accel(t, v, t0, horizon.planning_period, config)
     near = nearest(observed, context, samples, peak, config) if samples is not None else None
     extra = dict(method=config.method, speed_rule=rule_label,
@@ -531,11 +532,10 @@ def compare_labels(pairs: Iterable[tuple]) -> dict:
     kind of the method's label, the fraction whose speed-rule label has the same kind."""
     pairs = [(a, b) for a, b in pairs if a not in (None, "") and b not in (None, "")]
     kinds = [(_kind(a), _kind(b)) for a, b in pairs]
-    label, rule, same, total = {}, {}, {}, {}
+    label, rule, same = {}, {}, {}
     for a, b in kinds:
         label[a] = label.get(a, 0) + 1
         rule[b] = rule.get(b, 0) + 1
-        total[a] = total.get(a, 0) + 1
         same[a] = same.get(a, 0) + int(a == b)
     n = len(pairs)
     return {"n": n, "label": dict(sorted(label.items())),
@@ -543,4 +543,4 @@ def compare_labels(pairs: Iterable[tuple]) -> dict:
             "fraction_equal": round(sum(str(a) == str(b) for a, b in pairs) / n, 4) if n
             else None,
             "fraction_equal_kind": round(sum(same.values()) / n, 4) if n else None,
-            "by_kind": {k: round(same[k] / total[k], 4) for k in sorted(total)}}
+            "by_kind": {k: round(same[k] / label[k], 4) for k in sorted(label)}}
