@@ -152,13 +152,34 @@ def test_queues_take_the_kind_of_what_holds_their_head(tmp_path):
     assert truth_manoeuvre(free, 2, 0.1).manoeuvre.kind == K.FOLLOW_LEAD_INTO_INTERSECTION
 
 
+def test_a_queue_released_at_t0_or_discharging_is_waited_behind_not_on_red(tmp_path):
+    """A row holds the step ending at its frame, so the head's colour from t0 on is the next
+    row's: a light turning green at t0 releases the queue (not wait-on-red); a turner at rest
+    through the planning period behind a lead that moves off waits for its lead."""
+    colours = ["red"] + ["green"] * 59
+    head = _rows(1, v=[0.0] * 5 + [1.0] * 55, reason="signal", signal=colours,
+                 amber_decision="stop")
+    tail = _rows(2, v=[0.0] * 15 + [1.0] * 45, reason="leader", leader_id=1,
+                 signal=colours, leader_movement="left")
+    got = truth_manoeuvre(_truth(tmp_path, head, tail), 2, 0.1)
+    assert got.manoeuvre.kind == K.WAIT_FOR_LEAD_TO_CROSS, got.cause
+    assert got.cause == "queue: at rest behind a discharging lead"
+    # the same tail moving off at 0.5 s, inside the planning period: it proceeds
+    tail = _rows(2, v=[0.0] * 5 + [1.0] * 55, reason="leader", leader_id=1,
+                 signal=colours, leader_movement="left")
+    got = truth_manoeuvre(_truth(tmp_path, head, tail), 2, 0.1)
+    assert got.manoeuvre.kind not in (K.WAIT_ON_RED, K.WAIT_FOR_LEAD_TO_CROSS,
+                                      K.DECELERATE_TO_STOP), got.cause
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.sampled_from([0.0, 0.3, 0.5, 0.51, 1.0, 3.0]), min_size=60, max_size=60),
        st.sampled_from([0.1, 0.5, 1.0]))
 def test_truth_waits_exactly_when_the_shared_rest_definition_says_so(speeds, rest_speed):
     """One meaning of "waiting": the truth executes a waiting kind iff the simulator's speed
-    reaches the labeller's rest speed within W (frames 1..51) -- brute force over the speeds;
-    the first resting frame is the decisive one."""
+    reaches the labeller's rest speed within W (frames 1..51), unless it is at rest at t0 and
+    moves off within the planning period (frames 1..11; ``executes_wait``) -- brute force over
+    the speeds; the first resting frame is the decisive one."""
     import tempfile
 
     from hiergame_planner.observed import WAITING, LabelsConfig, rest_index
@@ -170,9 +191,11 @@ def test_truth_waits_exactly_when_the_shared_rest_definition_says_so(speeds, res
     got = truth_manoeuvre(truth, 5, 0.1, labels=labels)
     window = speeds[:51]
     rests = [k for k, v in enumerate(window) if v <= rest_speed]
+    if rests and rests[0] == 0 and any(v > rest_speed for v in window[:11]):
+        rests = []  # at rest at t0, on its way within the planning period: it proceeds
     assert (got.manoeuvre.kind in WAITING) == bool(rests)
-    assert rest_index(window, labels) == (rests[0] if rests else None)
     if rests:
+        assert rest_index(window, labels) == rests[0]
         assert got.decisive_frame == 1 + rests[0]
         assert got.manoeuvre.kind == (K.WAIT_ON_RED if rests[0] == 0 else K.DECELERATE_TO_STOP)
     else:

@@ -390,3 +390,48 @@ def test_report_labels_section_is_hand_checkable():
     assert "Equal labels: 33% (same kind: 67%)" in text
     assert "| proceed-turn | 2 | 1 | 50% |" in text
     assert "| wait-for-oncoming | 1 | 2 | 100% |" in text
+
+
+# ------------------------------------------------------------ waiting over the planning period
+
+@pytest.mark.parametrize("speeds, expected", [
+    ([0.0] * 11 + [3.0] * 40, True),          # at rest through the period, off at 1.1 s
+    ([0.0] * 5 + [1.0] * 46, False),          # at rest at t0, on its way at 0.5 s
+    ([4.0] * 20 + [0.0] * 31, None),          # moving, at rest from 2 s: either
+    ([4.0] * 51, False),                      # never at rest
+])
+def test_executes_wait_reads_the_planning_period_of_a_vehicle_at_rest(speeds, expected):
+    """Hand-checked verdicts of the one wait definition (planning period 1 s, rest 0.5 m/s)."""
+    from hiergame_planner.observed import executes_wait
+    assert executes_wait(REL, speeds, 1.0) is expected
+
+
+def test_a_car_at_rest_through_the_period_waits_even_when_it_goes_later():
+    """At rest at t0 until t0 + 1.5 s, then off at 2 m/s^2: the proceed sample is nearer over
+    5 s (D 0.78 against 2.10 for standing still), but the car waited through the part of its
+    plan it executed before re-planning, so it is labelled waiting; moving off at 0.5 s it
+    proceeds."""
+    go = Manoeuvre(K.PROCEED_TURN, N)
+    wait = Manoeuvre(K.WAIT_FOR_ONCOMING, N)
+    context = LabelContext(Task.LEFT_TURN, available=(wait, go))
+    samples = [_trajectory(np.zeros(H.n_steps))[None],
+               _trajectory(np.minimum(2.0 * REL, 6.0))[None]]
+    late = _track(lambda t: 2.0 * max(t - 3.5, 0.0))
+    action = observe(late, 2.0, context, samples=samples)
+    assert action.manoeuvre == wait
+    early = _track(lambda t: 2.0 * max(t - 2.5, 0.0))
+    assert observe(early, 2.0, context, samples=samples).manoeuvre == go
+
+
+def test_lead_first_puts_the_lead_before_the_yield_point_but_after_red():
+    """A turner behind a lead that stops before the conflict point / crosswalk waits for the
+    lead (the queue ahead faces the conflict); at red the red-light rows still come first."""
+    base = {Pred.TURNING, Pred.HAS_LEAD, Pred.CONFLICT_WITH_ROW, Pred.PEDESTRIAN}
+    assert rule_manoeuvre(base).kind is K.WAIT_FOR_PEDESTRIAN
+    assert rule_manoeuvre(base | {Pred.LEAD_FIRST}).kind is K.WAIT_FOR_LEAD_TO_CROSS
+    red = base | {Pred.LEAD_FIRST, Pred.SIGNAL_RED, Pred.STOP_LINE_AHEAD}
+    assert rule_manoeuvre(red).kind is K.DECELERATE_TO_STOP
+    assert rule_manoeuvre(red | {Pred.STOPPED}).kind is K.WAIT_ON_RED
+    at_rest = base | {Pred.LEAD_FIRST, Pred.STOPPED}
+    waits = {m.kind for m in available_manoeuvres(at_rest)} & WAITING
+    assert waits == {K.WAIT_FOR_LEAD_TO_CROSS}

@@ -144,16 +144,15 @@ def ep0_builder(ep0_scene):
 
 
 def test_ep0_stop_line_and_lead(ep0_builder):
-    """t = 57 s, subject 19 (2.7 m/s) behind lead 15: decelerate-to-stop rests at the stop line
-    (front ``stop_margin_m`` before the junction entry), wait-for-lead-to-cross behind the
-    lead (its rear's comfortable rest minus ``lead_gap_m``), 4.4 m earlier."""
+    """t = 57 s, subject 19 (2.7 m/s) behind lead 15: wait-for-lead-to-cross rests behind the
+    lead (its rear's comfortable rest minus ``lead_gap_m``), 4.4 m before the stop line (front
+    ``stop_margin_m`` before the junction entry).  No wait stops inside its lead, so
+    decelerate-to-stop, whose line lies past the lead, is capped at the same point."""
     b, cfg = ep0_builder, ep0_builder.cfg
     scene, view, s0, path, stops = _stops(b, 570, "19")
     sit, half = view.situation, view.situation.length / 2.0
     entry = b._entry_point(path, sit)
-    dts_at, dts_rest = stops[K.DECELERATE_TO_STOP]
-    assert dts_at == pytest.approx(entry - half - cfg.stop_margin_m, abs=1e-9)
-    assert dts_rest == pytest.approx(dts_at, abs=TOL)
+    line = entry - half - cfg.stop_margin_m
     lead = scene.situations[view.lead]
     assert view.lead == "15"
     lead_s = float(path.project([lead.x], [lead.y])[0][0])
@@ -162,7 +161,10 @@ def test_ep0_stop_line_and_lead(ep0_builder):
     wflc_at, wflc_rest = stops[K.WAIT_FOR_LEAD_TO_CROSS]
     assert wflc_at == pytest.approx(behind, abs=1e-9)
     assert wflc_rest == pytest.approx(wflc_at, abs=TOL)
-    assert wflc_rest < dts_rest - 4.0
+    assert wflc_at < line - 4.0
+    dts_at, dts_rest = stops[K.DECELERATE_TO_STOP]
+    assert dts_at == pytest.approx(behind, abs=1e-9)
+    assert dts_rest == pytest.approx(dts_at, abs=TOL)
 
 
 def test_ep0_conflict_point_inside_the_junction(ep0_builder):

@@ -9,9 +9,10 @@ manoeuvre R(X) (:mod:`.scene.rules`) can be measured against it (DESIGN.md 9, "V
 
 Decisive frame.  Every waiting manoeuvre of the table "generates a trajectory with terminal
 velocity of zero", so the truth first asks whether the vehicle executes a wait over W: whether
-the simulator's exact speed comes to rest within W, by :func:`.observed.rest_index`, the one
+the simulator's exact speed comes to rest within W, by :func:`.observed.executes_wait`, the one
 definition the labeller applies to the observed track too (speed at most
-``LabelsConfig.wait_max_speed``).  If it does, the *decisive frame* is the first frame at rest
+``LabelsConfig.wait_max_speed``; a vehicle at rest at t0 that moves off within the planning
+period proceeds, one at rest through it waits).  If it does, the *decisive frame* is the first frame at rest
 in W and the constraint binding there (the simulator's IDM binding reason) says what it waits
 for.  If it does not, it executes a proceeding kind, however hard it brakes (its rest, if any,
 falls past the horizon, where no waiting trajectory of the game goes): following when the
@@ -40,7 +41,10 @@ line (not the sneaker limit), vehicle before its line  decelerate-to-stop
 binding: leader -- turning, leader turning and queue   wait-for-lead-to-cross
 head yielding at a conflict zone / crosswalk / the
 sneaker limit, or leader in the junction
-binding: leader -- otherwise                           following (below)
+binding: leader -- otherwise                           following (below); a turner at rest
+                                                       through the planning period:
+                                                       wait-for-lead-to-cross (it waits for
+                                                       its lead to move off)
 no rest in W, leader binding in most frames of W       following: straight: follow-lead;
                                                        turning: follow-lead-into-intersection
                                                        while the leader at t0 has not cleared
@@ -50,7 +54,9 @@ at rest, but nothing binds any more)                   track-speed
 =====================================================  ==========================================
 
 The *queue head* of a vehicle bound by its leader is found by following the leader ids at the
-decisive frame until a vehicle not bound by its leader (at most ``_MAX_CHAIN`` links).
+decisive frame until a vehicle not bound by its leader (at most ``_MAX_CHAIN`` links).  A row
+of the truth holds the step that ends at its frame, so the colour facing the head from the
+decisive frame on is read from the next row: a light turning green at t0 releases the queue.
 
 What is ambiguous and how it is resolved:
 
@@ -112,7 +118,7 @@ from typing import Iterable, Mapping, Protocol
 import numpy as np
 
 from .config import Config
-from .observed import LabelsConfig, rest_index
+from .observed import LabelsConfig, executes_wait, rest_index
 from .spec import Manoeuvre, ManoeuvreKind as K, Mode
 
 __all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary",
@@ -120,6 +126,8 @@ __all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary
 
 #: Longest leader chain followed to find a queue's head (more vehicles than fit on an approach).
 _MAX_CHAIN = 60
+#: The following kinds of the table (a queue whose head is free is followed).
+_FOLLOWING = frozenset({K.FOLLOW_LEAD, K.FOLLOW_LEAD_INTO_INTERSECTION, K.PROCEED_TURN})
 
 
 class _Track(Protocol):
@@ -155,11 +163,12 @@ class TruthLabel:
 
 
 def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: float = 5.0,
-                    aggressive_accel: float = 2.0,
-                    labels: LabelsConfig = LabelsConfig()) -> TruthLabel | None:
+                    aggressive_accel: float = 2.0, labels: LabelsConfig = LabelsConfig(),
+                    period: float = 1.0) -> TruthLabel | None:
     """The manoeuvre ``vehicle_id`` executed over [t0, t0 + horizon] (module table).
 
-    ``labels`` gives the rest speed of :func:`.observed.rest_index` (the labeller's).  None
+    ``labels`` gives the rest speed of :func:`.observed.rest_index` (the labeller's) and
+    ``period`` the planning period of :func:`.observed.executes_wait`.  None
     when the truth does not cover W: the vehicle is absent at t0, or the recording ends inside
     W while the vehicle is still on the map and not yet at rest (such games are past the data
     anyway).
@@ -174,18 +183,23 @@ def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: fl
         return None
     window = int(round(horizon * 10))
     k1 = min(k0 + window, len(track) - 1)
-    rest = rest_index(track["v"][k0:k1 + 1], labels)
-    rest_at_t0 = rest_index(track["v"][k0:k0 + 1], labels) == 0
+    speeds = track["v"][k0:k1 + 1]
+    rest = rest_index(speeds, labels)
+    rest_at_t0 = rest == 0
     if rest is None and k0 + window > len(track) - 1 and int(track["stops_within"][k0]) == -1:
         return None
     peak = float(np.max(np.abs(track["a"][k0:k1 + 1])))
     mode = Mode.AGGRESSIVE if peak >= aggressive_accel else Mode.NORMAL
-    if rest is None:
+    if executes_wait(np.arange(len(speeds)) / 10.0, speeds, period, labels) is False:
         kind, cause = _moving_kind(truth, track, k0, k1)
         k = k1
     else:
         k = k0 + rest
         kind, cause = _rest_kind(truth, track, k, k0, k1, rest_at_t0)
+        if kind in _FOLLOWING and rest_at_t0 and _turning(track):
+            # at rest through the planning period (executes_wait), behind a lead that moves
+            # off: it waits for its lead, it does not follow it yet
+            kind, cause = K.WAIT_FOR_LEAD_TO_CROSS, "queue: at rest behind a discharging lead"
     return TruthLabel(int(track.track_id), frame0, Manoeuvre(kind, mode), cause,
                       int(track["frame"][k]), round(peak, 3))
 
@@ -235,7 +249,10 @@ def _queue_kind(truth: _Truth, track: _Track, k: int, k0: int,
     head, head_row = _queue_head(truth, track, k, frame)
     head_reason = head.name("reason", head_row)
     held = bool(head["held"][head_row])
-    if head_reason == "signal" and not held and not track["passed_line"][k]:
+    if head_reason == "signal" and not held and not track["passed_line"][k] \
+            and head.name("signal", min(head_row + 1, len(head) - 1)) != "green":
+        # a row holds the step that ends at its frame; the colour facing the head from the
+        # decisive frame on is the next row's (a light turning green at t0 releases the queue)
         return ((K.WAIT_ON_RED, "queue: head at red, at rest at t0") if rest_at_t0
                 else (K.DECELERATE_TO_STOP, "queue: head at red"))
     if _turning(track):
@@ -292,11 +309,12 @@ def _following_kind(truth: _Truth, track: _Track, k0: int) -> K:
     return K.PROCEED_TURN if cleared else K.FOLLOW_LEAD_INTO_INTERSECTION
 
 
-def truth_window(core: Config) -> tuple[float, float, LabelsConfig]:
-    """(horizon [s], aggressive peak |a| [m/s^2], labeller config) of the truth: the games'
-    horizon, the lattice's aggressive threshold and the labeller's rest speed, so truth, game
-    and label describe the same manoeuvres."""
-    return core.horizon.horizon, core.builder.lattice.aggressive_min_accel, core.labels
+def truth_window(core: Config) -> tuple[float, float, LabelsConfig, float]:
+    """(horizon [s], aggressive peak |a| [m/s^2], labeller config, planning period [s]) of the
+    truth: the games' horizon and period, the lattice's aggressive threshold and the
+    labeller's rest speed, so truth, game and label describe the same manoeuvres."""
+    return (core.horizon.horizon, core.builder.lattice.aggressive_min_accel, core.labels,
+            core.horizon.planning_period)
 
 
 class LabelAgreement:
@@ -356,7 +374,7 @@ def _confusion(pairs: Mapping[tuple[Manoeuvre, Manoeuvre], int]) -> dict:
 
 def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
                       horizon: float = 5.0, aggressive_accel: float = 2.0,
-                      labels: LabelsConfig = LabelsConfig()) -> dict:
+                      labels: LabelsConfig = LabelsConfig(), period: float = 1.0) -> dict:
     """The agreement keys over ``(vehicle_id, t0, label, rule)`` of subjects; without truth
     every key is None (recorded data has no simulator)."""
     if truth is None:
@@ -364,7 +382,7 @@ def agreement_summary(truth: _Truth | None, subjects: Iterable[tuple],
                                       "rule_confusion", "truth_causes")}
     acc = LabelAgreement()
     for vehicle_id, t0, label, rule in subjects:
-        got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel, labels)
+        got = truth_manoeuvre(truth, vehicle_id, t0, horizon, aggressive_accel, labels, period)
         acc.add(None if got is None else got.manoeuvre, label, rule,
                 "" if got is None else got.cause)
     return acc.result()

@@ -24,10 +24,14 @@ at game time) -- never simulator internals:
     builds up over the 5 s horizon, so such an offset weighs the same in both terms; D is
     dimensionless.  A kind's distance is the smallest D_k over its trajectories (both modes);
   - a waiting kind (:data:`WAITING`, terminal velocity 0) is a candidate only if the track
-    executes a wait (:func:`rest_index`: it comes to rest within the horizon, speed at most
-    ``wait_max_speed`` = 0.5 m/s).  A moving track whose agent has only waiting kinds left is
-    not labelled (``reason`` says so);
-  - kinds within ``tie_tolerance`` of the best are ties, broken by
+    may execute a wait (:func:`executes_wait`: it comes to rest within the horizon, speed at
+    most ``wait_max_speed`` = 0.5 m/s, and is not at rest at t0 only to move off within the
+    planning period).  A track at rest through the whole planning period waits: only the
+    waiting kinds are candidates when there are any (the part of a plan executed before
+    re-planning; the game has no "wait, then go" trajectory).  A moving track whose agent has
+    only waiting kinds left is not labelled (``reason`` says so);
+  - kinds within ``tie_tolerance`` of the best are ties, broken first by terminal velocity
+    (a waiting kind before a proceeding one: the track rests) and then by
     :func:`~hiergame_planner.scene.rules.priority` of the agent's predicates -- the same order
     that gives R_i(X_i);
   - mode: aggressive if the peak |a| over the planning period (differences of consecutive
@@ -75,7 +79,7 @@ from .spec import V, X, Y, Manoeuvre, ManoeuvreKind, Mode
 __all__ = ["LabelsConfig", "LABEL_METHODS", "WAITING", "ObservedError", "LabelContext",
            "ObservedAction", "NEIGHBOURS", "observed_trajectory", "classify", "observe",
            "closest_available", "nearest", "trajectory_distances", "agent_samples",
-           "compare_labels", "rest_index"]
+           "compare_labels", "rest_index", "executes_wait"]
 
 K = ManoeuvreKind
 
@@ -164,6 +168,35 @@ def rest_index(speeds: Sequence[float] | np.ndarray,
                             f"{v.shape}")
     hits = np.flatnonzero(v <= config.wait_max_speed)
     return int(hits[0]) if len(hits) else None
+
+
+def executes_wait(times: Sequence[float] | np.ndarray, speeds: Sequence[float] | np.ndarray,
+                  period: float, config: LabelsConfig = LabelsConfig()) -> bool | None:
+    """Whether a vehicle executes a waiting manoeuvre at t0, from its speeds over the horizon
+    (``times`` relative to t0, t0 first): the one verdict of the labeller and the simulator's
+    truth mapping (issue 10).
+
+    * False -- it proceeds: it never comes to rest within the horizon (:func:`rest_index`), or
+      it is at rest at t0 but on its way within the planning period [t0, t0 + ``period``];
+    * True -- it waits: at rest at t0 and through the whole planning period;
+    * None -- either: it is moving at t0 and comes to rest later within the horizon.
+
+    The planning period decides for a vehicle at rest at t0 because it is the part of the plan
+    a driver executes before planning again (paper, related work: in a moving horizon "only a
+    part of the planned action is executed before re-planning"): one that waits through it
+    chose to wait at t0 even if it moves off later in the horizon (the game has no "wait, then
+    go" trajectory), and one that moves off within it chose to go.
+    """
+    t, v = np.asarray(times, dtype=float), np.asarray(speeds, dtype=float)
+    if t.shape != v.shape:
+        raise ObservedError(f"executes_wait needs one time per speed, got {t.shape} and "
+                            f"{v.shape}")
+    rest = rest_index(v, config)
+    if rest is None:
+        return False
+    if rest > 0:
+        return None
+    return bool(np.all(v[t <= period + 1e-9] <= config.wait_max_speed))
 
 
 @dataclass(frozen=True)
@@ -427,7 +460,8 @@ def observe(track, t0: float, context: LabelContext,
     # a complete window is covered whole: the covered states are the observed trajectory
     trajectory = None if horizon_reason else observed
     peak = _peak_accel(t, v, t0, horizon.planning_period, config)
-    near = nearest(observed, context, samples, peak, config) if samples is not None else None
+    near = nearest(observed, context, samples, peak, config, horizon.planning_period) \
+        if samples is not None else None
     extra = dict(method=config.method, speed_rule=rule_label,
                  min_speed=float(observed[:, V].min()), peak_accel=peak)
     if near is not None:
@@ -493,9 +527,11 @@ def trajectory_distances(observed: np.ndarray, trajectories: np.ndarray,
 
 
 def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.ndarray],
-            peak_accel: float, config: LabelsConfig = LabelsConfig()) -> NearestLabel:
+            peak_accel: float, config: LabelsConfig = LabelsConfig(),
+            period: float = 1.0) -> NearestLabel:
     """The nearest method (module docstring) on the observed states and the agent's samples
-    (``samples[k]``: the trajectories of ``context.available[k]``)."""
+    (``samples[k]``: the trajectories of ``context.available[k]``); ``period`` is the planning
+    period [s] of :func:`executes_wait`."""
     available = context.available
     if len(samples) != len(available) or not available:
         raise ObservedError(f"{len(samples)} trajectory sets for {len(available)} available "
@@ -505,16 +541,21 @@ def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.nd
         d = float(trajectory_distances(observed, trajs, config).min())
         distances[man.kind] = min(d, distances.get(man.kind, math.inf))
     min_speed = float(observed[:, V].min())
-    may_wait = rest_index(observed[:, V], config) is not None
+    waits = executes_wait(observed[:, 0], observed[:, V], period, config)
+    may_wait = waits is not False
     candidates = {k: d for k, d in distances.items() if may_wait or k not in WAITING}
+    if waits and any(k in WAITING for k in candidates):
+        candidates = {k: d for k, d in candidates.items() if k in WAITING}
     if not candidates:
+        what = "moving track" if rest_index(observed[:, V], config) is None else \
+            "track moving off within the planning period"
         return NearestLabel(None, None, math.nan, distances, may_wait,
-                            f"moving track (minimum speed {min_speed:.2f} m/s) but only waiting "
+                            f"{what} (minimum speed {min_speed:.2f} m/s) but only waiting "
                             f"manoeuvres available")
     best = min(candidates.values())
     order = priority(context.predicates)
     kind = min((k for k, d in candidates.items() if d <= best + config.tie_tolerance),
-               key=order.index)
+               key=lambda k: (k not in WAITING, order.index(k)))
     mode = Mode.AGGRESSIVE if peak_accel >= config.aggressive_accel else Mode.NORMAL
     raw = Manoeuvre(kind, mode)
     other = Manoeuvre(kind, Mode.NORMAL if mode is Mode.AGGRESSIVE else Mode.AGGRESSIVE)

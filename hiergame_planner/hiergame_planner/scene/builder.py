@@ -479,6 +479,13 @@ class GameBuilder:
         * wait-for-lead-to-cross: behind the lead, where the lead's rear would come to rest
           braking comfortably from now, minus ``lead_gap_m``.
 
+        No wait stops inside its lead: with a lead, every point is capped at
+        wait-for-lead-to-cross's (a stop line behind a queue cannot be reached).  A capped
+        wait then generates that wait's trajectory and :func:`distinct_manoeuvres` keeps one
+        of them by the rules' priority: the red-light waits at a red light, else
+        wait-for-lead-to-cross when the lead stops before the yield point (predicate
+        ``lead_first``; issue 10).
+
         A point the mode cannot stop before any more (closer than its hardest stop) drops the
         manoeuvre (the lattice reports "stop-point"; DESIGN.md 6): a wait that would stop
         inside the conflict, on the crosswalk or in the lead is not that wait -- it is never
@@ -511,11 +518,16 @@ class GameBuilder:
             if candidates[0] is not None and candidates[0] - half - cfg.stop_margin_m <= s0:
                 candidates = []  # the front is on the crosswalk already: stop anywhere
         points = [p - half - cfg.stop_margin_m for p in candidates if p is not None]
-        if kind is K.WAIT_FOR_LEAD_TO_CROSS and lead is not None:
-            # where the lead's rear would stop braking comfortably now, minus the gap
+        if lead is not None:
+            # where the lead's rear would stop braking comfortably now, minus the gap: no wait
+            # stops inside its lead, so every point is capped there
             lead_s = once("lead", lambda: float(path.project([lead.x], [lead.y])[0][0]))
-            points = [lead_s - lead.length / 2.0 - cfg.lead_gap_m - half
-                      + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel)]
+            behind = (lead_s - lead.length / 2.0 - cfg.lead_gap_m - half
+                      + lead.v ** 2 / (2.0 * cfg.state.comfortable_decel))
+            if kind is K.WAIT_FOR_LEAD_TO_CROSS:
+                points = [behind]
+            elif points:
+                points = [min(points[0], behind)]
         return points[0] if points else None
 
     def _entry_point(self, path: lat.RoutePath, sit: Situation) -> float | None:

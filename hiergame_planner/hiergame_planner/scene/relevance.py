@@ -172,6 +172,7 @@ class FrameScene:
         self.pedestrians = tuple(pedestrians)
         self._crosswalks = crosswalks if crosswalks is not None else crosswalk_geometry(imap)
         self._leads: dict[str, str | None] = {}
+        self._lead_gaps: dict[str, float] = {}  # centre-to-centre route distance to the lead
         self._links: dict[str, dict[str, ConflictLink]] = {}
         self._views: dict[str, AgentView] = {}
         # lanelet -> [(vehicle id, index in its ahead)] for vehicles whose route ahead has it
@@ -203,7 +204,40 @@ class FrameScene:
                     if 0.0 < d < best_d:
                         best, best_d = other, d
             self._leads[vid] = best
+            self._lead_gaps[vid] = best_d
         return self._leads[vid]
+
+    def lead_first(self, vid: str, row: Sequence[str],
+                   pedestrians: Sequence[RelevantPedestrian]) -> bool:
+        """Whether ``vid``'s lead would come to rest (braking comfortably from now) with its
+        rear before the nearest point ``vid`` yields at: the conflict point of a vehicle with
+        right of way in ``row``, or the entry of a relevant pedestrian's crosswalk (predicate
+        ``lead_first``).  Then the lead is the first thing ``vid`` can wait for: the queue
+        behind it, not ``vid``, faces the conflict (issue 10).  False without a lead or a
+        yield point."""
+        lead = self.lead_of(vid)
+        if lead is None:
+            return False
+        links = self.conflicts_of(vid)
+        points = [links[o].distance for o in row if links[o].distance > 0]
+        points += self._crosswalk_entries(self.situations[vid],
+                                          {p.crosswalk_id for p in pedestrians})
+        if not points:
+            return False
+        other = self.situations[lead]
+        rest = (self._lead_gaps[vid] - other.length / 2.0
+                + max(other.v, 0.0) ** 2 / (2.0 * self.state_cfg.comfortable_decel))
+        return rest < min(points)
+
+    def _crosswalk_entries(self, sit: Situation, ids: set) -> list[float]:
+        """Route distances from the centre of ``sit`` to where its route enters the crosswalks
+        ``ids`` ahead (not yet entered)."""
+        out = []
+        for k, lid in enumerate(sit.ahead):
+            for cw in self.imap.crosswalks_of(lid):
+                if cw.id in ids and sit.ahead_offset[k] + cw.crossings[lid][0] > 0:
+                    out.append(sit.ahead_offset[k] + cw.crossings[lid][0])
+        return out
 
     # ------------------------------------------------------------------ conflicts
     def conflicts_of(self, vid: str) -> dict[str, ConflictLink]:
@@ -342,7 +376,8 @@ class FrameScene:
         row = tuple(o for o in links if self.must_yield(vid, o))
         peds = self.pedestrians_for(vid)
         preds = agent_predicates(sit, self.situations[lead] if lead else None, tuple(links),
-                                 row, bool(peds), self.state_cfg)
+                                 row, bool(peds), self.state_cfg,
+                                 lead_first=self.lead_first(vid, row, peds))
         relevant = self.relevant_to(vid)
         view = AgentView(sit, lead, links, row, peds, preds, relevant,
                          state_factors(sit, len(relevant), bool(peds), self.state_cfg))

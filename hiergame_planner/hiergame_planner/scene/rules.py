@@ -76,6 +76,10 @@ class Pred(str, enum.Enum):
     CONFLICT_VEHICLE = "conflict_vehicle"
     #: A conflicting relevant vehicle has right of way over this agent (:data:`RIGHT_OF_WAY`).
     CONFLICT_WITH_ROW = "conflict_with_row"
+    #: The lead would come to rest before the point this agent yields at (the nearest conflict
+    #: point of a vehicle with right of way, or a relevant pedestrian's crosswalk): the lead,
+    #: not the yield point, is the first thing the agent can wait for (issue 10).
+    LEAD_FIRST = "lead_first"
 
 
 class PairPred(str, enum.Enum):
@@ -202,6 +206,8 @@ RULE_PRIORITY: tuple[PriorityRule, ...] = (
     _row(PriorityRule, "red ahead", [P.SIGNAL_RED, P.STOP_LINE_AHEAD], [], K.DECELERATE_TO_STOP),
     _row(PriorityRule, "amber ahead and able to stop (dilemma zone: proceed otherwise)",
          [P.SIGNAL_AMBER, P.CAN_STOP, P.STOP_LINE_AHEAD], [], K.DECELERATE_TO_STOP),
+    _row(PriorityRule, "behind a lead that stops before the yield point: wait for it",
+         [P.TURNING, P.HAS_LEAD, P.LEAD_FIRST], [], K.WAIT_FOR_LEAD_TO_CROSS),
     _row(PriorityRule, "relevant pedestrian", [P.TURNING, P.PEDESTRIAN], [],
          K.WAIT_FOR_PEDESTRIAN),
     _row(PriorityRule, "all-way stop: stop at the line first",
@@ -225,9 +231,9 @@ RULE_PRIORITY: tuple[PriorityRule, ...] = (
 #: zero"; for a vehicle already at rest (STOPPED) each of them is standing still where it is,
 #: one and the same level-2 action whose utilities tie in every game.  The table tells them
 #: apart only by what the vehicle waits for, so at rest the vehicle has the wait the rules
-#: give it: R_i's when R_i waits (wait-on-red at a red light, a relevant pedestrian, the
-#: all-way stop line not yet stopped at, a conflicting vehicle with right of way, a lead still
-#: turning), else the first enabled in the row's order: wait-on-red ("waiting on red light"),
+#: give it: R_i's when R_i waits (wait-on-red at a red light, a lead that stops before the
+#: yield point, a relevant pedestrian, the all-way stop line not yet stopped at, a conflicting
+#: vehicle with right of way, a lead still turning), else the first enabled in the row's order: wait-on-red ("waiting on red light"),
 #: wait-for-pedestrian, wait-for-lead-to-cross (a lead in front of a turning vehicle),
 #: wait-for-oncoming, and last decelerate-to-stop, which "indicates vehicles coming to a stop"
 #: -- a vehicle at rest is not, unless the rules demand its stop at the line.

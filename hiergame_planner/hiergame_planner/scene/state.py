@@ -476,11 +476,13 @@ def state_factors(sit: Situation, n_relevant: int, pedestrian: bool,
 
 def agent_predicates(sit: Situation, lead: Situation | None, conflict_ids: Sequence[str],
                      row_ids: Sequence[str], pedestrian: bool,
-                     cfg: StateConfig = StateConfig()) -> frozenset:
+                     cfg: StateConfig = StateConfig(), lead_first: bool = False) -> frozenset:
     """The true :class:`~.rules.Pred` of an agent (DESIGN.md 5 predicates).
 
     ``lead`` is its lead vehicle's situation, ``conflict_ids`` the relevant conflicting
-    vehicles, ``row_ids`` those of them with right of way over it.
+    vehicles, ``row_ids`` those of them with right of way over it; ``lead_first`` the
+    relevance layer's verdict that the lead stops before the agent's yield point
+    (:meth:`~.relevance.FrameScene.lead_first`).
     """
     line_ahead = sit.stop_line is not None and not sit.in_junction and \
         math.isfinite(sit.stop_distance) and sit.stop_distance >= -cfg.stop_zone_m
@@ -503,6 +505,7 @@ def agent_predicates(sit: Situation, lead: Situation | None, conflict_ids: Seque
         Pred.PEDESTRIAN: bool(pedestrian),
         Pred.CONFLICT_VEHICLE: bool(conflict_ids),
         Pred.CONFLICT_WITH_ROW: bool(row_ids),
+        Pred.LEAD_FIRST: lead is not None and lead_first,
     }
     return frozenset(p for p, v in true.items() if v)
 
