@@ -21,7 +21,7 @@ from hiergame_planner.scene.tasks import Task  # noqa: E402
 def _info(spec):
     contexts = tuple(LabelContext(Task.LEFT_TURN, has_lead=bool(i), available=a.manoeuvres,
                                   predicates={Pred.TURNING, Pred.ALL_WAY_STOP}
-                                  if i == 0 else ())
+                                  if i == 0 else (), lead_id="17" if i else None)
                      for i, a in enumerate(spec.agents))
     return GameInfo("g", "d", 3.0, 30, label_contexts=contexts)
 
@@ -35,6 +35,8 @@ def test_label_predicates_round_trip():
     assert info.label_contexts == _info(spec).label_contexts
     assert info.label_contexts[0].predicates == ("all_way_stop", "turning")
     assert info.label_contexts[1].predicates == ()
+    assert (msg.agents[0].label_lead_id, info.label_contexts[0].lead_id) == ("", None)
+    assert info.label_contexts[1].lead_id == "17"
 
 
 def test_an_unknown_predicate_names_the_field():

@@ -435,3 +435,34 @@ def test_lead_first_puts_the_lead_before_the_yield_point_but_after_red():
     at_rest = base | {Pred.LEAD_FIRST, Pred.STOPPED}
     waits = {m.kind for m in available_manoeuvres(at_rest)} & WAITING
     assert waits == {K.WAIT_FOR_LEAD_TO_CROSS}
+
+
+def _lead(gap_m, speed=8.0, yaw=0.3, length=4.0):
+    """A lead ``gap_m`` (bumper to bumper, 4 m cars) ahead of :func:`_track`'s car, at ``speed``."""
+    track = _track(lambda t: speed, yaw=yaw, agent_id="8")
+    shift = gap_m + length
+    return SimpleNamespace(agent_id="8", t=track.t, x=track.x + shift * math.cos(yaw),
+                           y=track.y + shift * math.sin(yaw), yaw=track.yaw, v=track.v,
+                           length=length)
+
+
+def test_the_gap_to_the_lead_tells_following_from_free_driving():
+    """A car at 8 m/s whose lead drives 8 m/s 16 m ahead (time gap 2 s) follows it; at 48 m
+    (6 s) it drives free.  With follow-lead at 8 m/s (the lead's speed) and track-speed at
+    8.6 m/s both fitting the 8 m/s track closely, the gap picks the kind: follow-lead at 2 s,
+    track-speed at 6 s, whichever trajectory is nearer (here follow-lead, D = 0)."""
+    from hiergame_planner.observed import follows_lead
+    car = _track(lambda t: 8.0)
+    car.length = 4.0
+    obs = observe(car, 2.0, LabelContext(Task.STRAIGHT), config=LabelsConfig(
+        method="speed-rule")).trajectory
+    assert follows_lead(obs, 4.0, _lead(16.0), 2.0) is True
+    assert follows_lead(obs, 4.0, _lead(48.0), 2.0) is False
+    assert follows_lead(obs, 4.0, None, 2.0) is None
+    follow, free = Manoeuvre(K.FOLLOW_LEAD, N), Manoeuvre(K.TRACK_SPEED, N)
+    context = LabelContext(Task.STRAIGHT, has_lead=True, available=(follow, free), lead_id="8")
+    samples = [_trajectory(np.full(H.n_steps, 8.0))[None],
+               _trajectory(np.full(H.n_steps, 8.6))[None]]
+    assert observe(car, 2.0, context, samples=samples, lead=_lead(16.0)).manoeuvre == follow
+    assert observe(car, 2.0, context, samples=samples, lead=_lead(48.0)).manoeuvre == free
+    assert observe(car, 2.0, context, samples=samples).manoeuvre == follow  # no lead track

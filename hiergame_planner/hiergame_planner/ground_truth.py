@@ -105,9 +105,11 @@ default scenario, issue 10; these cells remain in the confusion):
   priority picks the one R(X) would (cell wait-for-lead-to-cross ->
   follow-lead-into-intersection).
 * Following a lead that does not hold the vehicle back: follow-lead-into-intersection at the
-  lead's speed and proceed-turn at the curve speed coincide when the two speeds are close; the
-  truth's "the leader binds in most frames" is a fact of the simulator the track does not show
-  (cells follow-lead-into-intersection <-> proceed-turn).
+  lead's speed and proceed-turn at the curve speed coincide when the two speeds are close.  The
+  truth's "the leader binds in most frames" is a fact of the simulator the track does not show;
+  the labeller reads its observable counterpart, the time gap to the lead
+  (:func:`.observed.follows_lead`, the HCM follower headway of 3 s), which disagrees near the
+  threshold (cells follow-lead-into-intersection <-> proceed-turn).
 """
 from __future__ import annotations
 

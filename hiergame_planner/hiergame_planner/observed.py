@@ -30,6 +30,11 @@ at game time) -- never simulator internals:
     waiting kinds are candidates when there are any (the part of a plan executed before
     re-planning; the game has no "wait, then go" trajectory).  A moving track whose agent has
     only waiting kinds left is not labelled (``reason`` says so);
+  - following or free: when both the lead kinds (follow-lead, follow-lead-into-intersection:
+    the lead's speed) and the free kinds (track-speed, proceed-turn) are candidates, the gap
+    to the lead at game time decides between them (:func:`follows_lead`: median time gap over
+    the horizon at most ``follow_time_gap_s`` = 3 s, the HCM follower headway), since the two
+    target speeds can be close enough for the trajectories not to tell;
   - kinds within ``tie_tolerance`` of the best are ties, broken first by terminal velocity
     (a waiting kind before a proceeding one: the track rests) and then by
     :func:`~hiergame_planner.scene.rules.priority` of the agent's predicates -- the same order
@@ -74,12 +79,13 @@ import numpy as np
 from .config import HorizonConfig
 from .scene.rules import priority
 from .scene.tasks import Task
-from .spec import V, X, Y, Manoeuvre, ManoeuvreKind, Mode
+from .spec import T, V, X, Y, Manoeuvre, ManoeuvreKind, Mode
 
 __all__ = ["LabelsConfig", "LABEL_METHODS", "WAITING", "ObservedError", "LabelContext",
            "ObservedAction", "NEIGHBOURS", "observed_trajectory", "classify", "observe",
            "closest_available", "nearest", "trajectory_distances", "agent_samples",
-           "compare_labels", "rest_index", "executes_wait"]
+           "compare_labels", "rest_index", "executes_wait", "follows_lead", "LEAD_KINDS",
+           "FREE_KINDS"]
 
 K = ManoeuvreKind
 
@@ -119,6 +125,11 @@ class LabelsConfig:
     tie_tolerance: float = 0.05
     #: nearest: peak |a| [m/s^2] over the planning period from which the mode is aggressive.
     aggressive_accel: float = 2.0
+    #: nearest: a vehicle follows its lead (the lead kinds, not the free ones, see
+    #: :func:`follows_lead`) when its median time gap to the lead over the horizon is at most
+    #: this [s]: the follower headway of the Highway Capacity Manual (HCM 2010, two-lane
+    #: highways, 3 s; HCM 6 uses 2.5 s).
+    follow_time_gap_s: float = 3.0
     #: speed-rule: below this speed [m/s] at both ends of the period a vehicle is stationary.
     stationary_speed: float = 0.1
     #: speed-rule: proceeding needs a speed rise of more than this [m/s] over the period ...
@@ -141,7 +152,7 @@ class LabelsConfig:
                              f"{self.method!r}")
         for name in ("stationary_speed", "proceed_rise", "proceed_min_speed", "aggressive_dv",
                      "max_gap_s", "time_tolerance_s", "wait_max_speed", "tie_tolerance",
-                     "aggressive_accel"):
+                     "aggressive_accel", "follow_time_gap_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"labels.{name} must be a number >= 0, got {value!r}")
@@ -199,6 +210,38 @@ def executes_wait(times: Sequence[float] | np.ndarray, speeds: Sequence[float] |
     return bool(np.all(v[t <= period + 1e-9] <= config.wait_max_speed))
 
 
+#: The kinds that follow a lead and those that drive free, told apart by :func:`follows_lead`.
+LEAD_KINDS = frozenset({K.FOLLOW_LEAD, K.FOLLOW_LEAD_INTO_INTERSECTION})
+FREE_KINDS = frozenset({K.TRACK_SPEED, K.PROCEED_TURN})
+
+
+def follows_lead(observed: np.ndarray, own_length: float, lead_track, t0: float,
+                 config: LabelsConfig = LabelsConfig()) -> bool | None:
+    """Whether the vehicle whose states over the horizon are ``observed`` follows its lead
+    (``lead_track``, the lead at game time t0): the median time gap -- bumper gap (centre
+    distance less the two half lengths) over the own speed, at least ``wait_max_speed`` --
+    over the observed steps that the lead's track covers is at most ``follow_time_gap_s``.
+
+    The table's follow-lead kinds are the lead's speed and the free kinds the speed limit or
+    curve speed; when the two are close their trajectories cannot tell a follower from a free
+    driver, the gap to the lead can (issue 10).  None when there is no lead or its track covers
+    none of the steps.
+    """
+    if lead_track is None:
+        return None
+    t, x, y, _, _ = _arrays(lead_track)
+    times = t0 + observed[:, T]
+    tol = config.time_tolerance_s
+    inside = (times >= t[0] - tol) & (times <= t[-1] + tol)
+    if not inside.any():
+        return None
+    lx, ly = np.interp(times[inside], t, x), np.interp(times[inside], t, y)
+    gap = np.hypot(observed[inside, X] - lx, observed[inside, Y] - ly) \
+        - (own_length + float(lead_track.length)) / 2.0
+    gaps = np.maximum(gap, 0.0) / np.maximum(observed[inside, V], config.wait_max_speed)
+    return bool(np.median(gaps) <= config.follow_time_gap_s)
+
+
 @dataclass(frozen=True)
 class LabelContext:
     """The scene facts the rules need, filled by the game builder at game time.
@@ -208,7 +251,8 @@ class LabelContext:
     red (or amber) for it; ``on_entry_lane``: on the approach lanelet before the junction;
     ``available``: the agent's manoeuvres A_{i,1} (empty: no remapping); ``predicates``: the
     agent's true predicates X_i (:class:`~hiergame_planner.scene.rules.Pred` values, sorted),
-    whose :func:`~hiergame_planner.scene.rules.priority` breaks the nearest method's ties.
+    whose :func:`~hiergame_planner.scene.rules.priority` breaks the nearest method's ties;
+    ``lead_id``: the lead vehicle at game time (None without one).
     """
 
     task: Task
@@ -218,6 +262,9 @@ class LabelContext:
     on_entry_lane: bool = False
     available: tuple[Manoeuvre, ...] = ()
     predicates: tuple[str, ...] = ()
+    #: the lead vehicle's id at game time (None: no lead), whose track tells following from
+    #: free driving (:func:`follows_lead`)
+    lead_id: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "task", Task(self.task))
@@ -438,12 +485,13 @@ def closest_available(manoeuvre: Manoeuvre, available) -> Manoeuvre:
 def observe(track, t0: float, context: LabelContext,
             horizon: HorizonConfig = HorizonConfig(),
             config: LabelsConfig = LabelsConfig(),
-            samples: Sequence[np.ndarray] | None = None) -> ObservedAction:
+            samples: Sequence[np.ndarray] | None = None, lead=None) -> ObservedAction:
     """The observed action of ``track`` (arrays t, x, y, yaw, v) in the game at ``t0``.
 
     ``samples[k]`` are the agent's own lattice trajectories of ``context.available[k]``
     (shape (n, n_steps, 5), every scheme: :func:`agent_samples`); the nearest method needs
-    them, the speed-rule method does not.
+    them, the speed-rule method does not.  ``lead`` is the track of ``context.lead_id`` (with
+    a ``length``; None: no lead), which :func:`follows_lead` reads.
     """
     t, _, _, _, v = _arrays(track)
     who = f"track {getattr(track, 'agent_id', '?')}"
@@ -460,8 +508,10 @@ def observe(track, t0: float, context: LabelContext,
     # a complete window is covered whole: the covered states are the observed trajectory
     trajectory = None if horizon_reason else observed
     peak = _peak_accel(t, v, t0, horizon.planning_period, config)
-    near = nearest(observed, context, samples, peak, config, horizon.planning_period) \
-        if samples is not None else None
+    following = None if lead is None else follows_lead(
+        observed, float(track.length), lead, t0, config)
+    near = nearest(observed, context, samples, peak, config, horizon.planning_period,
+                   following) if samples is not None else None
     extra = dict(method=config.method, speed_rule=rule_label,
                  min_speed=float(observed[:, V].min()), peak_accel=peak)
     if near is not None:
@@ -528,10 +578,11 @@ def trajectory_distances(observed: np.ndarray, trajectories: np.ndarray,
 
 def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.ndarray],
             peak_accel: float, config: LabelsConfig = LabelsConfig(),
-            period: float = 1.0) -> NearestLabel:
+            period: float = 1.0, following: bool | None = None) -> NearestLabel:
     """The nearest method (module docstring) on the observed states and the agent's samples
     (``samples[k]``: the trajectories of ``context.available[k]``); ``period`` is the planning
-    period [s] of :func:`executes_wait`."""
+    period [s] of :func:`executes_wait`, ``following`` the verdict of :func:`follows_lead`
+    (None: no lead to tell)."""
     available = context.available
     if len(samples) != len(available) or not available:
         raise ObservedError(f"{len(samples)} trajectory sets for {len(available)} available "
@@ -546,6 +597,10 @@ def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.nd
     candidates = {k: d for k, d in distances.items() if may_wait or k not in WAITING}
     if waits and any(k in WAITING for k in candidates):
         candidates = {k: d for k, d in candidates.items() if k in WAITING}
+    if following is not None:
+        other = FREE_KINDS if following else LEAD_KINDS
+        if candidates.keys() & (LEAD_KINDS | FREE_KINDS) - other and candidates.keys() & other:
+            candidates = {k: d for k, d in candidates.items() if k not in other}
     if not candidates:
         what = "moving track" if rest_index(observed[:, V], config) is None else \
             "track moving off within the planning period"

@@ -178,6 +178,7 @@ labels:
   wait_max_speed: 0.5
   tie_tolerance: 0.05
   aggressive_accel: 2.0
+  follow_time_gap_s: 3.0
   stationary_speed: 0.1
   proceed_rise: 0.5
   proceed_min_speed: 0.5

@@ -110,7 +110,9 @@ class EvaluationStream:
         horizon, labels = self.core.builder.horizon, self.core.labels
         actions = [observe(self.tracks.track(aid), game.time, ctx, horizon, labels,
                            agent_samples(spec.agents[i].trajectories
-                                         for spec in game.specs.values()))
+                                         for spec in game.specs.values()),
+                           self.tracks.track(ctx.lead_id) if ctx.lead_id in self.tracks
+                           else None)
                    for i, (aid, ctx) in enumerate(zip(game.agent_ids, game.contexts))]
         ids = game.agent_ids
         past = bool(actions[0].past_data)

@@ -224,7 +224,8 @@ def _context_fields(context: LabelContext | None, agent: AgentSpec) -> dict:
             "has_lead": bool(context.has_lead),
             "pedestrian_relevant": bool(context.pedestrian_relevant),
             "at_red": bool(context.at_red), "on_entry_lane": bool(context.on_entry_lane),
-            "label_predicates": list(context.predicates)}
+            "label_predicates": list(context.predicates),
+            "label_lead_id": context.lead_id or ""}
 
 
 def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: Where) -> LabelContext | None:
@@ -235,7 +236,7 @@ def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: Where) -> LabelCont
         w.text(name, f"label_predicates[{k}]", [p.value for p in Pred])
     return LabelContext(Task(task), bool(msg.has_lead), bool(msg.pedestrian_relevant),
                         bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres,
-                        tuple(msg.label_predicates))
+                        tuple(msg.label_predicates), msg.label_lead_id or None)
 
 
 def game_set_to_msg(specs: Mapping[str, GameSpec], info: GameInfo,

@@ -437,8 +437,9 @@ class GameBuilder:
                  samples: tuple[np.ndarray, ...]) -> ObservedAction:
         """The observed action from the agent's real track, against its own trajectories in
         the game (``samples``, every scheme; a live builder defers it)."""
+        lead = self.scenes.get(context.lead_id) if context.lead_id else None
         return observe(self.scenes[vid].track, t, context, self.cfg.horizon, self.cfg.labels,
-                       samples)
+                       samples, None if lead is None else lead.track)
 
     # ------------------------------------------------------------------ targets
     def _target(self, view: AgentView, path: lat.RoutePath, s0: float,
@@ -643,7 +644,8 @@ def label_context(view: AgentView, manoeuvres: tuple[Manoeuvre, ...]) -> LabelCo
         task=sit.task if sit.segment.turning else Task.STRAIGHT,
         has_lead=Pred.HAS_LEAD in preds, pedestrian_relevant=Pred.PEDESTRIAN in preds,
         at_red=sit.signal_colour in ("red", "amber") and Pred.STOP_LINE_AHEAD in preds,
-        on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres, predicates=preds)
+        on_entry_lane=Pred.BEFORE_JUNCTION in preds, available=manoeuvres, predicates=preds,
+        lead_id=view.lead)
 
 
 def _reason(results: Mapping[str, lat.LatticeResult]) -> str:

@@ -23,6 +23,9 @@ bool has_label_context
 # Task for labelling: "left-turn"/"right-turn" while in a turning segment, else "straight".
 string label_task
 bool has_lead
+# Id of the lead vehicle at game time (its AgentState.id), "" without one: the labeller reads
+# its track to tell following the lead from free driving (observed.follows_lead).
+string label_lead_id
 bool pedestrian_relevant
 bool at_red
 bool on_entry_lane
