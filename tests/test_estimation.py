@@ -453,3 +453,4 @@ def test_safe_names_are_unique_and_portable():
     names = [safe_name(m.name) for m in MODELS] + [safe_name(b) for b in BASELINES]
     assert len(set(names)) == len(names)
     assert all(ch.isalnum() or ch in "._-" for n in names for ch in n)
+

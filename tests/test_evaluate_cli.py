@@ -66,6 +66,22 @@ def test_all_models_write_every_file(full_run):
         assert section in report
 
 
+def test_trajectory_rows_csv_is_the_per_row_table_behind_the_summary(full_run):
+    """``trajectory_rows.csv`` holds every (game, agent, predictor) ADE / FDE row; per
+    predictor, the count and the means of its complete rows are ``trajectory_errors.csv``."""
+    from hiergame_planner.estimation.trajectory_errors import METRICS, TRAJECTORY_COLUMNS
+    _, out = full_run
+    rows = pd.read_csv(out / "trajectory_rows.csv")
+    assert tuple(rows.columns) == TRAJECTORY_COLUMNS and len(rows) > 0
+    summary = pd.read_csv(out / "trajectory_errors.csv").set_index("predictor")
+    complete = rows.dropna(subset=list(METRICS))
+    assert set(rows["predictor"]) == set(summary.index)
+    for predictor, mine in complete.groupby("predictor"):
+        assert len(mine) == summary.loc[predictor, "n"]
+        for m in METRICS:
+            assert mine[m].mean() == pytest.approx(summary.loc[predictor, m], rel=1e-6)
+
+
 def test_model_subset_is_byte_identical_between_runs(tmp_path, capsys):
     outs = [tmp_path / "a", tmp_path / "b"]
     for out in outs:

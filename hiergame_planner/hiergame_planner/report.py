@@ -12,6 +12,7 @@
                             counts are tie-broken (fractions, 6 decimals)
 * ``trajectory_errors.csv`` ADE / FDE at 3 s and 5 s per model and trajectory baseline
                             (``estimation.trajectory_errors.SUMMARY_COLUMNS``)
+* ``trajectory_rows.csv``   the same per game, agent and predictor (``TRAJECTORY_COLUMNS``)
 * ``rq3.csv``               RQ3 (``tab:rq3``): group, delta_lambda, se, p_value, kw_p_errors
 * ``rq3_detail.csv``, ``rq3_dunn.csv``  RQ3 details and every Dunn pairwise comparison
 * ``errors.csv``, ``baselines.csv``  the errors table and the baseline predictions
@@ -64,6 +65,7 @@ def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
              _csv(result.heldout, out / "loglik_splits.csv"),
              _csv(result.accuracy, out / "accuracy.csv"),
              _csv(result.trajectory_errors, out / "trajectory_errors.csv"),
+             _csv(result.table.trajectories, out / "trajectory_rows.csv"),
              _csv(result.rq3, out / "rq3.csv"),
              _csv(result.rq3_detail, out / "rq3_detail.csv"),
              _csv(result.rq3_pairs, out / "rq3_dunn.csv"),
