@@ -71,3 +71,28 @@ def check_window(recording, start: float | None, end: float | None) -> None:
     if end is not None and end < lo - 1e-9:
         raise DatasetError(f"--end {end:g} s is before the data; {covers}",
                            reason="empty-window")
+
+
+def open_recordings(names, reader, command: str, keep_going: bool, start, end):
+    """Open every recording of the dataset (``names``: single-recording names) and check the
+    window on each.  Bad ones are all named; without ``keep_going`` that is an error before
+    anything is computed, with it they are left out.  Returns (recordings, names, skipped)."""
+    opened, kept, bad = [], [], []
+    for name in names:
+        try:
+            recording = open_recording(name, reader, command)
+            check_window(recording, start, end)
+        except (ValueError, OSError) as exc:
+            if len(names) == 1:
+                raise  # one recording: its own one-line error, as every command gives it
+            bad.append(f"{name}: {exc}")
+            continue
+        opened.append(recording)
+        kept.append(name)
+    if bad and (not keep_going or not opened):
+        more = "" if keep_going else " (--keep-going leaves them out)"
+        raise ValueError(f"{len(bad)} of {len(names)} recording(s) cannot be used{more}:\n  "
+                         + "\n  ".join(bad))
+    for message in bad:
+        print(f"{command}: left out {message}", file=sys.stderr)
+    return opened, kept, tuple(bad)

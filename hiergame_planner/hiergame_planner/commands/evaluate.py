@@ -27,8 +27,8 @@ import time
 from ..config import Config
 from ..estimation.config import EstimationConfig
 from ..models import MODELS, get
-from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
-from .outputs import add_force, check_output, dataset_inputs
+from .dataset_input import add_lenient_option, open_recordings, reader_config
+from .outputs import add_force, check_output, study_inputs
 
 
 def add_parser(subparsers) -> None:
@@ -81,31 +81,6 @@ def add_batch_options(parser) -> None:
                         help="neither read nor write the resume cache")
 
 
-def open_recordings(names, reader, command: str, keep_going: bool, start, end):
-    """Open every recording of the dataset (``names``: single-recording names) and check the
-    window on each.  Bad ones are all named; without ``keep_going`` that is an error before
-    anything is computed, with it they are left out.  Returns (recordings, names, skipped)."""
-    opened, kept, bad = [], [], []
-    for name in names:
-        try:
-            recording = open_recording(name, reader, command)
-            check_window(recording, start, end)
-        except (ValueError, OSError) as exc:
-            if len(names) == 1:
-                raise  # one recording: its own one-line error, as every command gives it
-            bad.append(f"{name}: {exc}")
-            continue
-        opened.append(recording)
-        kept.append(name)
-    if bad and (not keep_going or not opened):
-        more = "" if keep_going else " (--keep-going leaves them out)"
-        raise ValueError(f"{len(bad)} of {len(names)} recording(s) cannot be used{more}:\n  "
-                         + "\n  ".join(bad))
-    for message in bad:
-        print(f"{command}: left out {message}", file=sys.stderr)
-    return opened, kept, tuple(bad)
-
-
 def run(args) -> int:
     """Run the whole pipeline; 0 on success, 2 with a message on bad input."""
     from hiergame_data.catalog import recording_names  # lazy: start-up
@@ -120,7 +95,7 @@ def run(args) -> int:
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         names = recording_names(args.dataset)
-        check_output(args.out, "dir", _inputs(names), args.force)
+        check_output(args.out, "dir", study_inputs(names), args.force)
         models = tuple(get(n) for n in args.models) if args.models else MODELS
         core = Config.from_yaml(args.config) if args.config else Config()
         core = dataclasses.replace(core, reader=reader_config(args.lenient, core.reader))
@@ -161,17 +136,6 @@ def run(args) -> int:
     progress.done(f"estimation and report {time.perf_counter() - started:.1f} s; "
                   f"{len(files)} files in {args.out}")
     return 0
-
-
-def _inputs(names) -> list:
-    """The input files of every recording (the generated scenarios' cache listed once)."""
-    seen, files = set(), []
-    for name in names:
-        key = "default" if name.startswith("default") else name
-        if key not in seen:
-            seen.add(key)
-            files += dataset_inputs(key if key == "default" else name)
-    return files
 
 
 def _truth_lines(recordings, table, core: Config) -> list[str]:

@@ -1,7 +1,7 @@
-"""``hiergame games``: build every game of a recording and summarise them.
+"""``hiergame games``: build every game of a dataset and summarise them.
 
-``hiergame games --dataset interaction:DIR|default [--json] [--out FILE] [--start T] [--end T]
-[--workers N]``
+``hiergame games --dataset default|default:K|interaction:DIR [--json] [--out FILE] [--start T]
+[--end T] [--workers N]``
 runs :func:`hiergame_planner.scene.builder.build_games` (all three sampling schemes) and prints
 the number of games and subject vehicles, the histogram of players per game, the subjects'
 tasks and state factors, how often each manoeuvre is available / the rule manoeuvre / observed
@@ -23,6 +23,14 @@ fraction equal by kind and mode, "games": n}``), ``label_confusion`` and ``rule_
 (ground-truth kind -> label / R(X) kind -> count) and ``truth_causes`` (row of the truth
 mapping -> games, label_agrees, rule_agrees).  For datasets without ground truth (recorded
 data) these five keys are null.
+
+A dataset of several recordings (``interaction:DIR`` with many ``vehicle_tracks_NNN.csv``,
+``default:K``; issue 12) is built recording by recording, each with ``--workers`` processes,
+and summarised once pooled (:func:`pooled`: counts summed, fractions over the pooled games,
+the ground-truth keys null) and once per recording (``recordings``: each recording's own
+summary, with its ground-truth agreement); ``--out`` holds the games of every recording in
+dataset order.  Every recording is opened and its window checked before anything is built: an
+unreadable one is named, and nothing is built.
 """
 from __future__ import annotations
 
@@ -40,19 +48,21 @@ import numpy as np
 from ..config import Config
 from ..observed import compare_labels
 from ..ground_truth import agreement_summary, truth_window
-from ..scene.builder import BuiltGame, GameBuilder, same_trajectory
+from ..scene.builder import BuiltGame, GameBuilder, planning_frames, same_trajectory
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
 from ..batch.progress import Progress
-from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
-from .outputs import add_force, check_output, dataset_inputs
+from .dataset_input import add_lenient_option, open_recordings, reader_config
+from .outputs import add_force, check_output, study_inputs
+from hiergame_data.catalog import recording_names
 
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "games", help="build the hierarchical games of a recording and summarise them")
     parser.add_argument("--dataset", required=True,
-                        help="interaction:DIR, interaction:DIR#REC or default")
+                        help="default, default:K (seeds 0..K-1), default#S, interaction:DIR "
+                             "(every recording in it) or interaction:DIR#REC")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--out", help="write one JSON line per game to this file (never an "
                                       "input file; an existing file only with --force)")
@@ -71,58 +81,131 @@ def run(args) -> int:
     try:
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        names = recording_names(args.dataset)
         if args.out:
-            check_output(args.out, "file", dataset_inputs(args.dataset), args.force)
+            check_output(args.out, "file", study_inputs(names), args.force)
         core = Config.from_yaml(args.config) if args.config else Config()
-        recording = open_recording(args.dataset, reader_config(args.lenient, core.reader),
-                                   "hiergame games")
-        check_window(recording, args.start, args.end)
-        imap = IntersectionMap.load(recording.map_path,
-                                    dataclasses.replace(core.map,
-                                                        origin=tuple(recording.map_origin)))
-        started = time.perf_counter()
-        builder = GameBuilder(recording, imap, dataclasses.replace(
-            core.builder, start=args.start, end=args.end))
-        acc = GameSummary(_truth(recording), core)
+        recordings, names, _ = open_recordings(names, reader_config(args.lenient, core.reader),
+                                               "hiergame games", False, args.start, args.end)
+        window = dataclasses.replace(core.builder, start=args.start, end=args.end)
+        steps = [len(planning_frames(r.frame_ids, window)) for r in recordings]
+        progress = Progress("games", sum(steps), interval_s=core.batch.progress_interval_s,
+                            unit="steps")
         out_file = None
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             out_file = open(args.out, "w", encoding="utf-8", newline="\n")
-        frames = builder.planning_frames()
-        progress = Progress("games", len(frames), interval_s=core.batch.progress_interval_s,
-                            unit="steps")
+        started = time.perf_counter()
         try:
-            for game in _stepped(builder.games(workers=args.workers), frames, progress):
-                acc.add(game)
-                if out_file is not None:
-                    out_file.write(game_line(game))
+            parts = [_summarise_recording(recording, core, window, args.workers, out_file,
+                                          progress, sum(steps[:k]))
+                     for k, recording in enumerate(recordings)]
         finally:
             if out_file is not None:
                 out_file.close()
         seconds = time.perf_counter() - started
-        fit = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()})
     except (ValueError, KeyError, OSError) as exc:  # DatasetError, MapError, ... are ValueErrors
         print(f"hiergame games: error: {exc}", file=sys.stderr)
         return 2
-    progress.done(f"{acc.games} games built in {seconds:.1f} s")
-    out = acc.result(fit, seconds)
-    out["work"] = dict(builder.stats)
-    out["dataset"] = recording.source
+    out = parts[0][0] if len(parts) == 1 else pooled(parts, seconds)
+    progress.done(f"{out['games']} games built in {seconds:.1f} s")
     print(json.dumps(out, indent=1) if args.json else format_text(out), end="" if not args.json
           else "\n")
     return 0
 
 
-def _stepped(games, frames: list[int], progress):
+def _summarise_recording(recording, core: Config, window, workers: int, out_file, progress,
+                         offset: int) -> tuple[dict, "GameSummary", int]:
+    """Build every game of one recording (``workers`` processes), count it and write its
+    lines.  Returns the recording's summary (:meth:`GameSummary.result` with ``work`` and
+    ``dataset``), its counts and its map-fit track points (what :func:`pooled` pools).  ``offset``: planning steps of the recordings before it (for
+    ``progress``)."""
+    imap = IntersectionMap.load(recording.map_path,
+                                dataclasses.replace(core.map, origin=tuple(recording.map_origin)))
+    started = time.perf_counter()
+    builder = GameBuilder(recording, imap, window)
+    acc = GameSummary(_truth(recording), core)
+    for game in _stepped(builder.games(workers=workers), builder.planning_frames(), progress,
+                         offset):
+        acc.add(game)
+        if out_file is not None:
+            out_file.write(game_line(game))
+    seconds = time.perf_counter() - started
+    fit = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()})
+    out = acc.result(fit, seconds)
+    out["work"] = dict(builder.stats)
+    out["dataset"] = recording.source
+    return out, acc, fit["points"]
+
+
+#: Keys of a recording's summary that are not counts (pooled otherwise, or left null).
+_NOT_SUMMED = ("dataset", "seconds", "map_fit_inside_fraction", "map_fit_footprint_overlap",
+               "identical_prototype_fraction", "coinciding_fraction", "label_method_agreement",
+               "label_agreement", "rule_agreement", "label_confusion", "rule_confusion",
+               "truth_causes")
+
+
+def pooled(parts: list[tuple[dict, "GameSummary", int]], seconds: float) -> dict:
+    """The summary of a dataset of several recordings (``parts``: what
+    :func:`_summarise_recording` returned for each): every count summed over the recordings
+    (``subjects``: the subject vehicles of each recording, added up), the fractions
+    recomputed over the pooled games (map fit: over the pooled track points; the label-method
+    agreement over the pooled label pairs), and ``recordings``: each recording's own summary.
+    The ground-truth agreement compares labels with one recording's simulator truth, so it is
+    given per recording only (null here)."""
+    summaries = [p[0] for p in parts]
+    out: dict = {}
+    for key, value in summaries[0].items():
+        if key in _NOT_SUMMED:
+            out[key] = None
+        elif isinstance(value, dict):
+            out[key] = _sum_counts([s[key] for s in summaries])
+        else:
+            out[key] = sum(s[key] for s in summaries)
+    games, points = max(out["games"], 1), max(sum(p[2] for p in parts), 1)
+    out["identical_prototype_fraction"] = round(out["identical_prototype_games"] / games, 6)
+    out["coinciding_fraction"] = round(sum(p[1].totals["coinciding_games"] for p in parts)
+                                       / games, 6)
+    out["label_method_agreement"] = compare_labels(sum((p[1].label_pairs for p in parts),
+                                                       Counter()))
+    for key in ("map_fit_inside_fraction", "map_fit_footprint_overlap"):
+        out[key] = round(sum(s[key] * p[2] for s, p in zip(summaries, parts)) / points, 6)
+    out["seconds"] = round(seconds, 3)
+    out["dataset"] = "; ".join(s["dataset"] for s in summaries)
+    out["recordings"] = summaries
+    return out
+
+
+def _sum_counts(counts: list[dict]) -> dict:
+    """Counts (possibly nested one level, e.g. factor -> level -> n) summed key by key, keys
+    sorted as :func:`_sorted` sorts them."""
+    total: dict = {}
+    for one in counts:
+        for key, value in one.items():
+            if isinstance(value, dict):
+                total.setdefault(key, []).append(value)
+            else:
+                total[key] = total.get(key, 0) + value
+    merged = {k: _sum_counts(v) if isinstance(v, list) else v for k, v in total.items()}
+    return dict(sorted(merged.items(), key=lambda kv: _count_key(kv[0])))
+
+
+def _count_key(key: str):
+    """Numeric keys (the players histogram) in number order, others as text."""
+    return (0, int(key), "") if key.isdigit() else (1, 0, key)
+
+
+def _stepped(games, frames: list[int], progress, offset: int = 0):
     """The games, unchanged, telling ``progress`` (stderr; issue 12) how many of the planning
-    steps ``frames`` are done: every step before the frame of the game that arrives."""
+    steps ``frames`` are done: every step before the frame of the game that arrives
+    (``offset``: steps done before ``frames``, e.g. of earlier recordings)."""
     index = {frame: k for k, frame in enumerate(frames)}
-    built = 0
+    built = progress.games
     for game in games:
-        progress.advance(index.get(game.meta.frame_id, 0), built)
+        progress.advance(offset + index.get(game.meta.frame_id, 0), built)
         built += 1
         yield game
-    progress.advance(len(frames), built)
+    progress.advance(offset + len(frames), built)
 
 
 def _truth(recording):
@@ -271,6 +354,12 @@ def format_text(out: dict) -> str:
 
     for key, value in out.items():
         if key == "dataset":
+            continue
+        if key == "recordings":
+            lines.append("recordings")
+            lines += [f"  {r['dataset']:<26} games {r['games']}, subjects {r['subjects']}, "
+                      f"fallbacks {r['fallbacks']}, games capped {r['games_capped']}"
+                      for r in value]
             continue
         name = key.replace("_", " ")
         if isinstance(value, dict) and any(isinstance(v, dict) for v in value.values()):

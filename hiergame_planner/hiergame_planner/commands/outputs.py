@@ -62,6 +62,18 @@ def dataset_inputs(name: str) -> tuple[Path, ...]:
     return tuple(dict.fromkeys(p for p in found if p is not None))
 
 
+def study_inputs(names: Iterable[str]) -> list[Path]:
+    """The input files of every single-recording dataset name in ``names`` (one study of many
+    recordings; the generated scenarios' cache listed once)."""
+    seen, files = set(), []
+    for name in names:
+        key = "default" if name.startswith("default") else name
+        if key not in seen:
+            seen.add(key)
+            files += dataset_inputs(key)
+    return files
+
+
 def _default_inputs() -> tuple[Path, ...]:
     """Every file of the cached default scenarios (not generated here: that takes minutes)."""
     try:

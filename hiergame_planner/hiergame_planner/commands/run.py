@@ -11,6 +11,12 @@ study's report (``DIR/report``).  Inspect the log with ``hiergame mcap info|summ
 ``--foxglove [PORT]`` (default 8765, on 127.0.0.1 unless ``--foxglove-host``) serves every
 recorded topic live on a Foxglove WebSocket server while the run lasts (the recorder's
 ``foxglove_port``); a port in use is an error (exit 2) before anything runs.
+
+One recording per run (issue 12): the pipeline replays one recording on one sim clock into one
+bag, and recordings of a dataset overlap in time (each starts at 0 s), so a dataset of several
+recordings (``default:K``, ``interaction:DIR`` holding several ``vehicle_tracks_NNN.csv``) is
+refused naming ``--dataset`` and the single-recording forms; a study over many recordings is
+``hiergame evaluate`` (``--workers``/``--ray``), or one ``hiergame run`` per recording.
 """
 from __future__ import annotations
 
@@ -27,7 +33,10 @@ def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "run", help="run the ROS 2 node pipeline in one process and record it to MCAP")
     parser.add_argument("--dataset", default="default",
-                        help="default, interaction:DIR or interaction:DIR#REC")
+                        help="one recording: default, default#S, interaction:DIR (of one "
+                             "recording) or interaction:DIR#REC; a dataset of several "
+                             "recordings is refused (one bag, one sim clock: run them one by "
+                             "one, or use hiergame evaluate)")
     parser.add_argument("--out", required=True, help="output bag directory (must not exist)")
     parser.add_argument("--start", type=float, help="first data time replayed [s]")
     parser.add_argument("--end", type=float, help="last data time replayed [s]")
@@ -57,6 +66,7 @@ def run(args) -> int:
             return 2
         end = (args.start or 0.0) + args.duration
     try:
+        _one_recording(args.dataset)
         live = _live_params(args)
         check_output(args.out, "bag", dataset_inputs(args.dataset))
         _check_input(args, end)
@@ -77,6 +87,20 @@ def run(args) -> int:
     if result.result is not None:
         print(f"report: {result.bag}/report/report.md")
     return 0
+
+
+def _one_recording(dataset: str) -> None:
+    """Refuse a dataset of several recordings (module docstring), naming them and the forms
+    that select one."""
+    from hiergame_data.catalog import recording_names  # lazy: start-up
+
+    names = recording_names(dataset)
+    if len(names) > 1:
+        shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+        raise ValueError(f"--dataset {dataset} has {len(names)} recordings ({shown}); hiergame "
+                         "run replays one recording into one bag on one sim clock: choose one "
+                         "(interaction:DIR#REC, default#S) or run the study over all of them "
+                         "with hiergame evaluate")
 
 
 def _live_params(args) -> dict:
