@@ -7,12 +7,20 @@ Every check compares bytes: many-recording outputs against the single recordings
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 import pytest
 
 from hiergame_planner import cli
-from shared_data import EP0
+from shared_data import EP0, require_ep0
 
 WINDOW = ("--start", "10", "--end", "14")
 
@@ -96,3 +104,112 @@ def test_run_refuses_a_dataset_of_several_recordings_naming_the_option(tmp_path,
         assert f"hiergame run: error: --dataset {dataset} has {count} recordings" in err
         assert "interaction:DIR#REC" in err and "hiergame evaluate" in err
         assert not (tmp_path / "bag").exists()
+
+
+MODELS = ("Ql1:MX_S(1)", "QlkR:BR-R:MM_S(1+G)", "PNE-QE:MX_S(1+B)")
+
+
+def _evaluate(out: Path, *extra: str) -> int:
+    return cli.main(["evaluate", "--dataset", f"interaction:{EP0}", "--out", str(out),
+                     "--models", *MODELS, "--splits", "3", "--start", "10", "--end", "20",
+                     "--no-cache", *extra])
+
+
+def _same_files(a: Path, b: Path) -> None:
+    names = sorted(p.name for p in a.iterdir())
+    assert names == sorted(p.name for p in b.iterdir()) and "lambda.csv" in names
+    for name in names:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+@pytest.fixture(scope="module")
+def serial_out(tmp_path_factory):
+    require_ep0()
+    out = tmp_path_factory.mktemp("serial") / "out"
+    assert _evaluate(out) == 0
+    return out
+
+
+def test_the_driver_fits_on_workers_give_the_serial_outputs(tmp_path, serial_out, capsys):
+    assert _evaluate(tmp_path / "w2", "--workers", "2") == 0
+    assert "evaluate: heldout: 3/3" in capsys.readouterr().err  # one job per model
+    _same_files(serial_out, tmp_path / "w2")
+
+
+def _free_ports(count: int) -> list[int]:
+    """``count`` distinct TCP ports free right now on 127.0.0.1."""
+    socks = [socket.socket() for _ in range(count)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def _ray_env() -> dict:
+    """The environment of the cluster and of the driver joining it: no usage reports, and no
+    token authentication (Ray 2.60 enables it by default with a token file in the home
+    directory; a cluster that uses it needs ``RAY_AUTH_MODE=token`` and the token in the
+    driver's environment, Ray's own mechanism, which ``--ray ADDRESS`` leaves to Ray)."""
+    return {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+
+
+@pytest.fixture
+def ray_cluster():
+    """A real Ray cluster of one head node with 2 CPUs, started with ``ray start --head
+    --block`` in its own process group and temporary directory (every port chosen free, so
+    other Rays on the machine are not touched); its address.  Teardown ends exactly that
+    process group (SIGTERM, which ``ray start --block`` answers by stopping its daemons):
+    ``ray stop`` would stop every Ray of the machine."""
+    pytest.importorskip("ray")
+    ray_bin = Path(sys.executable).with_name("ray")
+    temp = Path(tempfile.mkdtemp(prefix="hgray", dir="/tmp"))  # short: Ray's socket paths
+    gcs, agent, metrics, grpc, manager, node = _free_ports(6)
+    workers = _free_ports(1)[0]
+    command = [str(ray_bin), "start", "--head", "--block", "--num-cpus", "2",
+               "--port", str(gcs),
+               "--dashboard-agent-listen-port", str(agent), "--metrics-export-port",
+               str(metrics), "--dashboard-agent-grpc-port", str(grpc),
+               "--object-manager-port", str(manager), "--node-manager-port", str(node),
+               "--min-worker-port", str(workers), "--max-worker-port", str(workers + 50),
+               "--include-dashboard", "false", "--disable-usage-stats",
+               "--temp-dir", str(temp)]
+    env = _ray_env()
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True, env=env)
+    log = []
+    try:
+        deadline = time.monotonic() + 120
+        for line in proc.stdout:
+            log.append(line)
+            if "Ray runtime started" in line or time.monotonic() > deadline:
+                break
+        assert any("Ray runtime started" in line for line in log), "".join(log)
+        yield f"127.0.0.1:{gcs}"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_joining_a_running_ray_cluster_gives_the_serial_outputs(tmp_path, serial_out,
+                                                                 ray_cluster):
+    """``hiergame evaluate --ray HOST:PORT`` in a fresh process: tasks and fits run on the
+    cluster, the outputs are the serial run's byte for byte, and the cluster outlives the
+    driver (a second driver joins it again)."""
+    command = [sys.executable, "-m", "hiergame_planner.cli", "evaluate", "--dataset",
+               f"interaction:{EP0}", "--models", *MODELS, "--splits", "3", "--start", "10",
+               "--end", "20", "--no-cache", "--ray", ray_cluster]
+    for run in ("ray", "again"):
+        done = subprocess.run(command + ["--out", str(tmp_path / run)], capture_output=True,
+                              text=True, env=_ray_env(), timeout=300)
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert "evaluate: heldout: 3/3" in done.stderr
+        _same_files(serial_out, tmp_path / run)

@@ -7,13 +7,19 @@ hold threads), each opens the recordings and rebuilds the map itself.  Ray: with
 local Ray is started with ``workers`` CPUs and stopped afterwards; with an address (``auto``,
 ``ray://HOST:10001``, ``HOST:6379``) the driver joins that cluster, whose nodes need this
 package installed and the data at the same absolute paths.
+
+The driver's fits (one job per behaviour model: the lambda GLMs, then all held-out splits of
+the model) run through :func:`fit_mapper` on the same resources: ``workers`` processes, or Ray
+tasks.  :func:`ray_session` keeps one Ray connection (local or the cluster) open for a whole
+command, tasks and fits; :func:`run_ray` then neither starts nor stops it.
 """
 from __future__ import annotations
 
 import multiprocessing
 import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Callable, Iterator, Sequence
 
 from .tasks import Task, TaskFailure, TaskResult, run_task
 
@@ -46,14 +52,7 @@ def run_ray(tasks: Sequence[Task], address: str | None, workers: int
     """Run the tasks as Ray remote calls (module docstring); the local Ray is shut down after."""
     import ray  # lazy: start-up (ray takes about a second to import; only --ray needs it)
 
-    started = not ray.is_initialized()
-    if started:
-        env = {"env_vars": {k: os.environ[k] for k in ("HIERGAME_CACHE",) if k in os.environ}}
-        if address:
-            ray.init(address=address, runtime_env=env, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, runtime_env=env,
-                     log_to_driver=False)
+    started = _ray_init(address, workers)
     try:
         remote = ray.remote(num_cpus=1)(run_task)
         refs = {remote.remote(task): task for task in tasks}
@@ -64,6 +63,71 @@ def run_ray(tasks: Sequence[Task], address: str | None, workers: int
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_init(address: str | None, workers: int) -> bool:
+    """Connect to Ray unless connected: the cluster at ``address``, else a new local Ray with
+    ``workers`` CPUs.  True when this call connected (the caller then shuts it down)."""
+    import ray  # lazy: start-up (only --ray needs it)
+
+    if ray.is_initialized():
+        return False
+    env = {"env_vars": {k: os.environ[k] for k in ("HIERGAME_CACHE",) if k in os.environ}}
+    if address:
+        ray.init(address=address, runtime_env=env, log_to_driver=False)
+    else:
+        ray.init(num_cpus=workers, include_dashboard=False, runtime_env=env,
+                 log_to_driver=False)
+    return True
+
+
+@contextmanager
+def ray_session(use_ray: bool, address: str | None, workers: int):
+    """One Ray connection for the whole block (nothing without ``use_ray``), shut down after
+    if this block made it."""
+    started = use_ray and _ray_init(address, workers)
+    try:
+        yield
+    finally:
+        if started:
+            import ray  # lazy: start-up (only --ray needs it)
+            ray.shutdown()
+
+
+@contextmanager
+def fit_mapper(workers: int = 1, use_ray: bool = False):
+    """The ``mapper`` of the driver's fits (:mod:`..estimation.evaluation`): Ray tasks (inside
+    a :func:`ray_session`), ``workers`` forkserver processes started at the first call, or this
+    process (None).  Results come back in job order whatever ran them."""
+    if use_ray:
+        yield _ray_map
+        return
+    if workers <= 1:
+        yield None
+        return
+    pools: list[ProcessPoolExecutor] = []
+
+    def process_map(fn: Callable, items: Sequence) -> Iterator:
+        if not pools:
+            pools.append(ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("forkserver")))
+        return pools[0].map(fn, items)
+
+    try:
+        yield process_map
+    finally:
+        for pool in pools:
+            pool.shutdown()
+
+
+def _ray_map(fn: Callable, items: Sequence) -> Iterator:
+    """``fn`` over ``items`` as Ray remote calls, yielded in item order."""
+    import ray  # lazy: start-up (only --ray needs it)
+
+    remote = ray.remote(num_cpus=1)(fn)
+    refs = [remote.remote(item) for item in items]
+    for ref in refs:
+        yield ray.get(ref)
 
 
 def run_tasks(tasks: Sequence[Task], workers: int = 1, ray_address: str | None = None,

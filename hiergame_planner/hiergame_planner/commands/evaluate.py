@@ -13,7 +13,9 @@ best-response-to-previous-step baselines and RQ3, and writes the report files of
 :mod:`hiergame_planner.report` into ``DIR`` (with several recordings a "Recordings" section
 gives each one's counts).  The games are built and solved as (recording, chunk) tasks
 (:mod:`hiergame_planner.batch`): serially, in ``--workers`` processes or on Ray, each result
-cached for resuming; the same input and seed give byte-identical CSVs for every executor.
+cached for resuming; the driver's per-model fits and held-out splits run on the same workers
+or Ray (:func:`~hiergame_planner.batch.executors.fit_mapper`); the same input and seed give
+byte-identical outputs for every executor.
 Progress goes to stderr (a bar on a terminal).  Exit status 2 with a message on bad input; an
 unreadable recording stops the run before anything is computed, or with ``--keep-going`` is
 named and left out.
@@ -67,11 +69,13 @@ def add_parser(subparsers) -> None:
 def add_batch_options(parser) -> None:
     """``--workers``, ``--ray``, ``--keep-going``, ``--cache``/``--no-cache`` (issue 12)."""
     parser.add_argument("--workers", type=int, default=1,
-                        help="worker processes on this machine (default 1); outputs are "
-                             "byte-identical for every value")
+                        help="worker processes on this machine for the tasks and the "
+                             "per-model fits (default 1); outputs are byte-identical for "
+                             "every value")
     parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                        help="run the tasks on Ray: a local Ray with --workers CPUs, or the "
-                             "cluster at ADDRESS (e.g. auto, ray://HOST:10001)")
+                        help="run the tasks and fits on Ray: a local Ray with --workers "
+                             "CPUs, or join the running cluster at ADDRESS (HOST:PORT of its "
+                             "head, auto, ray://HOST:10001)")
     parser.add_argument("--keep-going", action="store_true",
                         help="leave out (and name) recordings that cannot be read or processed "
                              "instead of stopping")
@@ -86,6 +90,7 @@ def run(args) -> int:
     from hiergame_data.catalog import recording_names  # lazy: start-up
     from ..batch.cache import TaskCache, default_root  # lazy: start-up
     from ..batch.driver import recordings_section, run_study  # lazy: start-up
+    from ..batch.executors import fit_mapper, ray_session  # lazy: start-up
     from ..batch.progress import Progress  # lazy: start-up
     from ..batch.tasks import install_context, make_tasks  # lazy: start-up
     from ..estimation.results import evaluate_table  # lazy: start-up
@@ -111,14 +116,18 @@ def run(args) -> int:
         cache = TaskCache(None if args.no_cache else (args.cache or default_root()))
         progress = Progress("evaluate", len(study.tasks), len(models),
                             interval_s=core.batch.progress_interval_s)
-        done = run_study(study, cache, progress, args.workers, args.ray is not None,
-                         args.ray or None, args.keep_going)
-        progress.done(f"{done.games} games built, {done.solved} solved in "
-                      f"{len(study.tasks)} tasks ({done.computed} computed, {done.cached} "
-                      f"from cache; {done.seconds_tasks:.1f} s of task time, "
-                      f"{done.seconds_setup:.1f} s of it opening recordings)")
-        started = time.perf_counter()
-        result = evaluate_table(done.table, cfg, args.confusion_by, progress.stage)
+        use_ray = args.ray is not None
+        with ray_session(use_ray, args.ray or None, args.workers):
+            done = run_study(study, cache, progress, args.workers, use_ray, args.ray or None,
+                             args.keep_going)
+            progress.done(f"{done.games} games built, {done.solved} solved in "
+                          f"{len(study.tasks)} tasks ({done.computed} computed, {done.cached} "
+                          f"from cache; {done.seconds_tasks:.1f} s of task time, "
+                          f"{done.seconds_setup:.1f} s of it opening recordings)")
+            started = time.perf_counter()
+            with fit_mapper(args.workers, use_ray) as mapper:
+                result = evaluate_table(done.table, cfg, args.confusion_by, progress.stage,
+                                        mapper)
         window = ("window " + f"{args.start if args.start is not None else 'start'}"
                   f"..{args.end if args.end is not None else 'end'} s"
                   if args.start is not None or args.end is not None else "")

@@ -16,6 +16,11 @@
   always the factor-GLM mixture's alpha).
 * ``heldout``: ``splits`` seeded random splits of the games; fit on train, score test by
   sum log(lambda-hat e^{-lambda-hat Delta u}) (Ql1: the mixture density), ``fig:lambda_chart``(b).
+* Parallel fits (issue 12): ``fit_models`` and ``heldout`` are one independent job per model
+  (:func:`fit_model`; :func:`score_model`, all splits of one model), run through an optional
+  ``mapper`` (``mapper(fn, items)`` yields ``fn(item)`` in item order, e.g. worker processes
+  or Ray: :func:`hiergame_planner.batch.executors.fit_mapper`).  A job computes exactly what
+  the serial loop computes, from the same arrays, so every output is byte-identical.
 * ``lambda_table``, ``lambda_by_factor``: the per-model table and the paper's
   ``tab:x_l_table1/2`` (mean fitted lambda per state-factor level, each factor in isolation;
   levels with fewer than ``min_cell_rows`` rows are merged into the factor's most frequent
@@ -27,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 import pandas as pd
@@ -185,15 +190,32 @@ def running_lambdas(errors: pd.DataFrame, cfg: EstimationConfig = EstimationConf
     return pd.DataFrame(out, columns=["model", "lambda", "se", "n", "zeros"])
 
 
+#: ``mapper(fn, items)``: ``fn(item)`` for every item, yielded in item order.
+Mapper = Callable[[Callable, Sequence], Iterator]
+
+
+def serial_map(fn: Callable, items: Sequence) -> Iterator:
+    """The mapper of this process: ``fn`` over ``items`` one after the other."""
+    return map(fn, items)
+
+
 def fit_models(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
-               models: Iterable[str] | None = None) -> dict[str, ModelFit]:
-    """``fit_model`` for every model of the table (or the given ones), by name."""
+               models: Iterable[str] | None = None, mapper: Mapper | None = None
+               ) -> dict[str, ModelFit]:
+    """``fit_model`` for every model of the table (or the given ones), by name; one job per
+    model through ``mapper`` (module docstring; default: this process)."""
     names = list(models) if models is not None else list(table.models)
     groups = dict(tuple(table.errors.groupby("model", sort=False)))
     missing = [m for m in names if m not in groups]
     if missing:
         raise EstimationError(f"errors table has no rows for models {missing}")
-    return {m: fit_model(groups[m], m, cfg) for m in names}
+    jobs = [(groups[m], m, cfg) for m in names]
+    return dict(zip(names, (mapper or serial_map)(_fit_job, jobs)))
+
+
+def _fit_job(job: tuple[pd.DataFrame, str, EstimationConfig]) -> ModelFit:
+    """``fit_model(*job)``: a module-level function, so worker processes can run it."""
+    return fit_model(*job)
 
 
 # --------------------------------------------------------------------------- held-out
@@ -210,27 +232,40 @@ def split_games(game_ids: Iterable[str], cfg: EstimationConfig) -> list[np.ndarr
 
 def heldout(table: ErrorTable, fits: dict[str, ModelFit],
             cfg: EstimationConfig = EstimationConfig(),
-            progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+            progress: Callable[[int, int], None] | None = None,
+            mapper: Mapper | None = None) -> pd.DataFrame:
     """Held-out log-likelihood per (split, model); no rows with fewer than two games.
 
     Columns: split, model, loglik (sum over scored test rows), n_test (rows scored),
     n_unseen (test rows with a factor level unseen in training: not scored), n_floor (scored
-    with ``lambda_floor`` because lambda-hat <= 0), ok (the training fit succeeded).
+    with ``lambda_floor`` because lambda-hat <= 0), ok (the training fit succeeded).  Rows in
+    split then model order; one :func:`score_model` job per model through ``mapper``
+    (``progress(models done, models)``).
     """
     games = table.errors["game_id"]
     tests = split_games(games, cfg)
-    universe = np.array(sorted(set(games)), dtype=object)
-    game_code = {name: pd.Index(universe).get_indexer(games.loc[mf.prep.index])
-                 for name, mf in fits.items()}
-    rows = []
-    for k, test in enumerate(tests):
-        in_test = np.isin(universe, test)
-        for name, mf in fits.items():
-            rows.append((k, name) + _score_split(mf, in_test[game_code[name]], cfg))
+    universe = pd.Index(np.array(sorted(set(games)), dtype=object))
+    in_test = np.array([np.isin(universe, test) for test in tests],
+                       dtype=bool).reshape(len(tests), len(universe))
+    jobs = [(mf, in_test[:, universe.get_indexer(games.loc[mf.prep.index])], cfg)
+            for mf in fits.values()]
+    scores = []
+    for k, score in enumerate((mapper or serial_map)(score_model, jobs)):
+        scores.append(score)
         if progress is not None:
-            progress(k + 1, len(tests))
+            progress(k + 1, len(jobs))
+    rows = [(k, name) + scores[m][k] for k in range(len(tests))
+            for m, name in enumerate(fits)]
     return pd.DataFrame(rows, columns=["split", "model", "loglik", "n_test", "n_unseen",
                                        "n_floor", "ok"])
+
+
+def score_model(job: tuple[ModelFit, np.ndarray, EstimationConfig]
+                ) -> list[tuple[float, int, int, int, bool]]:
+    """Every split of one model: ``job`` is (fit, test flags of its rows per split (splits x
+    rows), cfg); :func:`_score_split` per split, in split order."""
+    mf, flags, cfg = job
+    return [_score_split(mf, test, cfg) for test in flags]
 
 
 def _floored(lam: np.ndarray, cfg: EstimationConfig) -> tuple[np.ndarray, int]:

@@ -12,8 +12,8 @@ from .accuracy import (GRANULARITIES, TRIVIAL_BASELINES, accuracy_table, confusi
 from .config import EstimationConfig, EstimationError
 from .errors import BASELINES, ErrorTable
 from .trajectory_errors import trajectory_summary
-from .evaluation import (ModelFit, fit_models, heldout, lambda_by_factor, lambda_table,
-                         registry_order, rq3, split_games)
+from .evaluation import (Mapper, ModelFit, fit_models, heldout, lambda_by_factor,
+                         lambda_table, registry_order, rq3, split_games)
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,11 @@ class EvaluationResult:
 
 def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
                    confusion_by: str = "kind",
-                   progress: Callable[[str, int, int], None] | None = None) -> EvaluationResult:
-    """Fit every model of ``table``, score the held-out splits, tabulate accuracy and RQ3."""
+                   progress: Callable[[str, int, int], None] | None = None,
+                   mapper: Mapper | None = None) -> EvaluationResult:
+    """Fit every model of ``table``, score the held-out splits, tabulate accuracy and RQ3;
+    the per-model fits and held-out scores through ``mapper`` (workers or Ray; default this
+    process; the result is the same, ``evaluation`` module docstring)."""
     if confusion_by not in GRANULARITIES:
         raise EstimationError(f"confusion granularity must be one of {GRANULARITIES}, "
                               f"got {confusion_by!r}")
@@ -57,11 +60,12 @@ def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig()
     names = registry_order(table.models)
     if progress:
         progress("fit", 0, len(names))
-    fits = fit_models(table, cfg, names)
+    fits = fit_models(table, cfg, names, mapper)
     if progress:
         progress("fit", len(names), len(names))
     held = heldout(table, fits, cfg,
-                   None if progress is None else lambda k, n: progress("heldout", k, n))
+                   None if progress is None else lambda k, n: progress("heldout", k, n),
+                   mapper)
     s1 = [m.name for m in S1_MODELS if m.name in fits]
     predictors = s1 + list(BASELINES)
     predictions = with_majority(table.predictions(s1), confusion_by,
