@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from dataclasses import dataclass
 
 from hiergame_data.errors import DatasetError
 
@@ -73,10 +74,33 @@ def check_window(recording, start: float | None, end: float | None) -> None:
                            reason="empty-window")
 
 
-def open_recordings(names, reader, command: str, keep_going: bool, start, end):
+@dataclass(frozen=True)
+class RecordingInfo:
+    """What a study needs of a recording once it has been read and checked (issue 12): its
+    frame ids (the planning steps), source, map path and recording id (game ids, ground
+    truth), without its tracks.  A driver of many recordings keeps these instead of the
+    recordings (tens of MB each), and each task reads its recording itself."""
+
+    source: str
+    map_path: str
+    recording_id: str
+    frame_ids: tuple[int, ...]
+
+    @classmethod
+    def of(cls, recording) -> "RecordingInfo":
+        """The info of an opened recording."""
+        return cls(recording.source, str(recording.map_path),
+                   getattr(recording, "recording_id", "") or "",
+                   tuple(int(f) for f in recording.frame_ids))
+
+
+def open_recordings(names, reader, command: str, keep_going: bool, start, end,
+                    light: bool = False):
     """Open every recording of the dataset (``names``: single-recording names) and check the
     window on each.  Bad ones are all named; without ``keep_going`` that is an error before
-    anything is computed, with it they are left out.  Returns (recordings, names, skipped)."""
+    anything is computed, with it they are left out.  Returns (recordings, names, skipped);
+    with ``light`` the recordings are :class:`RecordingInfo` (each recording is dropped once
+    checked, so only one is in memory at a time)."""
     opened, kept, bad = [], [], []
     for name in names:
         try:
@@ -87,8 +111,9 @@ def open_recordings(names, reader, command: str, keep_going: bool, start, end):
                 raise  # one recording: its own one-line error, as every command gives it
             bad.append(f"{name}: {exc}")
             continue
-        opened.append(recording)
+        opened.append(RecordingInfo.of(recording) if light else recording)
         kept.append(name)
+        del recording
     if bad and (not keep_going or not opened):
         more = "" if keep_going else " (--keep-going leaves them out)"
         raise ValueError(f"{len(bad)} of {len(names)} recording(s) cannot be used{more}:\n  "

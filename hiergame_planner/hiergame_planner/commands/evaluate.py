@@ -107,11 +107,13 @@ def run(args) -> int:
         cfg = dataclasses.replace(core.estimation, splits=args.splits, seed=args.seed,
                                   zero_policy=args.zero_policy,
                                   subjects_only=not args.all_agents, ql1_method=args.ql1_method)
+        light = len(names) > 1  # keep RecordingInfo only: the tasks read the recordings
         recordings, names, skipped = open_recordings(
-            names, core.reader, "hiergame evaluate", args.keep_going, args.start, args.end)
+            names, core.reader, "hiergame evaluate", args.keep_going, args.start, args.end,
+            light)
         study = make_tasks(recordings, names, [m.name for m in models], cfg, core,
                            args.start, args.end)
-        if args.workers == 1 and args.ray is None and len(recordings) == 1:
+        if args.workers == 1 and args.ray is None and not light:
             install_context(names[0], core, recordings[0])  # serial: reuse what is open
         cache = TaskCache(None if args.no_cache else (args.cache or default_root()))
         progress = Progress("evaluate", len(study.tasks), len(models),

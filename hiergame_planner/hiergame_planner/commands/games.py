@@ -52,9 +52,9 @@ from ..scene.builder import BuiltGame, GameBuilder, planning_frames, same_trajec
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.matching import map_fit_report
 from ..batch.progress import Progress
-from .dataset_input import add_lenient_option, open_recordings, reader_config
+from .dataset_input import RecordingInfo, add_lenient_option, open_recordings, reader_config
 from .outputs import add_force, check_output, study_inputs
-from hiergame_data.catalog import recording_names
+from hiergame_data.catalog import open_dataset, recording_names
 
 
 def add_parser(subparsers) -> None:
@@ -85,8 +85,9 @@ def run(args) -> int:
         if args.out:
             check_output(args.out, "file", study_inputs(names), args.force)
         core = Config.from_yaml(args.config) if args.config else Config()
-        recordings, names, _ = open_recordings(names, reader_config(args.lenient, core.reader),
-                                               "hiergame games", False, args.start, args.end)
+        reader = reader_config(args.lenient, core.reader)
+        recordings, names, _ = open_recordings(names, reader, "hiergame games", False,
+                                               args.start, args.end, light=len(names) > 1)
         window = dataclasses.replace(core.builder, start=args.start, end=args.end)
         steps = [len(planning_frames(r.frame_ids, window)) for r in recordings]
         progress = Progress("games", sum(steps), interval_s=core.batch.progress_interval_s,
@@ -97,9 +98,9 @@ def run(args) -> int:
             out_file = open(args.out, "w", encoding="utf-8", newline="\n")
         started = time.perf_counter()
         try:
-            parts = [_summarise_recording(recording, core, window, args.workers, out_file,
-                                          progress, sum(steps[:k]))
-                     for k, recording in enumerate(recordings)]
+            parts = [_summarise_recording(_reopened(recording, name, reader), core, window,
+                                          args.workers, out_file, progress, sum(steps[:k]))
+                     for k, (recording, name) in enumerate(zip(recordings, names))]
         finally:
             if out_file is not None:
                 out_file.close()
@@ -112,6 +113,14 @@ def run(args) -> int:
     print(json.dumps(out, indent=1) if args.json else format_text(out), end="" if not args.json
           else "\n")
     return 0
+
+
+def _reopened(recording, name: str, reader):
+    """``recording``, or read again when only its :class:`RecordingInfo` was kept (one
+    recording of many in memory at a time)."""
+    if isinstance(recording, RecordingInfo):
+        return open_dataset(name, config=reader)
+    return recording
 
 
 def _summarise_recording(recording, core: Config, window, workers: int, out_file, progress,
