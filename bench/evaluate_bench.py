@@ -22,6 +22,12 @@ every 0.1 s: driver, worker processes, Ray daemons); then the 1 -> 2 worker scal
 ``wall_1 / (2 wall_2)`` and a projection for a cluster of ``--project-workers`` workers:
 ``mean task time x tasks / workers + driver time`` for the measured window and scaled to
 ``--project-games`` games.  Timings must run under ``flock /work/bench.lock`` on a shared machine.
+
+A dataset of several recordings (``--dataset default:10``, ``interaction:DIR`` of many) always
+runs ``--scale`` (the staged pass reads one recording); ``--modes`` picks the executors (e.g.
+``--modes 2 ray`` leaves out the serial run of a long study).  ``peak_rss_mb`` is the whole
+process tree's; ``driver_rss_mb`` the driver's own peak (``ru_maxrss`` of the command, from
+``/proc`` at exit, without the workers).
 """
 from __future__ import annotations
 
@@ -117,9 +123,10 @@ def _tree_rss(root: int) -> int:
     return total
 
 
-def run_measured(command: list[str]) -> tuple[float, int, str]:
-    """Run ``command``; (wall seconds, peak tree RSS bytes, stderr)."""
-    peak = [0]
+def run_measured(command: list[str]) -> tuple[float, int, str, int]:
+    """Run ``command``; (wall seconds, peak tree RSS bytes, stderr, the command's own peak
+    RSS bytes: its ``VmHWM``, sampled while it runs)."""
+    peak, own = [0], [0]
     started = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
@@ -127,6 +134,7 @@ def run_measured(command: list[str]) -> tuple[float, int, str]:
     def sample() -> None:
         while proc.poll() is None:
             peak[0] = max(peak[0], _tree_rss(proc.pid))
+            own[0] = max(own[0], _high_water(proc.pid))
             time.sleep(0.1)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -136,7 +144,24 @@ def run_measured(command: list[str]) -> tuple[float, int, str]:
     sampler.join()
     if proc.returncode:
         raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{err[-2000:]}")
-    return wall, peak[0], err
+    return wall, peak[0], err, own[0]
+
+
+def _high_water(pid: int) -> int:
+    """Peak resident bytes of process ``pid`` so far (``VmHWM``), 0 when it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+#: ``--modes`` values -> (row name, extra arguments of the command).
+MODES = {"1": ("workers=1", ["--workers", "1"]), "2": ("workers=2", ["--workers", "2"]),
+         "ray": ("ray (local, 2 CPUs)", ["--workers", "2", "--ray"])}
 
 
 _DONE = re.compile(r"(\d+) games built, (\d+) solved in (\d+) tasks .*?; ([0-9.]+) s of "
@@ -145,18 +170,16 @@ _FIT = re.compile(r"estimation and report ([0-9.]+) s")
 
 
 def scale(dataset: str, splits: int, start: float | None, end: float | None,
-          config: str | None, out: Path, ray: bool = True) -> list[dict]:
+          config: str | None, out: Path, modes: list[str]) -> list[dict]:
     """One measured ``hiergame evaluate`` per executor (module docstring)."""
     base = [sys.executable, "-m", "hiergame_planner.cli", "evaluate", "--dataset", dataset,
             "--splits", str(splits), "--no-cache", "--force"]
     base += ["--start", str(start)] if start is not None else []
     base += ["--end", str(end)] if end is not None else []
     base += ["--config", config] if config else []
-    modes = [("workers=1", ["--workers", "1"]), ("workers=2", ["--workers", "2"])]
-    modes += [("ray (local, 2 CPUs)", ["--workers", "2", "--ray"])] if ray else []
     rows = []
-    for name, extra in modes:
-        wall, peak, err = run_measured(base + extra + ["--out", str(out / name[:9])])
+    for name, extra in (MODES[m] for m in modes):
+        wall, peak, err, own = run_measured(base + extra + ["--out", str(out / name[:9])])
         done, fit = _DONE.search(err), _FIT.search(err)
         games, solved, tasks, task_s, setup_s = (int(done[1]), int(done[2]), int(done[3]),
                                                  float(done[4]), float(done[5]))
@@ -166,7 +189,8 @@ def scale(dataset: str, splits: int, start: float | None, end: float | None,
                      "setup_seconds": round(setup_s, 2),
                      "mean_task_seconds": round((task_s - setup_s) / max(tasks, 1), 3),
                      "driver_fit_seconds": float(fit[1]),
-                     "peak_rss_mb": round(peak / 2 ** 20, 1)})
+                     "peak_rss_mb": round(peak / 2 ** 20, 1),
+                     "driver_rss_mb": round(own / 2 ** 20, 1)})
     return rows
 
 
@@ -202,23 +226,28 @@ def main(argv: list[str] | None = None) -> int:
                         help="time the command with workers 1, 2 and Ray (module docstring)")
     parser.add_argument("--config", help="YAML configuration for --scale (e.g. batch.*)")
     parser.add_argument("--no-ray", action="store_true", help="--scale without the Ray run")
+    parser.add_argument("--modes", nargs="+", choices=sorted(MODES),
+                        help="executors of --scale (default: 1 2 ray; 1 2 with --no-ray)")
     parser.add_argument("--project-workers", type=int, nargs="+", default=[2, 8, 32, 128],
                         help="cluster sizes of the --scale projection")
     parser.add_argument("--project-games", type=int, nargs="+", default=[],
                         help="study sizes to project to (e.g. 4700 47000: default, default:10)")
     args = parser.parse_args(argv)
-    if args.scale:
+    from hiergame_data.catalog import recording_names
+
+    if args.scale or len(recording_names(args.dataset)) > 1:
+        modes = args.modes or (["1", "2"] if args.no_ray else ["1", "2", "ray"])
         with tempfile.TemporaryDirectory() as tmp:
             rows = scale(args.dataset, args.splits, args.start, args.end, args.config,
-                         Path(tmp), not args.no_ray)
+                         Path(tmp), modes)
         out = {"dataset": args.dataset, "window": [args.start, args.end],
                "splits": args.splits, "runs": rows,
-               "efficiency_1_to_2": round(rows[0]["wall_seconds"]
-                                          / (2 * rows[1]["wall_seconds"]), 3),
                "projection": projection(rows, args.project_workers, args.project_games)}
-        if len(rows) > 2:
-            out["ray_overhead_seconds"] = round(rows[2]["wall_seconds"]
-                                                - rows[1]["wall_seconds"], 2)
+        walls = {r["mode"]: r["wall_seconds"] for r in rows}
+        if "workers=1" in walls and "workers=2" in walls:
+            out["efficiency_1_to_2"] = round(walls["workers=1"] / (2 * walls["workers=2"]), 3)
+        if "workers=2" in walls and MODES["ray"][0] in walls:
+            out["ray_overhead_seconds"] = round(walls[MODES["ray"][0]] - walls["workers=2"], 2)
         print(json.dumps(out, indent=1))
         return 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,7 +16,7 @@ from ..estimation.errors import ErrorTable
 from .cache import TaskCache
 from .executors import run_tasks
 from .progress import Progress
-from .tasks import Study, TaskFailure, TaskResult, assemble
+from .tasks import Study, TaskFailure, TaskResult, assemble, framed
 
 
 class BatchError(ValueError):
@@ -62,7 +62,7 @@ def run_study(study: Study, cache: TaskCache, progress: Progress, workers: int =
         if hit is None:
             todo.append(task)
         else:
-            results[task.index] = hit
+            results[task.index] = framed(hit)
             progress.task(hit.games, hit.solved, cached=True)
     failed: dict[int, str] = {}
     for task, result in run_tasks(todo, workers, ray_address, use_ray):
@@ -74,7 +74,7 @@ def run_study(study: Study, cache: TaskCache, progress: Progress, workers: int =
             progress.task(0, 0)
             continue
         cache.store(task, result)
-        results[task.index] = result
+        results[task.index] = framed(result)  # rows as frames: a tenth of the memory
         progress.task(result.games, result.solved)
     return _result(study, results, failed, len(todo), cache.hits)
 

@@ -23,9 +23,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
 
+import pandas as pd
+
 from ..config import Config
 from ..estimation.config import EstimationConfig
-from ..estimation.errors import ErrorTable, ErrorTableBuilder, table_from_parts
+from ..estimation.errors import (BASELINE_COLUMNS, ERROR_COLUMNS, LABEL_COLUMNS, ErrorTable,
+                                 ErrorTableBuilder)
+from ..estimation.trajectory_errors import TRAJECTORY_COLUMNS
 from ..estimation.pipeline import RunStats, record_from_built, solve_into
 from ..models import get
 from ..scene.builder import GameBuilder, planning_frames
@@ -203,13 +207,39 @@ def _interned(parts: tuple[list, ...]) -> tuple[list, ...]:
                  for rows in parts)
 
 
+#: The columns of the four tables of ``TaskResult.parts``, in order.
+PART_COLUMNS = (ERROR_COLUMNS, BASELINE_COLUMNS, LABEL_COLUMNS, TRAJECTORY_COLUMNS)
+
+
+def framed(result: TaskResult) -> TaskResult:
+    """``result`` with its row lists made DataFrames (the driver keeps these, issue 12).
+
+    A row tuple costs about 360 bytes of Python objects, its DataFrame row a tenth of that, so
+    the driver of a 47k-game study (1.4 million errors rows) converts each result as it
+    arrives instead of holding every tuple until the end.  Each frame is built exactly as
+    :func:`~..estimation.errors.table_from_parts` builds the whole table (``pd.DataFrame(rows,
+    columns=...)``); :func:`assemble` concatenates them.
+    """
+    if not isinstance(result.parts[0], list):
+        return result
+    frames = tuple(pd.DataFrame(rows, columns=list(columns))
+                   for rows, columns in zip(result.parts, PART_COLUMNS))
+    return dataclasses.replace(result, parts=frames)
+
+
 def assemble(results: Iterable[TaskResult]) -> ErrorTable:
-    """The errors table of task results taken in task order (the serial run's table)."""
-    parts: tuple[list, list, list, list] = ([], [], [], [])
+    """The errors table of task results taken in task order (the serial run's table): each
+    result :func:`framed` (if not yet) and the frames concatenated, the empty ones left out (an
+    empty frame has object columns, which would change the dtypes the concatenation infers).
+    tests/test_batch.py checks it equals the table of all rows at once, byte for byte."""
+    ordered = [framed(r) for r in sorted(results, key=lambda r: r.index)]
     counts = dict.fromkeys(ErrorTableBuilder().counts, 0)
-    for result in sorted(results, key=lambda r: r.index):
-        for into, rows in zip(parts, result.parts):
-            into.extend(rows)
+    for result in ordered:
         for key, value in result.counts.items():
             counts[key] = counts.get(key, 0) + value
-    return table_from_parts(parts, counts)
+    tables = []
+    for k, columns in enumerate(PART_COLUMNS):
+        frames = [r.parts[k] for r in ordered if len(r.parts[k])]
+        tables.append(pd.concat(frames, ignore_index=True) if frames
+                      else pd.DataFrame([], columns=list(columns)))
+    return ErrorTable(tables[0], tables[1], counts, labels=tables[2], trajectories=tables[3])
