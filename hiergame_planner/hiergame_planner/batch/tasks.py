@@ -214,15 +214,17 @@ PART_COLUMNS = (ERROR_COLUMNS, BASELINE_COLUMNS, LABEL_COLUMNS, TRAJECTORY_COLUM
 def framed(result: TaskResult) -> TaskResult:
     """``result`` with its row lists made DataFrames (the driver keeps these, issue 12).
 
-    A row tuple costs about 360 bytes of Python objects, its DataFrame row a tenth of that, so
-    the driver of a 47k-game study (1.4 million errors rows) converts each result as it
-    arrives instead of holding every tuple until the end.  Each frame is built exactly as
+    The row tuples (boxed floats and all) cost about twice their frames, so the driver of a
+    47k-game study (1.4 million errors rows) converts each result as it arrives instead of
+    holding every tuple until the end.  Each frame is built exactly as
     :func:`~..estimation.errors.table_from_parts` builds the whole table (``pd.DataFrame(rows,
-    columns=...)``); :func:`assemble` concatenates them.
+    columns=...)``), then copied: pandas' string columns are views of the rows' object matrix,
+    which would keep every boxed float of the rows alive (measured: 19.2 KB held per game as
+    tuples, 19.9 as uncopied frames, 9.7 as copies).  :func:`assemble` concatenates them.
     """
     if not isinstance(result.parts[0], list):
         return result
-    frames = tuple(pd.DataFrame(rows, columns=list(columns))
+    frames = tuple(pd.DataFrame(rows, columns=list(columns)).copy()
                    for rows, columns in zip(result.parts, PART_COLUMNS))
     return dataclasses.replace(result, parts=frames)
 
