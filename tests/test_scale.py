@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from hiergame_planner import cli
 from shared_data import EP0, require_ep0
@@ -213,3 +214,43 @@ def test_joining_a_running_ray_cluster_gives_the_serial_outputs(tmp_path, serial
         assert done.returncode == 0, done.stderr[-3000:]
         assert "evaluate: heldout: 3/3" in done.stderr
         _same_files(serial_out, tmp_path / run)
+
+
+_FLOATS = {"time", "error", "error_l0"}
+_INTS = {"agent", "n_agents"}
+
+
+def _value(column: str, draw):
+    """A random value of the type ``column`` holds in a task's rows (NaN among the floats)."""
+    from hiergame_planner.estimation.trajectory_errors import METRICS
+
+    if column in _FLOATS or column in METRICS:
+        return draw(st.one_of(st.floats(-1e3, 1e3), st.just(float("nan"))))
+    if column in _INTS:
+        return draw(st.integers(0, 9))
+    return draw(st.sampled_from(["", "a", "proceed-turn (normal)", "NA"]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data(), sizes=st.lists(st.tuples(*[st.integers(0, 3)] * 4), min_size=1,
+                                      max_size=5))
+def test_assembled_frames_equal_the_table_of_all_rows(data, sizes):
+    """Tasks' rows framed one by one and concatenated (empty tasks included) give the table
+    ``table_from_parts`` builds from all rows at once: the same dtypes and the same CSV."""
+    from hiergame_planner.batch.tasks import PART_COLUMNS, TaskResult, assemble, framed
+    from hiergame_planner.estimation.errors import table_from_parts
+
+    results, everything = [], ([], [], [], [])
+    for index, counts in enumerate(sizes):
+        parts = tuple([tuple(_value(c, data.draw) for c in columns) for _ in range(n)]
+                      for n, columns in zip(counts, PART_COLUMNS))
+        for into, rows in zip(everything, parts):
+            into.extend(rows)
+        results.append(TaskResult(index, parts, {"games": 1}, 1, 1, 1, (), 0.0))
+    mixed = [framed(r) if k % 2 else r for k, r in enumerate(results)]
+    got, want = assemble(reversed(mixed)), table_from_parts(everything, {"games": len(sizes)})
+    for name in ("errors", "baselines", "labels", "trajectories"):
+        a, b = getattr(got, name), getattr(want, name)
+        assert list(a.dtypes.astype(str)) == list(b.dtypes.astype(str)), name
+        assert a.to_csv(index=False) == b.to_csv(index=False), name
+    assert got.counts["games"] == len(sizes)
