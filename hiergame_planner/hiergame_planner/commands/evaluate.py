@@ -13,7 +13,9 @@ best-response-to-previous-step baselines and RQ3, and writes the report files of
 :mod:`hiergame_planner.report` into ``DIR`` (with several recordings a "Recordings" section
 gives each one's counts).  The games are built and solved as (recording, chunk) tasks
 (:mod:`hiergame_planner.batch`): serially, in ``--workers`` processes or on Ray, each result
-cached for resuming; the same input and seed give byte-identical CSVs for every executor.
+cached for resuming; the driver's per-model fits and held-out splits run on the same workers
+or Ray (:func:`~hiergame_planner.batch.executors.fit_mapper`); the same input and seed give
+byte-identical outputs for every executor.
 Progress goes to stderr (a bar on a terminal).  Exit status 2 with a message on bad input; an
 unreadable recording stops the run before anything is computed, or with ``--keep-going`` is
 named and left out.
@@ -27,8 +29,8 @@ import time
 from ..config import Config
 from ..estimation.config import EstimationConfig
 from ..models import MODELS, get
-from .dataset_input import add_lenient_option, check_window, open_recording, reader_config
-from .outputs import add_force, check_output, dataset_inputs
+from .dataset_input import add_lenient_option, open_recordings, reader_config
+from .outputs import add_force, check_output, study_inputs
 
 
 def add_parser(subparsers) -> None:
@@ -67,11 +69,13 @@ def add_parser(subparsers) -> None:
 def add_batch_options(parser) -> None:
     """``--workers``, ``--ray``, ``--keep-going``, ``--cache``/``--no-cache`` (issue 12)."""
     parser.add_argument("--workers", type=int, default=1,
-                        help="worker processes on this machine (default 1); outputs are "
-                             "byte-identical for every value")
+                        help="worker processes on this machine for the tasks and the "
+                             "per-model fits (default 1); outputs are byte-identical for "
+                             "every value")
     parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                        help="run the tasks on Ray: a local Ray with --workers CPUs, or the "
-                             "cluster at ADDRESS (e.g. auto, ray://HOST:10001)")
+                        help="run the tasks and fits on Ray: a local Ray with --workers "
+                             "CPUs, or join the running cluster at ADDRESS (HOST:PORT of its "
+                             "head, auto, ray://HOST:10001)")
     parser.add_argument("--keep-going", action="store_true",
                         help="leave out (and name) recordings that cannot be read or processed "
                              "instead of stopping")
@@ -81,36 +85,12 @@ def add_batch_options(parser) -> None:
                         help="neither read nor write the resume cache")
 
 
-def open_recordings(names, reader, command: str, keep_going: bool, start, end):
-    """Open every recording of the dataset (``names``: single-recording names) and check the
-    window on each.  Bad ones are all named; without ``keep_going`` that is an error before
-    anything is computed, with it they are left out.  Returns (recordings, names, skipped)."""
-    opened, kept, bad = [], [], []
-    for name in names:
-        try:
-            recording = open_recording(name, reader, command)
-            check_window(recording, start, end)
-        except (ValueError, OSError) as exc:
-            if len(names) == 1:
-                raise  # one recording: its own one-line error, as every command gives it
-            bad.append(f"{name}: {exc}")
-            continue
-        opened.append(recording)
-        kept.append(name)
-    if bad and (not keep_going or not opened):
-        more = "" if keep_going else " (--keep-going leaves them out)"
-        raise ValueError(f"{len(bad)} of {len(names)} recording(s) cannot be used{more}:\n  "
-                         + "\n  ".join(bad))
-    for message in bad:
-        print(f"{command}: left out {message}", file=sys.stderr)
-    return opened, kept, tuple(bad)
-
-
 def run(args) -> int:
     """Run the whole pipeline; 0 on success, 2 with a message on bad input."""
     from hiergame_data.catalog import recording_names  # lazy: start-up
     from ..batch.cache import TaskCache, default_root  # lazy: start-up
     from ..batch.driver import recordings_section, run_study  # lazy: start-up
+    from ..batch.executors import fit_mapper, ray_session  # lazy: start-up
     from ..batch.progress import Progress  # lazy: start-up
     from ..batch.tasks import install_context, make_tasks  # lazy: start-up
     from ..estimation.results import evaluate_table  # lazy: start-up
@@ -120,30 +100,36 @@ def run(args) -> int:
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         names = recording_names(args.dataset)
-        check_output(args.out, "dir", _inputs(names), args.force)
+        check_output(args.out, "dir", study_inputs(names), args.force)
         models = tuple(get(n) for n in args.models) if args.models else MODELS
         core = Config.from_yaml(args.config) if args.config else Config()
         core = dataclasses.replace(core, reader=reader_config(args.lenient, core.reader))
         cfg = dataclasses.replace(core.estimation, splits=args.splits, seed=args.seed,
                                   zero_policy=args.zero_policy,
                                   subjects_only=not args.all_agents, ql1_method=args.ql1_method)
+        light = len(names) > 1  # keep RecordingInfo only: the tasks read the recordings
         recordings, names, skipped = open_recordings(
-            names, core.reader, "hiergame evaluate", args.keep_going, args.start, args.end)
+            names, core.reader, "hiergame evaluate", args.keep_going, args.start, args.end,
+            light)
         study = make_tasks(recordings, names, [m.name for m in models], cfg, core,
                            args.start, args.end)
-        if args.workers == 1 and args.ray is None and len(recordings) == 1:
+        if args.workers == 1 and args.ray is None and not light:
             install_context(names[0], core, recordings[0])  # serial: reuse what is open
         cache = TaskCache(None if args.no_cache else (args.cache or default_root()))
         progress = Progress("evaluate", len(study.tasks), len(models),
                             interval_s=core.batch.progress_interval_s)
-        done = run_study(study, cache, progress, args.workers, args.ray is not None,
-                         args.ray or None, args.keep_going)
-        progress.done(f"{done.games} games built, {done.solved} solved in "
-                      f"{len(study.tasks)} tasks ({done.computed} computed, {done.cached} "
-                      f"from cache; {done.seconds_tasks:.1f} s of task time, "
-                      f"{done.seconds_setup:.1f} s of it opening recordings)")
-        started = time.perf_counter()
-        result = evaluate_table(done.table, cfg, args.confusion_by, progress.stage)
+        use_ray = args.ray is not None
+        with ray_session(use_ray, args.ray or None, args.workers):
+            done = run_study(study, cache, progress, args.workers, use_ray, args.ray or None,
+                             args.keep_going)
+            progress.done(f"{done.games} games built, {done.solved} solved in "
+                          f"{len(study.tasks)} tasks ({done.computed} computed, {done.cached} "
+                          f"from cache; {done.seconds_tasks:.1f} s of task time, "
+                          f"{done.seconds_setup:.1f} s of it opening recordings)")
+            started = time.perf_counter()
+            with fit_mapper(args.workers, use_ray) as mapper:
+                result = evaluate_table(done.table, cfg, args.confusion_by, progress.stage,
+                                        mapper)
         window = ("window " + f"{args.start if args.start is not None else 'start'}"
                   f"..{args.end if args.end is not None else 'end'} s"
                   if args.start is not None or args.end is not None else "")
@@ -161,17 +147,6 @@ def run(args) -> int:
     progress.done(f"estimation and report {time.perf_counter() - started:.1f} s; "
                   f"{len(files)} files in {args.out}")
     return 0
-
-
-def _inputs(names) -> list:
-    """The input files of every recording (the generated scenarios' cache listed once)."""
-    seen, files = set(), []
-    for name in names:
-        key = "default" if name.startswith("default") else name
-        if key not in seen:
-            seen.add(key)
-            files += dataset_inputs(key if key == "default" else name)
-    return files
 
 
 def _truth_lines(recordings, table, core: Config) -> list[str]:
