@@ -148,3 +148,79 @@ def test_dds_tail_padding_is_kept_and_zeroed():
     assert repr(deserialize_message(canonical, type(msg))) == repr(msg)
     with pytest.raises(CdrError, match="do not decode|re-encode to"):
         cdr_of(name).canonical(raw + bytes(7), name)
+
+
+# ------------------------------------------------------------------ the fast walker vs rosbags
+
+def pipeline_messages() -> list[tuple[str, bytes]]:
+    """(type, rclpy CDR bytes) of one message of every kind the pipeline sends, from the
+    illustrative games: games, decisions of all 30 models, markers, frames, evaluations."""
+    from hiergame_planner.examples import illustrative_games
+    from hiergame_planner.msgs.records import Decision, GameInfo
+    from hiergame_planner.nodes.markers import plan_markers
+    from hiergame_planner.solver import solve_models
+    import test_mcap_cli
+
+    specs = illustrative_games()
+    solutions = solve_models(specs)
+    ids = [a.agent_id for a in specs["S(1)"].agents]
+    decisions = cv.decisions_to_msg([Decision.from_solution(s, ids, "g", 2.5)
+                                     for s in solutions.values()], specs, 12.0)
+    messages = [cv.game_set_to_msg(specs, GameInfo("g", "demo", 12.0, 120), [3], ["x"]),
+                decisions, plan_markers(decisions, next(iter(solutions))),
+                decisions.decisions[0].agents[0]]
+    messages += [msg for _, _, msg in test_mcap_cli.timeline()]
+    return [(mcap_io.type_name_of(m), serialize_message(m)) for m in messages]
+
+
+@pytest.fixture(scope="module")
+def samples():
+    cdr = CanonicalCdr()
+    out = pipeline_messages()
+    for name, _ in out:
+        cdr.add(name, defs.full_text(name))
+    return cdr, out
+
+
+def test_the_walker_gives_the_bytes_of_the_rosbags_reencode(samples):
+    cdr, messages = samples
+    assert {name.split("/")[-1] for name, _ in messages} >= {
+        "HierGameSet", "DecisionArray", "MarkerArray", "AgentDecision", "AgentStateArray",
+        "GameEvaluation", "EvaluationSummary", "Clock"}
+    for name, raw in messages:
+        fast = cdr.canonical(raw, name)
+        assert fast == cdr.reencoded(raw, name), name
+        assert len(fast) == len(raw) and cdr.canonical(fast, name) == fast
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.data())
+def test_any_byte_set_to_0_or_1_walks_like_the_reencode(samples, data):
+    """A byte changed anywhere (a value, a length, a padding byte): where rosbags still
+    decodes it, the walker gives the same bytes (padding zeroed, values kept); where it does
+    not, the walker does not silently pass a shorter or longer message.  (0 or 1: rmw writes
+    bools as 0/1, and the re-encode would normalise any other bool byte.)"""
+    cdr, messages = samples
+    name, raw = data.draw(st.sampled_from(messages))
+    k = data.draw(st.integers(4, len(raw) - 1))
+    changed = raw[:k] + bytes([data.draw(st.integers(0, 1))]) + raw[k + 1:]
+    try:
+        reference = cdr.reencoded(changed, name)
+    except CdrError:
+        try:
+            assert len(cdr.canonical(changed, name)) == len(changed)
+        except CdrError:
+            pass
+        return
+    assert cdr.canonical(changed, name) == reference
+
+
+def test_truncated_bytes_are_an_error(samples):
+    cdr, messages = samples
+    for name, raw in messages:
+        if name.endswith("HierGameSet") or name.endswith("DecisionArray"):
+            for cut in (5, len(raw) // 2, len(raw) - 9):
+                with pytest.raises(CdrError, match="do not decode"):
+                    cdr.canonical(raw[:cut], name)
+    with pytest.raises(CdrError, match="little-endian"):
+        cdr.canonical(b"\x00\x00\x00\x00" + raw[4:], name)
