@@ -128,10 +128,9 @@ def test_full_text_of_a_nested_type_matches_the_rosbag2_layout():
     names = [n for n, _ in split_full_text(text)[1:]]
     # depth first, each type's dependencies sorted: AgentGame's subtree before CollisionPair
     assert names == ["hiergame_msgs/AgentGame", "hiergame_msgs/ManoeuvreOption",
-                     "hiergame_msgs/Manoeuvre", "hiergame_msgs/Trajectory",
-                     "hiergame_msgs/StateFactors", "hiergame_msgs/CollisionPair",
-                     "std_msgs/Header", "builtin_interfaces/Time"]
-    assert text.count("=" * 80) == 8 and "=" * 81 not in text
+                     "hiergame_msgs/Manoeuvre", "hiergame_msgs/StateFactors",
+                     "hiergame_msgs/CollisionPair", "std_msgs/Header", "builtin_interfaces/Time"]
+    assert text.count("=" * 80) == 7 and "=" * 81 not in text
     assert re.fullmatch(r"RIHS01_[0-9a-f]{64}", defs.type_hash("hiergame_msgs/msg/HierGame"))
     assert defs.type_hash("std_msgs/msg/Header").startswith("RIHS01_")
 
@@ -425,8 +424,8 @@ MALFORMED = [
      "unknown manoeuvre mode"),
     (game_msg, cv.game_from_msg, "agents[1].width", 0.0, "must be > 0"),
     (game_msg, cv.game_from_msg, "agents[0].rule", 9, "index 9 out of range"),
-    (game_msg, cv.game_from_msg, "agents[0].options[0].trajectories[2].yaw[3]", math.inf,
-     "must be finite"),
+    (game_msg, cv.game_from_msg, "agents[0].options[0].yaw[105]", math.inf,
+     "(sample 2, step 3) must be finite"),
     (game_msg, cv.game_from_msg, "agents[0].factors.speed", "FAST", "unknown value 'FAST'"),
     (game_msg, cv.game_from_msg, "sampling", "S(2)", "unknown value 'S(2)'"),
     (game_msg, cv.game_from_msg, "subject_id", 99, "is not agents[0].agent_id"),
@@ -447,10 +446,15 @@ def test_malformed_messages_name_type_and_field(make, convert, path, value, word
 
 def test_malformed_array_lengths_and_indices():
     msg = game_msg()
-    traj = msg.agents[0].options[0].trajectories[1]
-    traj.x = traj.x[:-1]
-    with pytest.raises(cv.MessageError, match=r"options\[0\]\.trajectories\[1\]\.x: "
-                                              r"(\d+) values, t has \d+"):
+    option = msg.agents[0].options[0]
+    option.x = option.x[:-1]
+    with pytest.raises(cv.MessageError, match=r"options\[0\]\.x: (\d+) values for "
+                                              r"n_samples \* n_steps = \d+ \* 51"):
+        cv.game_from_msg(msg)
+    msg = game_msg()
+    msg.agents[1].options[0].n_steps = 50
+    with pytest.raises(cv.MessageError, match=r"agents\[1\]\.options\[0\]\.n_steps: 50 "
+                                              r"states; the game's trajectories have 51"):
         cv.game_from_msg(msg)
     msg = game_msg()
     msg.agents[1].options[0].pedestrian_conflict = [True]
@@ -461,8 +465,9 @@ def test_malformed_array_lengths_and_indices():
     with pytest.raises(cv.MessageError, match="first < second"):
         cv.game_from_msg(msg)
     msg = game_msg()
-    msg.agents[1].options[0].trajectories = []
-    with pytest.raises(cv.MessageError, match="at least one trajectory"):
+    msg.agents[1].options[0].n_samples = 0
+    with pytest.raises(cv.MessageError, match="n_samples: a manoeuvre needs at least one "
+                                              "trajectory"):
         cv.game_from_msg(msg)
 
 

@@ -228,22 +228,23 @@ def _grow(msg, what: str, n: int):
     elif what == "manoeuvres":
         opts = game.agents[0].options
         game.agents[0].options = [opts[k % len(opts)] for k in range(n)]
-    elif what == "trajectories":
+    else:  # the first option's first sample, repeated n times or grown to n steps
         option = game.agents[0].options[0]
-        option.trajectories = [option.trajectories[0]] * n
-        option.pedestrian_conflict = [False] * n
-    else:
-        tr = game.agents[0].options[0].trajectories[0]
+        steps = option.n_steps
         for name in ("t", "x", "y", "yaw", "v"):
-            setattr(tr, name, list(getattr(tr, name)) + [getattr(tr, name)[-1]] * (n - len(tr.t)))
+            first = list(getattr(option, name)[:steps])
+            setattr(option, name, first * n if what == "trajectories" else
+                    first + [first[-1]] * (n - steps))
+        option.n_samples, option.n_steps = (n, steps) if what == "trajectories" else (1, n)
+        option.pedestrian_conflict = [False] * option.n_samples
     return msg
 
 
 @pytest.mark.parametrize("what, field, limit", [
     ("players", "games[0].agents", "max_players"),
     ("manoeuvres", "games[0].agents[0].options", "max_manoeuvres"),
-    ("trajectories", "games[0].agents[0].options[0].trajectories", "max_trajectories"),
-    ("steps", "games[0].agents[0].options[0].trajectories[0].t", "max_steps"),
+    ("trajectories", "games[0].agents[0].options[0].n_samples", "max_trajectories"),
+    ("steps", "games[0].agents[0].options[0].n_steps", "max_steps"),
 ])
 def test_game_size_limits_name_field_size_and_parameter(what, field, limit):
     """One over each limit is rejected naming the field and the parameter; at the limit the
@@ -274,15 +275,16 @@ def test_solver_rejects_too_large_and_backward_games_and_goes_on(ros, capfd):
     spin_until(executor, lambda: games.get_subscription_count() >= 1)
     big = _grow(_game_set("big"), "trajectories", 60)
     backwards = _game_set("backwards")
-    backwards.games[0].agents[1].options[0].trajectories[0].v[7] = -0.5
+    backwards.games[0].agents[1].options[0].v[7] = -0.5
     for m in (big, backwards, _game_set("good")):
         games.publish(m)
     spin_until(executor, lambda: solver.games_done == 3)
     assert solver.rejected == {common.TOPIC_GAMES: 2} and solver.decisions_sent == 1
     lines = [ln for ln in capfd.readouterr().err.splitlines() if "rejected" in ln]
     assert len(lines) == 2
-    assert "options[0].trajectories: 60 entries, more than nodes.max_trajectories" in lines[0]
-    assert "agents[1].options[0].trajectories[0].v[7]: speed must be >= 0, got -0.5" in lines[1]
+    assert "options[0].n_samples: 60 entries, more than nodes.max_trajectories" in lines[0]
+    assert "agents[1].options[0].v[7]: (sample 0, step 7) speed must be >= 0, got -0.5" \
+        in lines[1]
 
 
 def test_builder_and_recorder_agree_on_a_negative_stamp(ros, tmp_path, capfd):

@@ -3,7 +3,10 @@
 A :class:`~hiergame_planner.spec.GameSpec` (paper, "Game Structure": A_{i,1} manoeuvres with
 their level-2 trajectories per agent, collision pairs) and its :class:`GameInfo` convert to one
 ``HierGame``; the three sampling schemes' games of one planning step to one ``HierGameSet``.
-Trajectory tensors travel as float64 buffers and are validated as whole arrays.
+Trajectory tensors travel as float64 buffers -- one per state field and manoeuvre
+(``ManoeuvreOption``: n_samples x n_steps values, sample after sample), not one ``Trajectory``
+message per sample (issue 11: a game set was ~540 rosidl objects) -- and are validated as
+whole arrays.
 """
 from __future__ import annotations
 
@@ -27,8 +30,9 @@ from .common import MessageError, Where, header_time, make_header, msg_type
 from .records import GameInfo
 
 __all__ = ["manoeuvre_to_msg", "manoeuvre_from_msg", "trajectory_to_msg", "trajectory_from_msg",
-           "factors_to_msg", "factors_from_msg", "game_to_msg", "game_from_msg", "game_set_to_msg",
-           "game_set_from_msg", "signals_age_from_msg"]
+           "option_to_msg", "option_trajectories", "factors_to_msg", "factors_from_msg",
+           "game_to_msg", "game_from_msg", "game_set_to_msg", "game_set_from_msg",
+           "signals_age_from_msg"]
 
 
 _KINDS = {int(getattr(M.Manoeuvre, k.name)): k for k in ManoeuvreKind}
@@ -103,21 +107,57 @@ def _finite_states(msgs: Sequence[M.Trajectory], w: Where, field) -> np.ndarray:
     return np.ascontiguousarray(data.transpose(0, 2, 1))
 
 
-def _trajectories_from_msgs(msgs: Sequence[M.Trajectory], w: Where, steps: list[int]
-                            ) -> np.ndarray:
-    """The (n, n_steps, 5) array of a manoeuvre's trajectories, validated as a whole: every
-    column of every trajectory has the game's ``steps[0]`` states (set by the first) and is
-    finite.  One array operation per manoeuvre instead of five per trajectory."""
-    lengths = {len(getattr(m, name)) for m in msgs for name in STATE_FIELDS}
-    if len(lengths) != 1 or not steps or lengths != {steps[0]} or 0 in lengths:
-        for j, msg in enumerate(msgs):  # locate the offending field (or set the steps)
-            n = _states(msg, w, f"trajectories[{j}].")
-            if not steps:
-                steps.append(n)
-            if n != steps[0] or n == 0:
-                raise w.fail(f"trajectories[{j}].t", f"{n} states; the game's trajectories "
-                             f"have {steps[0]}")
-    return _finite_states(msgs, w, lambda j, name: f"trajectories[{j}].{name}")
+def option_to_msg(manoeuvre: Manoeuvre, trajectories: np.ndarray,
+                  pedestrian_conflict: Sequence[bool]) -> M.ManoeuvreOption:
+    """One manoeuvre with its (n_samples, n_steps, 5) trajectory samples as a
+    ``ManoeuvreOption``: each state column of every sample in one float64 array, sample after
+    sample (one buffer copy per manoeuvre, no per-trajectory message)."""
+    states = np.asarray(trajectories, dtype=np.float64)
+    if states.ndim != 3 or states.shape[2] != len(STATE_FIELDS):
+        raise ValueError(f"a manoeuvre's trajectories have shape (n_samples, n_steps, 5), "
+                         f"got {states.shape}")
+    n, steps = states.shape[:2]
+    size = n * steps
+    flat = array("d", np.ascontiguousarray(states.transpose(2, 0, 1)).tobytes())
+    return M.ManoeuvreOption(
+        manoeuvre=manoeuvre_to_msg(manoeuvre), n_samples=n, n_steps=steps,
+        pedestrian_conflict=[bool(f) for f in pedestrian_conflict],
+        **{name: flat[k * size:(k + 1) * size] for k, name in enumerate(STATE_FIELDS)})
+
+
+def option_trajectories(msg: M.ManoeuvreOption, w: Where, steps: list[int]) -> np.ndarray:
+    """The (n_samples, n_steps, 5) trajectories of a ``ManoeuvreOption``, validated as one
+    array: at least one sample, the game's ``steps[0]`` states each (set by the first option
+    read), every column n_samples * n_steps finite values, speeds >= 0.  A bad value is named
+    by its field index and its (sample, step)."""
+    n, s = int(msg.n_samples), int(msg.n_steps)
+    if n == 0:
+        raise w.fail("n_samples", "a manoeuvre needs at least one trajectory")
+    if s == 0 or steps and s != steps[0]:
+        raise w.fail("n_steps", f"{s} states; the game's trajectories have "
+                     f"{steps[0] if steps else 'at least 1'}")
+    if not steps:
+        steps.append(s)
+    for name in STATE_FIELDS:
+        if len(getattr(msg, name)) != n * s:
+            raise w.fail(name, f"{len(getattr(msg, name))} values for n_samples * n_steps = "
+                         f"{n} * {s}")
+    data = np.frombuffer(b"".join(getattr(msg, name) for name in STATE_FIELDS),
+                         dtype=np.float64).reshape(len(STATE_FIELDS), n, s)
+
+    def fail(k: int, j: int, i: int, detail: str) -> MessageError:
+        return w.fail(f"{STATE_FIELDS[k]}[{j * s + i}]", f"(sample {j}, step {i}) {detail}")
+
+    bad = ~np.isfinite(data)
+    if bad.any():
+        k, j, i = (int(v[0]) for v in np.nonzero(bad))
+        raise fail(k, j, i, f"must be finite, got {data[k, j, i]}")
+    v = STATE_FIELDS.index("v")
+    backwards = data[v] < 0
+    if backwards.any():
+        j, i = (int(x[0]) for x in np.nonzero(backwards))
+        raise fail(v, j, i, f"speed must be >= 0, got {data[v, j, i]}")
+    return np.ascontiguousarray(data.transpose(1, 2, 0))
 
 
 def factors_to_msg(factors: StateFactors) -> M.StateFactors:
@@ -154,10 +194,8 @@ def game_to_msg(spec: GameSpec, info: GameInfo | None = None) -> M.HierGame:
         task = info.tasks[i] if info.tasks else None
         factors = info.factors[i] if info.factors else None
         context = info.label_contexts[i] if info.label_contexts else None
-        options = [M.ManoeuvreOption(
-            manoeuvre=manoeuvre_to_msg(m), trajectories=[trajectory_to_msg(t) for t in trajs],
-            pedestrian_conflict=[bool(f) for f in flags])
-            for m, trajs, flags in zip(agent.manoeuvres, agent.trajectories, agent.ped_conflict)]
+        options = [option_to_msg(m, trajs, flags) for m, trajs, flags in
+                   zip(agent.manoeuvres, agent.trajectories, agent.ped_conflict)]
         agents.append(M.AgentGame(
             agent_id=int(agent.agent_id), task="" if task is None else task.value,
             length=float(agent.length), width=float(agent.width), options=options,
@@ -309,9 +347,7 @@ def _agent_from_msg(msg: M.AgentGame, w: Where, steps: list[int]
     for k, option in enumerate(msg.options):
         wo = w.at(f"options[{k}]")
         manoeuvres.append(manoeuvre_from_msg(option.manoeuvre, wo.at("manoeuvre")))
-        if not option.trajectories:
-            raise wo.fail("trajectories", "a manoeuvre needs at least one trajectory")
-        trajs = _trajectories_from_msgs(option.trajectories, wo, steps)
+        trajs = option_trajectories(option, wo, steps)
         if len(option.pedestrian_conflict) != len(trajs):
             raise wo.fail("pedestrian_conflict", f"{len(option.pedestrian_conflict)} flags for "
                           f"{len(trajs)} trajectories")

@@ -134,11 +134,8 @@ def check_size(msg, limits) -> None:
             where = f"games[{k}].agents[{i}]"
             over(f"{where}.options", len(agent.options), "max_manoeuvres")
             for j, option in enumerate(agent.options):
-                over(f"{where}.options[{j}].trajectories", len(option.trajectories),
-                     "max_trajectories")
-                for m, trajectory in enumerate(option.trajectories):
-                    over(f"{where}.options[{j}].trajectories[{m}].t", len(trajectory.t),
-                         "max_steps")
+                over(f"{where}.options[{j}].n_samples", option.n_samples, "max_trajectories")
+                over(f"{where}.options[{j}].n_steps", option.n_steps, "max_steps")
 
 
 def main(argv=None) -> int:
