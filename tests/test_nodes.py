@@ -221,3 +221,31 @@ def test_solver_publishes_the_ego_plan_of_its_model(ros):
                                                          plan.chosen_trajectory.y))
     (decisions,) = [decisions_from_msg(d) for d in decided]
     assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"]
+
+
+def test_stamps_read_from_the_bytes_equal_the_decoded_stamps():
+    """The recorder reads the log time of a topic it only records from the CDR bytes
+    (common.stamp_reader); it is stamp_of of the decoded message for every recorded type:
+    a stamp (header or clock first) or none (marker arrays, the plan); types whose stamp
+    needs decoding say so (None)."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from hiergame_data.dataset import Frame
+    from hiergame_planner.msgs.convert import make_header, to_stamp
+
+    t = 1234.5678901
+    samples = [Clock(clock=to_stamp(t)), M.TrafficSignalArray(header=make_header(t)),
+               frame_to_msg(Frame(t, 12345, ())),
+               MarkerArray(markers=[Marker(header=make_header(t))]), M.AgentDecision(),
+               M.StreamEnd(), Header(stamp=to_stamp(t))]
+    for msg in samples:
+        read = common.stamp_reader(type(msg))
+        assert read is not None, type(msg)
+        assert read(serialize_message(msg)) == common.stamp_of(msg), type(msg)
+    assert common.stamp_of(samples[0]) == t and common.stamp_of(samples[3]) is None
+    from action_msgs.msg import GoalInfo  # its stamp comes after the goal id: decode
+
+    assert common.stamp_reader(GoalInfo) is None

@@ -17,6 +17,7 @@
 """
 from __future__ import annotations
 
+import struct
 import sys
 import time
 import traceback
@@ -47,6 +48,9 @@ TOPIC_PLAN = "/hiergame/plan"
 TOPIC_EVALUATION = "/hiergame/evaluation"
 TOPIC_SUMMARY = "/hiergame/evaluation_summary"
 TOPIC_END = "/hiergame/end"
+
+#: A builtin_interfaces/Time in little-endian CDR: int32 sec, uint32 nanosec.
+_TIME = struct.Struct("<iI")
 
 #: Default depth of the data streams' keep-last history.
 QOS_DEPTH = 10000
@@ -82,6 +86,27 @@ def parameter_type(value: Any) -> int:
         kind = float if kinds <= {int, float} and float in kinds else kinds.pop()
         return _ARRAYS[kind]
     return _TYPES[type(value)]
+
+
+def stamp_reader(msg_type: type) -> Callable[[bytes], float | None] | None:
+    """For messages of ``msg_type``, a function giving :func:`stamp_of` straight from their
+    CDR bytes -- without decoding the message (issue 11: the recorder decoded every message
+    it records, marker arrays included, only to read the stamp) -- or None when that needs
+    the decoded message.  A type whose first field is ``std_msgs/Header header`` or a
+    ``builtin_interfaces/Time`` named ``stamp`` or ``clock`` has that time at the start of
+    the payload (int32 sec, uint32 nanosec after the 4-byte encapsulation header); a type with
+    none of those fields has no stamp."""
+    fields = list(msg_type.get_fields_and_field_types().items())
+    first = fields[0] if fields else None
+    if first in (("header", "std_msgs/Header"), ("stamp", "builtin_interfaces/Time"),
+                 ("clock", "builtin_interfaces/Time")):
+        def read(data: bytes) -> float:
+            sec, nanosec = _TIME.unpack_from(data, 4)
+            return sec + nanosec * 1e-9
+        return read
+    if not {"header", "stamp", "clock"} & {name for name, _ in fields}:
+        return lambda data: None
+    return None
 
 
 def stamp_of(msg: Any) -> float | None:
@@ -205,16 +230,17 @@ class PipelineNode(Node):
                     f"({pub.publisher.get_subscription_count()} matched so far)")
 
     def subscribe(self, msg_type: type, topic: str, callback: Callable[..., None],
-                  qos: QoSProfile | None = None, raw: bool = False):
+                  qos: QoSProfile | None = None, raw: bool = False, decode: bool = True):
         """Subscribe with a guarded callback (see the module docstring).  ``raw``: the
-        callback gets ``(msg, cdr_bytes)``, the message and the bytes it came as."""
+        callback gets ``(msg, cdr_bytes)``, the message and the bytes it came as (``msg`` is
+        None unless ``decode``)."""
 
         def guarded(data):
             self.received[topic] = self.received.get(topic, 0) + 1
             msg = None if raw else data
             try:
                 if raw:
-                    msg = deserialize_message(data, msg_type)
+                    msg = deserialize_message(data, msg_type) if decode else None
                     callback(msg, bytes(data))
                 else:
                     callback(msg)

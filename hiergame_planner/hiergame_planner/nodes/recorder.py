@@ -53,7 +53,8 @@ from ..report import write_report
 from .common import (TOPIC_AGENTS, TOPIC_AGENT_MARKERS, TOPIC_CLOCK, TOPIC_DATASET,
                      TOPIC_DECISIONS, TOPIC_END, TOPIC_EVALUATION, TOPIC_GAME_MARKERS,
                      TOPIC_GAMES, TOPIC_MARKERS, TOPIC_PLAN, TOPIC_PLAN_MARKERS, TOPIC_SIGNALS,
-                     TOPIC_SUMMARY, PipelineNode, latched_qos, spin_node, stamp_of, stream_qos)
+                     TOPIC_SUMMARY, PipelineNode, latched_qos, spin_node, stamp_of, stamp_reader,
+                     stream_qos)
 from .markers import game_markers
 
 #: The node whose end of stream says how many messages of a topic to expect.
@@ -143,13 +144,17 @@ class RecorderNode(PipelineNode):
 
     # ------------------------------------------------------------------ recording
     def _record(self, topic: str, msg_type: type, handler, qos) -> None:
-        """Subscribe raw: write the CDR bytes as they came, then hand the message on."""
+        """Subscribe raw: write the CDR bytes as they came, then hand the message on.  A
+        topic without a handler is not decoded at all when its stamp can be read from the
+        bytes (:func:`~.common.stamp_reader`)."""
+        name = type_name_of(msg_type)
+        read_stamp = stamp_reader(msg_type) if handler is None else None
 
         def callback(msg, data: bytes) -> None:
-            t = stamp_of(msg)
+            t = stamp_of(msg) if msg is not None else read_stamp(data)
             self._now = max(self._now, t) if t is not None else self._now
             if not self.closed:
-                self.bag.add_topic(topic, type_name_of(msg))
+                self.bag.add_topic(topic, name)
                 t_ns = int(round((t if t is not None else self._now) * 1e9))
                 self.bag.write(topic, data, t_ns)
                 if self.live is not None:
@@ -162,7 +167,7 @@ class RecorderNode(PipelineNode):
             finally:
                 self._check_done()
 
-        self.subscribe(msg_type, topic, callback, qos, raw=True)
+        self.subscribe(msg_type, topic, callback, qos, raw=True, decode=read_stamp is None)
 
     def _write(self, topic: str, msg, time: float | None = None) -> None:
         """Record (and serve live) a message this node publishes, at its stamp or ``time``."""
