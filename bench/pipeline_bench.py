@@ -11,7 +11,8 @@
   wall second (process start-up and discovery included) and the recorded counts.
 * ``--ego`` (with ``--processes``; issue 11 target 2): the ego planner -- one model
   (``--ego-model``, default the solver node's; the builder builds only its sampling scheme,
-  ``builder.schemes``), replay at rate 1.0, four processes; the bench
+  ``builder.schemes``; the ego vehicle's games first, parameter ``ego`` of the builder too),
+  replay at rate 1.0, four processes; the bench
   listens on ``/hiergame/agents``, ``/hiergame/decisions`` and ``/hiergame/plan`` and prints
   ``ego_latency_p50_s`` / ``_p99_s``: wall seconds from a frame's arrival to the plan made from
   it (the plan follows its game's ``DecisionArray``, whose stamp is the frame's).  The ego
@@ -187,7 +188,8 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
                                                          **schemes}),
              start_node(env, "hiergame_planner", "solver", {"models": f"['{ego_model}']",
                                                        "ego": ego_id, "ego_model": ego_model}),
-             start_node(env, "hiergame_planner", "game_builder", {"min_subscribers": 2, **schemes}),
+             start_node(env, "hiergame_planner", "game_builder", {"min_subscribers": 2,
+                                                                 "ego": ego_id, **schemes}),
              start_node(env, "replay", "replay_node", {
                  "dataset": dataset, "rate": 1.0, "wait_for_subscribers": 3,
                  "start": float(-1 if start is None else start),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -215,3 +216,24 @@ def test_signals_cannot_be_carried_back():
         SignalState(5.0, {"1": "red"}, {}).aged(4.9)
     assert np.isclose(SignalState(5.0, {"1": "red"}, {"1": (2.0, "green")}).aged(5.5)
                       .next_change("1", 5.5)[0], 1.5)
+
+
+def test_ego_first_emits_the_ego_games_first_and_builds_the_same_games(stream):
+    """``add(..., first=ego, emit=)`` (the ego planner): the games ego plays in go to ``emit``
+    and the others are returned; every game is bit for bit the one of the plain order."""
+    _, imap, frames, intents = stream
+    plain, _, _ = _run(imap, frames, intents)
+    counts = Counter(a for games in plain.values() for g in games for a in g[1])
+    ego = min(counts, key=lambda a: (-counts[a], a))  # the busiest player
+    builder = LiveGameBuilder(imap, "t", Config().builder)
+    for frame, intent in zip(frames, intents):
+        emitted = []
+        rest = [_fingerprint(g) for g in builder.add(
+            frame, intent, first=ego, emit=lambda g: emitted.append(_fingerprint(g)))]
+        if not builder.is_planning_frame(frame.frame_id):
+            assert not emitted and not rest
+            continue
+        assert emitted == [g for g in plain[frame.frame_id] if ego in g[1]]
+        assert rest == [g for g in plain[frame.frame_id] if ego not in g[1]]
+    assert sum(ego in g[1] for games in plain.values() for g in games) > 1
+    assert sum(ego not in g[1] for games in plain.values() for g in games) > 1

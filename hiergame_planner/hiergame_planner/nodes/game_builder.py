@@ -6,7 +6,9 @@ into :class:`hiergame_planner.scene.live.LiveGameBuilder` and, at every planning
 1 s of sim time), publishes one ``HierGameSet`` per subject vehicle on ``/hiergame/games``:
 the N-player 2-level game under every sampling scheme.  Frames are processed in stamp order
 once the dataset info (and, with signals, the frame's signal states) is there.  After the
-replay's end of stream and all its frames, it sends its own ``/hiergame/end``.
+replay's end of stream and all its frames, it sends its own ``/hiergame/end``.  With ``ego``
+set to a vehicle id (the ego planner, issue 11), the games that vehicle plays in are built and
+published first, each as soon as it is built, so that the plan waits only for them.
 """
 from __future__ import annotations
 
@@ -45,6 +47,9 @@ class GameBuilderNode(PipelineNode):
     def __init__(self, **kwargs):
         super().__init__("game_builder", **kwargs)
 
+        self.ego = self.declare_int(
+            "ego", -1, "ego vehicle id: its games are built and published before the other "
+            "subjects' games of each planning step (-1: none, the builder's order)", -1, 2 ** 62)
         self.builder = None
         self.frames: dict[float, tuple] = {}  # stamp -> (message, Frame, intents) waiting
         self.signals: dict[float, object] = {}  # stamp -> SignalState waiting
@@ -226,16 +231,21 @@ class GameBuilderNode(PipelineNode):
 
 
         used = signals.aged(frame.t) if age is not None else signals
-        try:
-            built_games = self.builder.add(frame, intents, used)
-        except StreamError as exc:
-            raise _located(exc, msg) from None
-        for built in built_games:
+
+        def publish(built) -> None:
             meta = built.meta
             dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
             self.games_pub.publish(game_set_to_msg(built.specs, GameInfo.from_meta(meta),
                                                    meta.left_out, dropped, age))
             self.games_sent += 1
+
+        try:
+            built_games = self.builder.add(frame, intents, used,
+                                           *((self.ego, publish) if self.ego >= 0 else ()))
+        except StreamError as exc:
+            raise _located(exc, msg) from None
+        for built in built_games:
+            publish(built)
 
 
 def _located(exc, msg) -> ValueError:

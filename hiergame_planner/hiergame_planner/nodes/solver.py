@@ -94,10 +94,10 @@ class SolverNode(PipelineNode):
                      for name, sol in solutions.items()]
         out = decisions_to_msg(decisions, specs, info.time)
         self.decisions_pub.publish(out)
-        self.markers_pub.publish(plan_markers(out, self.ego_model))
         self.decisions_sent += 1
-        if self.ego in ids:
+        if self.ego in ids:  # the plan before the markers: the ego path is latency-bound
             self._plan(out, ids.index(self.ego))
+        self.markers_pub.publish(plan_markers(out, self.ego_model))
 
     def _plan(self, decisions_msg, i: int) -> None:
         for decision in decisions_msg.decisions:

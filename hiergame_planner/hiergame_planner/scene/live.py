@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -284,13 +284,19 @@ class LiveGameBuilder(GameBuilder):
                 and (self.cfg.end is None or t <= self.cfg.end + 1e-6))
 
     def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None,
-            signals: SignalState | None = None) -> list[BuiltGame]:
+            signals: SignalState | None = None, first: int | None = None,
+            emit: Callable[[BuiltGame], None] | None = None) -> list[BuiltGame]:
         """Append a frame (and the signals then); the games of it if it is a planning step.
 
         All or nothing: a frame that fails a check (:meth:`check_intents`,
         :meth:`LiveTracks.check`) or whose games cannot be built raises and leaves the builder
         exactly as before it, so the next good frame goes on as if it had never come (issue 13
         D1: one bad intent used to poison every later step).
+
+        ``first`` (the ego planner, issue 11): the games in which vehicle ``first`` plays are
+        built before the others and handed to ``emit`` as soon as they are, so that the ego
+        plan waits only for its own games; the other games are returned.  All or nothing then
+        holds up to the emitted games; a failure after them is raised with the frame kept.
         """
         self.check_intents(intents or {})
         self.live.add(frame, intents)
@@ -299,11 +305,27 @@ class LiveGameBuilder(GameBuilder):
         if not self.is_planning_frame(frame.frame_id):
             return []
         try:
-            return self.games_at(frame.frame_id)
+            if first is None:
+                return self.games_at(frame.frame_id)
+            mine, others = self.subjects_with(frame.frame_id, first)
+            early = self.games_at(frame.frame_id, mine) if mine else []
         except Exception:
             self.live.rollback()
             self._frame, self._signals = before
             raise
+        for game in early:
+            emit(game)
+        return self.games_at(frame.frame_id, others) if others else []
+
+    def subjects_with(self, frame_id: int, agent: int) -> tuple[list[str], list[str]]:
+        """The subjects of the current frame split into (those whose game ``agent`` plays
+        in, the others), each in the builder's order."""
+        scene = self.frame_scene(frame_id)
+        mine, others = [], []
+        for sid in scene.subjects:
+            players = (sid,) + scene.players_of(sid)[0]
+            (mine if str(agent) in players else others).append(sid)
+        return mine, others
 
     def check_intents(self, intents: Mapping[str, Intent]) -> None:
         """Every route and lanelet of the intents must be a vehicle lanelet of the map."""
