@@ -274,6 +274,7 @@ class LiveGameBuilder(GameBuilder):
         self.live = LiveTracks()
         self._frame: "Frame | None" = None
         self._signals: SignalState | None = None
+        self._scene: tuple | None = None  # (frame, signals, FrameScene) of the last scene
         self._step = int(round(config.horizon.planning_period * FRAME_RATE))
 
     def is_planning_frame(self, frame_id: int) -> bool:
@@ -341,10 +342,20 @@ class LiveGameBuilder(GameBuilder):
                                   reason="unknown-lanelet")
 
     def frame_scene(self, frame_id: int) -> FrameScene:
-        """The situations of the vehicles in the current frame, from their tracks so far."""
+        """The situations of the vehicles in the current frame, from their tracks so far
+        (computed once per frame: the ego path asks for it up to three times)."""
         frame = self._frame
         if frame is None or frame.frame_id != frame_id:
             raise StreamError(f"frame {frame_id} is not the current frame")
+        cached = self._scene
+        if cached is not None and cached[0] is frame and cached[1] is self._signals:
+            return cached[2]
+        scene = self._frame_scene(frame)
+        self._scene = (frame, self._signals, scene)
+        return scene
+
+    def _frame_scene(self, frame: "Frame") -> FrameScene:
+        """:meth:`frame_scene`, computed."""
         sits: dict[str, Situation] = {}
         for st in frame.agents:
             if st.is_vehicle:
