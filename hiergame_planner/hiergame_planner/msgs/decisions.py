@@ -30,25 +30,38 @@ def _profiles_to_msg(solution: sc.AgentSolution) -> list[M.SolutionProfile]:
             for p, v in zip(solution.profiles, solution.evaluations)]
 
 
-def decision_to_msg(decision: Decision, spec: GameSpec) -> M.ModelDecision:
+def decision_to_msg(decision: Decision, spec: GameSpec,
+                    shared: dict | None = None) -> M.ModelDecision:
     """A :class:`Decision` as a ``ModelDecision``; ``spec`` (the model's sampling scheme's
-    game) supplies the chosen trajectories and the manoeuvres of the solution sets."""
+    game) supplies the chosen trajectories and the manoeuvres of the solution sets.
+    ``shared``: a dict kept across the models of one game, so that a trajectory or manoeuvre
+    several models choose is converted once (the messages are only read, then published)."""
     if spec.n_agents != len(decision.agents):
         raise ValueError(f"decision of {decision.model.name} has {len(decision.agents)} agents, "
                          f"the game {spec.n_agents}")
+    shared = {} if shared is None else shared
+
+    def once(key, make):
+        value = shared.get(key)
+        if value is None:
+            value = shared[key] = make()
+        return value
+
     agents = []
     for i, (sol, agent) in enumerate(zip(decision.agents, spec.agents)):
         chosen = decision.chosen[i]
         agents.append(M.AgentDecision(
             agent_id=int(decision.agent_ids[i]), n_options=len(agent.manoeuvres),
             solution=array("I", sol.manoeuvres),
-            solution_manoeuvres=[manoeuvre_to_msg(agent.manoeuvres[k]) for k in sol.manoeuvres],
+            solution_manoeuvres=[once((agent.manoeuvres[k],),
+                                      lambda k=k: manoeuvre_to_msg(agent.manoeuvres[k]))
+                                 for k in sol.manoeuvres],
             profiles=_profiles_to_msg(sol),
             mixed=doubles(decision.mixed(i)) if sol.exists else array("d"),
             has_chosen=chosen is not None,
             chosen_manoeuvre=chosen[0] if chosen else 0, chosen_sample=chosen[1] if chosen else 0,
-            chosen_trajectory=trajectory_to_msg(agent.trajectories[chosen[0]][chosen[1]])
-            if chosen else M.Trajectory(),
+            chosen_trajectory=once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
+                agent.trajectories[chosen[0]][chosen[1]])) if chosen else M.Trajectory(),
             has_level0=sol.level0 is not None,
             alpha=float(sol.alpha) if sol.alpha is not None else math.nan,
             level0_profiles=_profiles_to_msg(sol.level0) if sol.level0 is not None else []))
@@ -129,14 +142,16 @@ def decisions_to_msg(decisions: Sequence[Decision], specs: Mapping[str, GameSpec
     game_ids = {d.game_id for d in decisions}
     if len(game_ids) != 1:
         raise ValueError(f"decisions of different games {sorted(game_ids)}")
-    out = []
+    out, derived, shared = [], {}, {}
     for d in decisions:
         spec = specs.get(d.model.sampling)
         if spec is None and d.model.sampling == "S(1)" and specs:
-            spec = next(iter(specs.values())).select([0])
+            if "S(1)" not in derived:
+                derived["S(1)"] = next(iter(specs.values())).select([0])
+            spec = derived["S(1)"]
         if spec is None:
             raise ValueError(f"no {d.model.sampling} game for model {d.model.name}")
-        out.append(decision_to_msg(d, spec))
+        out.append(decision_to_msg(d, spec, shared))
     return M.DecisionArray(header=make_header(time), game_id=game_ids.pop(), decisions=out)
 
 
