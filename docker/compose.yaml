@@ -48,6 +48,7 @@ services:
     <<: *node
     command: [ros2, run, hiergame_planner, game_builder, --ros-args,
               -p, *config,
+              -p, "ego:=-1",
               -p, "use_sim_time:=true"]
 
   solver:

@@ -51,7 +51,7 @@ NODES = {("replay", "replay_node"), ("hiergame_planner", "game_builder"),
 #: The parameters each node takes (game_builder also takes dotted config parameters).
 NODE_PARAMETERS = {
     "replay_node": {"dataset", "rate", "start", "end", "loop", "config"},
-    "game_builder": {"config", "use_sim_time"},
+    "game_builder": {"config", "ego", "use_sim_time"},
     "solver": {"config", "models", "ego", "use_sim_time"},
     "recorder": {"config", "out", "use_sim_time"},
 }

@@ -104,6 +104,7 @@ def _nodes(context, *args, **kwargs):
             output="screen",
             parameters=[{
                 "config": _string(context, "config"),
+                "ego": _number(context, "ego", int),  # its games first: the plan's latency
                 "use_sim_time": sim_time,
             }],
         ),
