@@ -285,10 +285,12 @@ class GameBuilder:
         finally:
             _WORKER_BUILDER = None
 
-    def games_at(self, frame_id: int, subjects=None) -> list[BuiltGame]:
-        """The games of one planning step (optionally only for the given subject ids)."""
+    def games_at(self, frame_id: int, subjects=None, cache: dict | None = None
+                 ) -> list[BuiltGame]:
+        """The games of one planning step (optionally only for the given subject ids;
+        ``cache``: the agents built so far at this step, shared by calls for its subjects)."""
         scene = self.frame_scene(frame_id)
-        cache: dict[str, _AgentBuild] = {}
+        cache = {} if cache is None else cache
         out = []
         for sid in scene.subjects:
             if subjects is not None and sid not in {str(s) for s in subjects}:

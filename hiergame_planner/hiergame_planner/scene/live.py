@@ -309,14 +309,15 @@ class LiveGameBuilder(GameBuilder):
             if first is None:
                 return self.games_at(frame.frame_id)
             mine, others = self.subjects_with(frame.frame_id, first)
-            early = self.games_at(frame.frame_id, mine) if mine else []
+            cache: dict = {}  # the agents of the early games are not built twice
+            early = self.games_at(frame.frame_id, mine, cache) if mine else []
         except Exception:
             self.live.rollback()
             self._frame, self._signals = before
             raise
         for game in early:
             emit(game)
-        return self.games_at(frame.frame_id, others) if others else []
+        return self.games_at(frame.frame_id, others, cache) if others else []
 
     def subjects_with(self, frame_id: int, agent: int) -> tuple[list[str], list[str]]:
         """The subjects of the current frame split into (those whose game ``agent`` plays
