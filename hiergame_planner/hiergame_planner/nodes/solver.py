@@ -94,10 +94,10 @@ class SolverNode(PipelineNode):
                      for name, sol in solutions.items()]
         out = decisions_to_msg(decisions, specs, info.time)
         self.decisions_pub.publish(out)
-        self.markers_pub.publish(plan_markers(out, self.ego_model))
         self.decisions_sent += 1
-        if self.ego in ids:
+        if self.ego in ids:  # the plan before the markers: the ego path is latency-bound
             self._plan(out, ids.index(self.ego))
+        self.markers_pub.publish(plan_markers(out, self.ego_model))
 
     def _plan(self, decisions_msg, i: int) -> None:
         for decision in decisions_msg.decisions:
@@ -134,11 +134,8 @@ def check_size(msg, limits) -> None:
             where = f"games[{k}].agents[{i}]"
             over(f"{where}.options", len(agent.options), "max_manoeuvres")
             for j, option in enumerate(agent.options):
-                over(f"{where}.options[{j}].trajectories", len(option.trajectories),
-                     "max_trajectories")
-                for m, trajectory in enumerate(option.trajectories):
-                    over(f"{where}.options[{j}].trajectories[{m}].t", len(trajectory.t),
-                         "max_steps")
+                over(f"{where}.options[{j}].n_samples", option.n_samples, "max_trajectories")
+                over(f"{where}.options[{j}].n_steps", option.n_steps, "max_steps")
 
 
 def main(argv=None) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -274,6 +274,7 @@ class LiveGameBuilder(GameBuilder):
         self.live = LiveTracks()
         self._frame: "Frame | None" = None
         self._signals: SignalState | None = None
+        self._scene: tuple | None = None  # (frame, signals, FrameScene) of the last scene
         self._step = int(round(config.horizon.planning_period * FRAME_RATE))
 
     def is_planning_frame(self, frame_id: int) -> bool:
@@ -284,13 +285,19 @@ class LiveGameBuilder(GameBuilder):
                 and (self.cfg.end is None or t <= self.cfg.end + 1e-6))
 
     def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None,
-            signals: SignalState | None = None) -> list[BuiltGame]:
+            signals: SignalState | None = None, first: int | None = None,
+            emit: Callable[[BuiltGame], None] | None = None) -> list[BuiltGame]:
         """Append a frame (and the signals then); the games of it if it is a planning step.
 
         All or nothing: a frame that fails a check (:meth:`check_intents`,
         :meth:`LiveTracks.check`) or whose games cannot be built raises and leaves the builder
         exactly as before it, so the next good frame goes on as if it had never come (issue 13
         D1: one bad intent used to poison every later step).
+
+        ``first`` (the ego planner, issue 11): the games in which vehicle ``first`` plays are
+        built before the others and handed to ``emit`` as soon as they are, so that the ego
+        plan waits only for its own games; the other games are returned.  All or nothing then
+        holds up to the emitted games; a failure after them is raised with the frame kept.
         """
         self.check_intents(intents or {})
         self.live.add(frame, intents)
@@ -299,11 +306,28 @@ class LiveGameBuilder(GameBuilder):
         if not self.is_planning_frame(frame.frame_id):
             return []
         try:
-            return self.games_at(frame.frame_id)
+            if first is None:
+                return self.games_at(frame.frame_id)
+            mine, others = self.subjects_with(frame.frame_id, first)
+            cache: dict = {}  # the agents of the early games are not built twice
+            early = self.games_at(frame.frame_id, mine, cache) if mine else []
         except Exception:
             self.live.rollback()
             self._frame, self._signals = before
             raise
+        for game in early:
+            emit(game)
+        return self.games_at(frame.frame_id, others, cache) if others else []
+
+    def subjects_with(self, frame_id: int, agent: int) -> tuple[list[str], list[str]]:
+        """The subjects of the current frame split into (those whose game ``agent`` plays
+        in, the others), each in the builder's order."""
+        scene = self.frame_scene(frame_id)
+        mine, others = [], []
+        for sid in scene.subjects:
+            players = (sid,) + scene.players_of(sid)[0]
+            (mine if str(agent) in players else others).append(sid)
+        return mine, others
 
     def check_intents(self, intents: Mapping[str, Intent]) -> None:
         """Every route and lanelet of the intents must be a vehicle lanelet of the map."""
@@ -319,10 +343,20 @@ class LiveGameBuilder(GameBuilder):
                                   reason="unknown-lanelet")
 
     def frame_scene(self, frame_id: int) -> FrameScene:
-        """The situations of the vehicles in the current frame, from their tracks so far."""
+        """The situations of the vehicles in the current frame, from their tracks so far
+        (computed once per frame: the ego path asks for it up to three times)."""
         frame = self._frame
         if frame is None or frame.frame_id != frame_id:
             raise StreamError(f"frame {frame_id} is not the current frame")
+        cached = self._scene
+        if cached is not None and cached[0] is frame and cached[1] is self._signals:
+            return cached[2]
+        scene = self._frame_scene(frame)
+        self._scene = (frame, self._signals, scene)
+        return scene
+
+    def _frame_scene(self, frame: "Frame") -> FrameScene:
+        """:meth:`frame_scene`, computed."""
         sits: dict[str, Situation] = {}
         for st in frame.agents:
             if st.is_vehicle:
