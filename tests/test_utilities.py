@@ -153,34 +153,32 @@ def test_time_window_of_the_exact_sweep_is_bit_identical(seed, size, prune):
 
 
 @given(st.integers(0, 10_000), st.sampled_from([(4.5, 1.8), (4.0, 2.0), (12.0, 2.5)]),
-       st.floats(1.0, 30.0), st.sampled_from([(3, 2), (2, 4), (6, 1)]))
-def test_block_bounds_and_sparse_steps_are_bit_identical(seed, size, prune, blocks):
-    """Blocks of consecutive rows (a manoeuvre's samples: nearby tracks) are bounded by
-    per-step circles and far block pairs skipped whole; near pairs are evaluated only at the
-    steps that can hold their minimum.  Near pairs equal the full sweep bit for bit, every
-    other pair gets a lower bound >= ``prune``, and without pruning every gap is exact."""
+       st.floats(1.0, 30.0), st.floats(0.0, 60.0))
+def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart):
+    """Two bundles of nearby tracks (an agent's samples) ``apart`` metres apart: when the
+    bundles' per-step circles stay beyond ``prune`` nothing is swept, else near pairs are
+    evaluated only at the steps that can hold their minimum.  Near pairs equal the full sweep
+    bit for bit, every other pair gets a lower bound >= ``prune``, and without pruning every
+    gap is exact."""
     rng = np.random.default_rng(seed)
 
-    def clustered(groups, per):
-        out = []
-        for _ in range(groups):
-            x0, y0, yaw0 = rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(-3, 3)
-            for _ in range(per):
-                turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
-                t = np.arange(51) * 0.1
-                yaw = yaw0 + turn * t
-                x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
-                y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
-                out.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
+    def bundle(n, x0, y0):
+        yaw0, out = rng.uniform(-3, 3), []
+        for _ in range(n):
+            turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
+            t = np.arange(51) * 0.1
+            yaw = yaw0 + turn * t
+            x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
+            y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
+            out.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
         return np.stack(out)
 
-    ki, kj = blocks
-    fa = Footprints.of(clustered(12 // ki, ki), 4.5, 1.8)
-    fb = Footprints.of(clustered(8 // kj, kj), *size)
+    fa = Footprints.of(bundle(9, 0.0, 0.0), 4.5, 1.8)
+    fb = Footprints.of(bundle(6, apart, rng.uniform(-5, 5)), *size)
     full = full_sweep_gaps(fa, fb)
-    gaps = min_gaps(fa, fb, prune_beyond=prune, blocks=blocks)
+    gaps = min_gaps(fa, fb, prune_beyond=prune)
     near = full < prune      # so every lower bound is < prune too: computed exactly
     np.testing.assert_array_equal(gaps[near], full[near])
     exact = gaps == full
     assert np.all(gaps[~exact] >= prune) and np.all(gaps <= full)
-    np.testing.assert_array_equal(min_gaps(fa, fb, blocks=blocks), full)
+    np.testing.assert_array_equal(min_gaps(fa, fb), full)

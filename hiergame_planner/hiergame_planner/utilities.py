@@ -17,12 +17,12 @@ trajectory pair and time step (``GameUtilities.from_spec``); solvers only index 
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy.special import erf
 
 from .config import UtilityConfig
@@ -80,93 +80,122 @@ class Footprints:
         return cls(x, y, np.ascontiguousarray(traj[..., X]), np.ascontiguousarray(traj[..., Y]),
                    radius, float(np.abs(offsets).max() + radius), offsets)
 
+    @functools.cached_property
+    def spread(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per step, a circle (x, y, radius), each (T,), around every footprint centre (the
+        radius widened by ``_BOUND_SLACK``): computed once per agent, bounds every pair."""
+        mx, my = self.cx.mean(axis=0), self.cy.mean(axis=0)
+        return mx, my, np.hypot(self.cx - mx, self.cy - my).max(axis=0) + _BOUND_SLACK
 
-def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf,
-             blocks: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
+
+def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf) -> np.ndarray:
     """Minimum footprint gap over the horizon for every trajectory pair: ``(n_i, n_j)``.
 
-    Negative gaps mean overlap.  Pairs that provably stay further apart than ``prune_beyond``
-    get a lower bound (>= ``prune_beyond``) instead of the exact disc gap (callers pass a bound
-    beyond which the utility saturates: erf(...) == 1.0 in float64, so utilities are unchanged).
-    The sweeps run in float32 on coordinates relative to one footprint centre (~1e-5 m
-    resolution at scene scale), which halves memory traffic; results are deterministic.
+    Negative gaps mean overlap.  Pairs whose enclosing circles stay further apart than
+    ``prune_beyond`` get that lower bound instead of the exact disc gap (callers pass a bound
+    beyond which the utility saturates: erf(...) == 1.0 in float64, so utilities are
+    unchanged); when every trajectory of i stays that far from every one of j
+    (``_spread_bound``), nothing else is computed.  The sweeps run in float32 on coordinates
+    relative to one footprint centre (~1e-5 m resolution at scene scale), which halves memory
+    traffic; results are deterministic.
 
-    ``blocks`` = (rows per block of i, of j) groups consecutive trajectories (a manoeuvre's
-    samples; None: all rows one block).  Every block pair is bounded first by the bounding
-    circles of its centres per step (``_BlockBounds``): block pairs that stay beyond
-    ``prune_beyond`` are skipped whole, and the others sweep only the steps that can hold one
-    of their pairs' minima (``_candidate_steps``).  Both skips are exact: near pairs' gaps
-    equal the full sweep over every step and disc pair bit for bit.
+    Near pairs' disc gaps are evaluated only at the steps that can hold their minimum
+    (``_exact_gaps``), which is exact: they equal the sweep over every step and disc pair bit
+    for bit.
     """
     origin = (fp_i.cx[0, 0], fp_i.cy[0, 0])
     ci = _local(fp_i.cx, fp_i.cy, origin)
     cj = _local(fp_j.cx, fp_j.cy, origin)
-    ki, kj = (n if k is None else int(k) for k, n in zip(blocks, (len(ci[0]), len(cj[0]))))
-    bounds = _BlockBounds.of(ci, ki, cj, kj)
     outer = fp_i.bound + fp_j.bound
-    block_gap = bounds.lower - outer - _BOUND_SLACK              # (G_i, G_j) lower bounds
-    gaps = np.repeat(np.repeat(block_gap, ki, axis=0), kj, axis=1)
-    near_blocks = np.argwhere(block_gap < prune_beyond)
-    if not len(near_blocks):
-        return gaps
-    gi, gj = near_blocks[:, 0], near_blocks[:, 1]
-    widen = _offset_span(fp_i) + _offset_span(fp_j) + _WINDOW_SLACK
-    start, width = bounds.window(gi, gj, widen + _BOUND_SLACK)
-    rows_i = gi[:, None] * ki + np.arange(ki)                     # (nb, K_i)
-    rows_j = gj[:, None] * kj + np.arange(kj)
-    centre2 = _squared_distances(_gather(ci, rows_i, start, width),
-                                 _gather(cj, rows_j, start, width))
-    closest = centre2.min(axis=-1).astype(np.float64)            # (nb, K_i, K_j)
-    centre_gap = np.sqrt(closest) - outer
-    near = centre_gap < prune_beyond
-    out = centre_gap
+    if math.isfinite(prune_beyond):
+        spread = _spread_bound(fp_i, fp_j) - outer
+        if spread >= prune_beyond:
+            return np.full((len(ci[0]), len(cj[0])), spread)
+    centre2 = _squared_distances(ci, cj)                       # (n_i, n_j, T) float32
+    step = centre2.argmin(axis=-1)
+    closest = np.take_along_axis(centre2, step[..., None], axis=-1)[..., 0].astype(np.float64)
+    gaps = np.sqrt(closest) - outer
+    near = gaps < prune_beyond
     if near.any():
-        b, p, q = np.nonzero(near)                               # near pairs, in order
-        exact = _exact_gaps(fp_i, fp_j, origin, centre2[b, p, q], start[b],
-                            rows_i[b, p], rows_j[b, q])
-        out[b, p, q] = exact
-    view = gaps.reshape(len(gaps) // ki, ki, -1, kj)
-    view[gi, :, gj, :] = out
+        gaps[near] = _exact_gaps(fp_i, fp_j, origin, centre2, step, near)
     return gaps
 
 
-def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
-                start: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """The exact disc gap of near pairs, evaluated only at the steps that can hold it.
+def _spread_bound(fp_i: Footprints, fp_j: Footprints) -> float:
+    """A lower bound [m] on every pair's closest centre distance: per step, all of i's centres
+    lie in one circle and all of j's in another (``Footprints.spread``, widened by
+    ``_BOUND_SLACK`` for the float32 sweeps), so no pair comes closer than the circles' gap."""
+    (xi, yi, ri), (xj, yj, rj) = fp_i.spread, fp_j.spread
+    gap = np.hypot(xi - xj, yi - yj) - ri - rj
+    return max(float(gap.min()), 0.0) - _BOUND_SLACK
 
-    ``centre2`` (n, W) are the pairs' squared centre distances over steps [start, start + W)
-    (a window holding every step that can hold their minimum, see ``_BlockBounds.window``).
-    The disc gap at a pair's closest centre step gives an upper bound U on its minimum (in
-    disc-centre distance); a step can only hold a smaller disc distance where
-    c_t - max|o_i| - max|o_j| <= U (triangle inequality), so only those (pair, step) entries
-    are evaluated, with the same float32 arithmetic as the full sweep: the minimum is the
-    same bit for bit.  Returns (n,) gaps.
+
+#: Slack [m] on the float64 bounds around float32 coordinates (rounding ~1e-5 m at scene
+#: scale), so that the skips they prove stay exact.
+_BOUND_SLACK = 0.01
+
+
+def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
+                step: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """The exact disc gaps of the ``near`` pairs (in their order), evaluated only at the steps
+    that can hold them.
+
+    ``centre2`` (n_i, n_j, T) are the squared centre distances, ``step`` each pair's closest
+    one.  The disc distance there is an upper bound U on the pair's minimum (in disc-centre
+    distance); a step can only hold a smaller one where c_t - max|o_i| - max|o_j| <= U
+    (triangle inequality, widened by ``_WINDOW_SLACK``), so only those (pair, step) entries
+    are evaluated, with the float32 arithmetic of the full sweep: the minimum is the same bit
+    for bit.
     """
-    discs_i = [_local(x, y, origin) for x, y in zip(fp_i.x, fp_i.y)]
-    discs_j = [_local(x, y, origin) for x, y in zip(fp_j.x, fp_j.y)]
-    n_steps = fp_i.cx.shape[1]
-    closest_step = start + centre2.argmin(axis=1)
-    upper = _disc_min(discs_i, discs_j, rows * n_steps + closest_step,
-                      cols * n_steps + closest_step)
+    discs_i, discs_j = _packed(fp_i, origin), _packed(fp_j, origin)
+    n_j, n_steps = centre2.shape[1:]
+    pairs = np.flatnonzero(near)                                 # row * n_j + col
+    rows, cols = np.divmod(pairs, n_j)
+    at = step.ravel()[pairs]
+    upper = _disc_min(discs_i, discs_j, rows * n_steps + at, cols * n_steps + at)
     reach = np.abs(fp_i.offsets).max() + np.abs(fp_j.offsets).max() + _WINDOW_SLACK
-    limit = np.square(np.sqrt(upper.astype(np.float64)) + reach).astype(np.float32)
-    pair, step = np.nonzero(centre2 <= limit[:, None])          # sorted by pair
-    step = step + start[pair]
-    best = _disc_min(discs_i, discs_j, rows[pair] * n_steps + step, cols[pair] * n_steps + step)
-    first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # every pair has its step
+    limit = np.full(near.size, -1.0, dtype=np.float32)
+    limit[pairs] = np.square(np.sqrt(upper.astype(np.float64)) + reach)
+    entry = np.flatnonzero(centre2.reshape(-1, n_steps) <= limit[:, None])  # pair * T + step
+    pair_of, flat_i, flat_j = _entry_tables(centre2.shape)
+    pair = pair_of.take(entry)                                   # sorted by pair
+    best = _disc_min(discs_i, discs_j, flat_i.take(entry), flat_j.take(entry))
+    first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # each pair has its step
     best = np.minimum.reduceat(best, first)
     return np.sqrt(best.astype(np.float64)) - fp_i.radius - fp_j.radius
 
 
-def _disc_min(discs_i, discs_j, flat_i: np.ndarray, flat_j: np.ndarray) -> np.ndarray:
-    """min over disc pairs of the float32 squared distance at flat (row * T + step) indices."""
+@functools.lru_cache(maxsize=64)
+def _entry_tables(shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every flat (row, col, step) entry of a (n_i, n_j, T) tensor: its pair index
+    row * n_j + col and its flat indices row * T + step, col * T + step (read-only)."""
+    n_i, n_j, n_steps = shape
+    r, c, t = np.indices(shape, dtype=np.intp)
+    tables = ((r * n_j + c).ravel(), (r * n_steps + t).ravel(), (c * n_steps + t).ravel())
+    for table in tables:
+        table.flags.writeable = False
+    return tables
+
+
+def _packed(fp: Footprints, origin) -> np.ndarray:
+    """Disc centres relative to ``origin`` in float32 (the sweeps' coordinates): rows x of
+    every disc, then y of every disc; columns trajectory * T + step: (2 * n_discs, n * T)."""
+    n_discs = len(fp.offsets)
+    return np.concatenate([(fp.x - origin[0]).astype(np.float32).reshape(n_discs, -1),
+                           (fp.y - origin[1]).astype(np.float32).reshape(n_discs, -1)])
+
+
+def _disc_min(discs_i: np.ndarray, discs_j: np.ndarray, flat_i: np.ndarray,
+              flat_j: np.ndarray) -> np.ndarray:
+    """min over disc pairs of the float32 squared distance at flat (row * T + step) indices
+    of ``_packed`` discs (the arithmetic of ``_squared_distances``)."""
+    a, b = discs_i.take(flat_i, axis=1), discs_j.take(flat_j, axis=1)   # (2 * D, E)
+    di, dj = len(a) // 2, len(b) // 2
     best = None
-    points_j = [(x.ravel().take(flat_j), y.ravel().take(flat_j)) for x, y in discs_j]
-    for x, y in discs_i:
-        xi, yi = x.ravel().take(flat_i), y.ravel().take(flat_i)
-        for xj, yj in points_j:
-            dx = xi - xj
-            dy = yi - yj
+    for p in range(di):
+        for q in range(dj):
+            dx = a[p] - b[q]
+            dy = a[di + p] - b[dj + q]
             dx *= dx
             dy *= dy
             dx += dy
@@ -174,100 +203,9 @@ def _disc_min(discs_i, discs_j, flat_i: np.ndarray, flat_j: np.ndarray) -> np.nd
     return best
 
 
-#: Slack [m] on the block bounds of ``_BlockBounds`` (float64 circles around float32
-#: coordinates at scene scale, rounding ~1e-5 m), so that both block skips stay provably exact.
-_BOUND_SLACK = 0.01
-
-
-@dataclass(frozen=True)
-class _BlockBounds:
-    """Per step, bounds on the centre distance of every trajectory pair of a block pair.
-
-    A block's centres at step t lie in a circle (centre m(t), radius r(t)); for two blocks,
-    every pair's centre distance c(t) lies in [|m_i - m_j| - r_i - r_j, |m_i - m_j| + r_i + r_j]
-    (triangle inequality).  ``near``/``far`` are those (G_i, G_j, T) bounds.
-    """
-
-    near: np.ndarray
-    far: np.ndarray
-
-    @classmethod
-    def of(cls, ci, ki: int, cj, kj: int) -> "_BlockBounds":
-        (mxi, myi, ri), (mxj, myj, rj) = _circles(ci, ki), _circles(cj, kj)
-        centre = np.hypot(mxi[:, None] - mxj[None], myi[:, None] - myj[None])
-        spread = ri[:, None] + rj[None]
-        return cls(centre - spread, centre + spread)
-
-    @property
-    def lower(self) -> np.ndarray:
-        """(G_i, G_j): a lower bound on every pair's closest centre distance."""
-        return np.maximum(self.near.min(axis=-1), 0.0)
-
-    def window(self, gi: np.ndarray, gj: np.ndarray, widen: float) -> tuple[np.ndarray, int]:
-        """(first step per block pair, common width): steps that can hold a pair's candidate
-        step.  Every pair's closest distance is <= U = min_t far(t), so a candidate step (c(t)
-        <= closest + widen, ``_candidate_steps``) has near(t) <= U + widen."""
-        near = self.near[gi, gj]                                  # (nb, T)
-        limit = self.far[gi, gj].min(axis=-1) + widen
-        inside = near <= limit[:, None]
-        first = inside.argmax(axis=1)
-        last = near.shape[1] - 1 - inside[:, ::-1].argmax(axis=1)
-        width = int((last - first).max()) + 1
-        return np.minimum(first, near.shape[1] - width), width
-
-
-def _circles(c, k: int):
-    """Per block of ``k`` consecutive rows and step: bounding circle (x, y, radius) of the
-    float32 tracks ``c`` = (x, y), each (n, T), in float64."""
-    x = c[0].astype(np.float64).reshape(-1, k, c[0].shape[1])
-    y = c[1].astype(np.float64).reshape(-1, k, c[1].shape[1])
-    mx, my = x.mean(axis=1), y.mean(axis=1)
-    r = np.hypot(x - mx[:, None], y - my[:, None]).max(axis=1) + _BOUND_SLACK
-    return mx, my, r
-
-
-def _gather(c, rows: np.ndarray, start: np.ndarray, width: int):
-    """Tracks ``c`` = (x, y), each (n, T), at rows ``rows`` (nb, k) over steps
-    [start[b], start[b] + width): (x, y), each (nb, k, width)."""
-    return tuple(sliding_window_view(a, width, axis=-1)[rows, start[:, None]] for a in c)
-
-
-def _sweep_min(points_i, points_j) -> np.ndarray:
-    """min over time and point pairs of squared distances, (..., n_i, T) x (..., n_j, T) ->
-    (..., n_i, n_j)."""
-    best = None
-    for a in points_i:
-        for b in points_j:
-            d2 = _squared_distances(a, b)
-            best = d2 if best is None else np.minimum(best, d2, out=best)
-    return best.min(axis=-1).astype(np.float64)
-
-
-#: Slack [m] added to the candidate window of ``_candidate_steps``; float32 rounding of the
+#: Slack [m] added to the candidate steps of ``_exact_gaps``; float32 rounding of the
 #: squared distances at scene scale is ~1e-5 m, so this keeps the skip provably exact.
 _WINDOW_SLACK = 0.01
-
-
-def _candidate_steps(centre2: np.ndarray, closest: np.ndarray, near: np.ndarray,
-                     fp_i: Footprints, fp_j: Footprints) -> np.ndarray:
-    """Every (pair row, pair column, time step) that may hold a near pair's minimum gap.
-
-    With disc offsets o along the heading, the gap of any disc pair at step t lies within
-    [c_t - max|o_i| - max|o_j|, c_t + min|o_i| + min|o_j|] of the centre distance c_t
-    (triangle inequality).  So a step with c_t > min_t c_t + (max + min offsets of both)
-    cannot hold the minimum; the window is widened by ``_WINDOW_SLACK``.  Returns the mask
-    (n_i, n_j, T); the arg-min step of c_t of every near pair is always in it.
-    """
-    widen = _offset_span(fp_i) + _offset_span(fp_j) + _WINDOW_SLACK
-    limit = np.square(np.sqrt(closest) + widen)                # (n_i, n_j) float64
-    limit = np.where(near, limit, -1.0).astype(np.float32)
-    return centre2 <= limit[..., None]
-
-
-def _offset_span(fp: Footprints) -> float:
-    """max |disc offset| + min |disc offset| of a footprint (see ``_candidate_steps``)."""
-    offsets = np.abs(fp.offsets)
-    return float(offsets.max() + offsets.min())
 
 
 def _local(x: np.ndarray, y: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray]:
@@ -400,8 +338,7 @@ def _pair_inhibitory(spec: GameSpec, cfg: UtilityConfig, i: int, j: int,
     """u_v_inh for every trajectory pair of agents i and j: (M_i, K, M_j, K)."""
     ai, aj = spec.agents[i], spec.agents[j]
     safe_gap = cfg.safe_gap(spec.collision_type(i, j))
-    gaps = min_gaps(flat[i], flat[j], prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION,
-                    blocks=(k_max, k_max))
+    gaps = min_gaps(flat[i], flat[j], prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
     block = vehicle_inhibitory(gaps, safe_gap, cfg.sigma)
     block = block.reshape(len(ai.manoeuvres), k_max, len(aj.manoeuvres), k_max)
     pad = ~(valid[i][:, :, None, None] & valid[j][None, None, :, :])
