@@ -188,15 +188,20 @@ def solve_level2(util: GameUtilities, response: str) -> Level1Game:
                           util.weights)
         value = np.where(_along(util.valid[i], i, n), value, -np.inf)
         choice[i] = np.argmax(np.broadcast_to(value, shape + value.shape[-1:]), axis=-1)
+    # flat index (m_i, k_i) of every agent's chosen sample under every profile
+    own = [_along(np.arange(m)[:, None], i, n)[..., 0] * util.n_samples + choice[i]
+           for i, m in enumerate(shape)]
+    inh = [np.ones(shape) for _ in range(n)]
+    for i, j in itertools.combinations(range(n), 2):
+        # u_v_inh(a_i, a_j) is symmetric: one gather serves both agents of the pair
+        block = util.inh[(i, j)]                                # (M_i, K, M_j, K)
+        pair = np.take(block, own[i] * block.shape[2] * block.shape[3] + own[j])
+        np.minimum(inh[i], pair, out=inh[i])
+        np.minimum(inh[j], pair, out=inh[j])
     payoffs = np.empty((n,) + shape)
-    grid = np.indices(shape)
     for i in range(n):
-        inh = np.ones(shape)
-        for j in range(n):
-            if j != i:
-                inh = np.minimum(inh, util.inh[(i, j)][grid[i], choice[i], grid[j], choice[j]])
-        payoffs[i] = aggregate(inh, util.ped[i][grid[i], choice[i]],
-                               util.exc[i][grid[i], choice[i]], util.weights)
+        payoffs[i] = aggregate(inh[i], np.take(util.ped[i], own[i]), np.take(util.exc[i], own[i]),
+                               util.weights)
     return Level1Game(NormalFormGame(payoffs), choice, response)
 
 
