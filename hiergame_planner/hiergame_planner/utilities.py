@@ -157,24 +157,19 @@ def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
     limit = np.full(near.size, -1.0, dtype=np.float32)
     limit[pairs] = np.square(np.sqrt(upper.astype(np.float64)) + reach)
     entry = np.flatnonzero(centre2.reshape(-1, n_steps) <= limit[:, None])  # pair * T + step
-    pair_of, flat_i, flat_j = _entry_tables(centre2.shape)
-    pair = pair_of.take(entry)                                   # sorted by pair
-    best = _disc_min(discs_i, discs_j, flat_i.take(entry), flat_j.take(entry))
+    pair = _floor_divide(entry, n_steps)                         # sorted by pair
+    t = entry - pair * n_steps
+    r = _floor_divide(pair, n_j)
+    best = _disc_min(discs_i, discs_j, r * n_steps + t, (pair - r * n_j) * n_steps + t)
     first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # each pair has its step
     best = np.minimum.reduceat(best, first)
     return np.sqrt(best.astype(np.float64)) - fp_i.radius - fp_j.radius
 
 
-@functools.lru_cache(maxsize=64)
-def _entry_tables(shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For every flat (row, col, step) entry of a (n_i, n_j, T) tensor: its pair index
-    row * n_j + col and its flat indices row * T + step, col * T + step (read-only)."""
-    n_i, n_j, n_steps = shape
-    r, c, t = np.indices(shape, dtype=np.intp)
-    tables = ((r * n_j + c).ravel(), (r * n_steps + t).ravel(), (c * n_steps + t).ravel())
-    for table in tables:
-        table.flags.writeable = False
-    return tables
+def _floor_divide(a: np.ndarray, d: int) -> np.ndarray:
+    """a // d for non-negative integers a < 2^40, through float64: (a + 0.5) / d lies at least
+    0.5 / d from an integer, far beyond the rounding (integer division has no SIMD path)."""
+    return np.floor((a + 0.5) * (1.0 / d)).astype(np.intp)
 
 
 def _packed(fp: Footprints, origin) -> np.ndarray:
