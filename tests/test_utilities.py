@@ -13,6 +13,7 @@ from scipy.special import erf
 from hiergame_planner.config import UtilityConfig
 from hiergame_planner.examples import illustrative_game
 from hiergame_planner.spec import CollisionType
+from hiergame_planner.utilities import _floor_divide
 from hiergame_planner.utilities import (Footprints, GameUtilities, excitatory, footprint_discs,
                                         min_gaps, pedestrian_inhibitory, vehicle_inhibitory)
 
@@ -150,3 +151,42 @@ def test_time_window_of_the_exact_sweep_is_bit_identical(seed, size, prune):
     np.testing.assert_array_equal(gaps[near], full[near])
     assert np.all(gaps[~near] >= prune) and np.all(gaps <= full)
     np.testing.assert_array_equal(min_gaps(fa, fb), full)
+
+
+@given(st.integers(0, 10_000), st.sampled_from([(4.5, 1.8), (4.0, 2.0), (12.0, 2.5)]),
+       st.floats(1.0, 30.0), st.floats(0.0, 60.0))
+def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart):
+    """Two bundles of nearby tracks (an agent's samples) ``apart`` metres apart: when the
+    bundles' per-step circles stay beyond ``prune`` nothing is swept, else near pairs are
+    evaluated only at the steps that can hold their minimum.  Near pairs equal the full sweep
+    bit for bit, every other pair gets a lower bound >= ``prune``, and without pruning every
+    gap is exact."""
+    rng = np.random.default_rng(seed)
+
+    def bundle(n, x0, y0):
+        yaw0, out = rng.uniform(-3, 3), []
+        for _ in range(n):
+            turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
+            t = np.arange(51) * 0.1
+            yaw = yaw0 + turn * t
+            x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
+            y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
+            out.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
+        return np.stack(out)
+
+    fa = Footprints.of(bundle(9, 0.0, 0.0), 4.5, 1.8)
+    fb = Footprints.of(bundle(6, apart, rng.uniform(-5, 5)), *size)
+    full = full_sweep_gaps(fa, fb)
+    gaps = min_gaps(fa, fb, prune_beyond=prune)
+    near = full < prune      # so every lower bound is < prune too: computed exactly
+    np.testing.assert_array_equal(gaps[near], full[near])
+    exact = gaps == full
+    assert np.all(gaps[~exact] >= prune) and np.all(gaps <= full)
+    np.testing.assert_array_equal(min_gaps(fa, fb), full)
+
+
+@given(st.lists(st.integers(0, 2**40 - 1), min_size=1, max_size=50), st.integers(1, 5000))
+def test_float_floor_divide_equals_integer_division(values, divisor):
+    """The float64 integer division of the sparse sweep's indices is exact."""
+    a = np.asarray(values, dtype=np.intp)
+    np.testing.assert_array_equal(_floor_divide(a, divisor), a // divisor)

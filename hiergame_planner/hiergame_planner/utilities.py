@@ -17,6 +17,7 @@ trajectory pair and time step (``GameUtilities.from_spec``); solvers only index 
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -79,74 +80,127 @@ class Footprints:
         return cls(x, y, np.ascontiguousarray(traj[..., X]), np.ascontiguousarray(traj[..., Y]),
                    radius, float(np.abs(offsets).max() + radius), offsets)
 
+    @functools.cached_property
+    def spread(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per step, a circle (x, y, radius), each (T,), around every footprint centre (the
+        radius widened by ``_BOUND_SLACK``): computed once per agent, bounds every pair."""
+        mx, my = self.cx.mean(axis=0), self.cy.mean(axis=0)
+        return mx, my, np.hypot(self.cx - mx, self.cy - my).max(axis=0) + _BOUND_SLACK
+
 
 def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf) -> np.ndarray:
     """Minimum footprint gap over the horizon for every trajectory pair: ``(n_i, n_j)``.
 
     Negative gaps mean overlap.  Pairs whose enclosing circles stay further apart than
     ``prune_beyond`` get that lower bound instead of the exact disc gap (callers pass a bound
-    beyond which the utility saturates, so utilities are unchanged).  The sweeps run in
-    float32 on coordinates relative to one footprint centre (~1e-5 m resolution at scene
-    scale), which halves memory traffic; results are deterministic.
+    beyond which the utility saturates: erf(...) == 1.0 in float64, so utilities are
+    unchanged); when every trajectory of i stays that far from every one of j
+    (``_spread_bound``), nothing else is computed.  The sweeps run in float32 on coordinates
+    relative to one footprint centre (~1e-5 m resolution at scene scale), which halves memory
+    traffic; results are deterministic.
 
-    The exact disc sweep runs only over the time window that can hold a near pair's minimum
-    (``_candidate_steps``), which is exact: the skipped steps provably hold larger values.
+    Near pairs' disc gaps are evaluated only at the steps that can hold their minimum
+    (``_exact_gaps``), which is exact: they equal the sweep over every step and disc pair bit
+    for bit.
     """
     origin = (fp_i.cx[0, 0], fp_i.cy[0, 0])
     ci = _local(fp_i.cx, fp_i.cy, origin)
     cj = _local(fp_j.cx, fp_j.cy, origin)
+    outer = fp_i.bound + fp_j.bound
+    if math.isfinite(prune_beyond):
+        spread = _spread_bound(fp_i, fp_j) - outer
+        if spread >= prune_beyond:
+            return np.full((len(ci[0]), len(cj[0])), spread)
     centre2 = _squared_distances(ci, cj)                       # (n_i, n_j, T) float32
-    closest = centre2.min(axis=-1).astype(np.float64)
-    gaps = np.sqrt(closest) - fp_i.bound - fp_j.bound
+    step = centre2.argmin(axis=-1)
+    closest = np.take_along_axis(centre2, step[..., None], axis=-1)[..., 0].astype(np.float64)
+    gaps = np.sqrt(closest) - outer
     near = gaps < prune_beyond
-    if not near.any():
-        return gaps
-    steps = np.flatnonzero(_candidate_steps(centre2, closest, near, fp_i, fp_j).any(axis=(0, 1)))
-    window = slice(steps[0], steps[-1] + 1)
-    rows, cols = np.flatnonzero(near.any(axis=1)), np.flatnonzero(near.any(axis=0))
-    discs_i = [_local(x[rows, window], y[rows, window], origin) for x, y in zip(fp_i.x, fp_i.y)]
-    discs_j = [_local(x[cols, window], y[cols, window], origin) for x, y in zip(fp_j.x, fp_j.y)]
-    exact = np.sqrt(_sweep_min(discs_i, discs_j)) - fp_i.radius - fp_j.radius
-    block = np.ix_(rows, cols)
-    gaps[block] = np.where(near[block], exact, gaps[block])  # far pairs keep the lower bound
+    if near.any():
+        gaps[near] = _exact_gaps(fp_i, fp_j, origin, centre2, step, near)
     return gaps
 
 
-def _sweep_min(points_i, points_j) -> np.ndarray:
-    """min over time and point pairs of squared distances, (n_i, T) x (n_j, T) -> (n_i, n_j)."""
+def _spread_bound(fp_i: Footprints, fp_j: Footprints) -> float:
+    """A lower bound [m] on every pair's closest centre distance: per step, all of i's centres
+    lie in one circle and all of j's in another (``Footprints.spread``, widened by
+    ``_BOUND_SLACK`` for the float32 sweeps), so no pair comes closer than the circles' gap."""
+    (xi, yi, ri), (xj, yj, rj) = fp_i.spread, fp_j.spread
+    gap = np.hypot(xi - xj, yi - yj) - ri - rj
+    return max(float(gap.min()), 0.0) - _BOUND_SLACK
+
+
+#: Slack [m] on the float64 bounds around float32 coordinates (rounding ~1e-5 m at scene
+#: scale), so that the skips they prove stay exact.
+_BOUND_SLACK = 0.01
+
+
+def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
+                step: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """The exact disc gaps of the ``near`` pairs (in their order), evaluated only at the steps
+    that can hold them.
+
+    ``centre2`` (n_i, n_j, T) are the squared centre distances, ``step`` each pair's closest
+    one.  The disc distance there is an upper bound U on the pair's minimum (in disc-centre
+    distance); a step can only hold a smaller one where c_t - max|o_i| - max|o_j| <= U
+    (triangle inequality, widened by ``_WINDOW_SLACK``), so only those (pair, step) entries
+    are evaluated, with the float32 arithmetic of the full sweep: the minimum is the same bit
+    for bit.
+    """
+    discs_i, discs_j = _packed(fp_i, origin), _packed(fp_j, origin)
+    n_j, n_steps = centre2.shape[1:]
+    pairs = np.flatnonzero(near)                                 # row * n_j + col
+    rows, cols = np.divmod(pairs, n_j)
+    at = step.ravel()[pairs]
+    upper = _disc_min(discs_i, discs_j, rows * n_steps + at, cols * n_steps + at)
+    reach = np.abs(fp_i.offsets).max() + np.abs(fp_j.offsets).max() + _WINDOW_SLACK
+    limit = np.full(near.size, -1.0, dtype=np.float32)
+    limit[pairs] = np.square(np.sqrt(upper.astype(np.float64)) + reach)
+    entry = np.flatnonzero(centre2.reshape(-1, n_steps) <= limit[:, None])  # pair * T + step
+    pair = _floor_divide(entry, n_steps)                         # sorted by pair
+    t = entry - pair * n_steps
+    r = _floor_divide(pair, n_j)
+    best = _disc_min(discs_i, discs_j, r * n_steps + t, (pair - r * n_j) * n_steps + t)
+    first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # each pair has its step
+    best = np.minimum.reduceat(best, first)
+    return np.sqrt(best.astype(np.float64)) - fp_i.radius - fp_j.radius
+
+
+def _floor_divide(a: np.ndarray, d: int) -> np.ndarray:
+    """a // d for non-negative integers a < 2^40, through float64: (a + 0.5) / d lies at least
+    0.5 / d from an integer, far beyond the rounding (integer division has no SIMD path)."""
+    return np.floor((a + 0.5) * (1.0 / d)).astype(np.intp)
+
+
+def _packed(fp: Footprints, origin) -> np.ndarray:
+    """Disc centres relative to ``origin`` in float32 (the sweeps' coordinates): rows x of
+    every disc, then y of every disc; columns trajectory * T + step: (2 * n_discs, n * T)."""
+    n_discs = len(fp.offsets)
+    return np.concatenate([(fp.x - origin[0]).astype(np.float32).reshape(n_discs, -1),
+                           (fp.y - origin[1]).astype(np.float32).reshape(n_discs, -1)])
+
+
+def _disc_min(discs_i: np.ndarray, discs_j: np.ndarray, flat_i: np.ndarray,
+              flat_j: np.ndarray) -> np.ndarray:
+    """min over disc pairs of the float32 squared distance at flat (row * T + step) indices
+    of ``_packed`` discs (the arithmetic of ``_squared_distances``)."""
+    a, b = discs_i.take(flat_i, axis=1), discs_j.take(flat_j, axis=1)   # (2 * D, E)
+    di, dj = len(a) // 2, len(b) // 2
     best = None
-    for a in points_i:
-        for b in points_j:
-            d2 = _squared_distances(a, b)
-            best = d2 if best is None else np.minimum(best, d2, out=best)
-    return best.min(axis=-1).astype(np.float64)
+    for p in range(di):
+        for q in range(dj):
+            dx = a[p] - b[q]
+            dy = a[di + p] - b[dj + q]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            best = dx if best is None else np.minimum(best, dx, out=best)
+    return best
 
 
-#: Slack [m] added to the candidate window of ``_candidate_steps``; float32 rounding of the
+#: Slack [m] added to the candidate steps of ``_exact_gaps``; float32 rounding of the
 #: squared distances at scene scale is ~1e-5 m, so this keeps the skip provably exact.
 _WINDOW_SLACK = 0.01
-
-
-def _candidate_steps(centre2: np.ndarray, closest: np.ndarray, near: np.ndarray,
-                     fp_i: Footprints, fp_j: Footprints) -> np.ndarray:
-    """Every (pair row, pair column, time step) that may hold a near pair's minimum gap.
-
-    With disc offsets o along the heading, the gap of any disc pair at step t lies within
-    [c_t - max|o_i| - max|o_j|, c_t + min|o_i| + min|o_j|] of the centre distance c_t
-    (triangle inequality).  So a step with c_t > min_t c_t + (max + min offsets of both)
-    cannot hold the minimum; the window is widened by ``_WINDOW_SLACK``.  Returns the mask
-    (n_i, n_j, T); the arg-min step of c_t of every near pair is always in it.
-    """
-    widen = _offset_span(fp_i) + _offset_span(fp_j) + _WINDOW_SLACK
-    limit = np.square(np.sqrt(closest) + widen)                # (n_i, n_j) float64
-    limit = np.where(near, limit, -1.0).astype(np.float32)
-    return centre2 <= limit[:, :, None]
-
-
-def _offset_span(fp: Footprints) -> float:
-    """max |disc offset| + min |disc offset| of a footprint (see ``_candidate_steps``)."""
-    offsets = np.abs(fp.offsets)
-    return float(offsets.max() + offsets.min())
 
 
 def _local(x: np.ndarray, y: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray]:
@@ -154,9 +208,10 @@ def _local(x: np.ndarray, y: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray
 
 
 def _squared_distances(a, b) -> np.ndarray:
-    """Squared distances (n_i, n_j, T) between point tracks (n_i, T) and (n_j, T), float32."""
-    dx = a[0][:, None, :] - b[0][None]
-    dy = a[1][:, None, :] - b[1][None]
+    """Squared distances (..., n_i, n_j, T) between point tracks (..., n_i, T) and
+    (..., n_j, T), float32."""
+    dx = a[0][..., :, None, :] - b[0][..., None, :, :]
+    dy = a[1][..., :, None, :] - b[1][..., None, :, :]
     dx *= dx
     dy *= dy
     dx += dy
