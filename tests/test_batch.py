@@ -26,7 +26,7 @@ from hiergame_planner.batch.progress import Progress
 from hiergame_planner.batch.tasks import chunks, make_tasks
 from hiergame_planner.config import Config
 from hiergame_planner.models import get
-from shared_data import EP0
+from shared_data import EP0, two_recordings
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("Ql1:MX_S(1)", "QlkR:BR-R:MM_S(1+G)", "PNE-QE:MX_S(1+B)")
@@ -117,26 +117,11 @@ def test_cache_hits_give_the_same_rows_and_keys_follow_the_inputs(ep0_scene, ser
     assert task_key(moved) == task_key(task)
 
 
-def _two_recordings(tmp_path: Path, bad: bool = False) -> Path:
-    """A directory with recordings 000 and 001 (both EP0's tracks) and optionally a broken 002."""
-    scene = tmp_path / "scene"
-    scene.mkdir()
-    (scene / "map.osm").symlink_to(EP0 / "DR_USA_Intersection_EP0.osm")
-    for rec in ("000", "001"):
-        (scene / f"vehicle_tracks_{rec}.csv").symlink_to(EP0 / "vehicle_tracks_000.csv")
-    (scene / "pedestrian_tracks_000.csv").symlink_to(EP0 / "pedestrian_tracks_000.csv")
-    if bad:
-        text = (EP0 / "vehicle_tracks_000.csv").read_text().splitlines()
-        text[5] = text[5].replace(",", ";", 2)
-        (scene / "vehicle_tracks_002.csv").write_text("\n".join(text[:50]) + "\n")
-    return scene
-
-
 def test_recording_names_expand_datasets_of_many_recordings(tmp_path, ep0_dir):
     from hiergame_data.catalog import open_dataset, recording_names
     from hiergame_data.errors import DatasetNameError
 
-    scene = _two_recordings(tmp_path)
+    scene = two_recordings(tmp_path)
     assert recording_names(f"interaction:{scene}") == (f"interaction:{scene}#000",
                                                        f"interaction:{scene}#001")
     assert recording_names(f"interaction:{EP0}") == (f"interaction:{EP0}",)
@@ -155,7 +140,7 @@ def _evaluate(out: Path, dataset: str, *extra: str) -> int:
 
 
 def test_evaluate_pools_recordings_and_reports_each(tmp_path, ep0_dir, capsys):
-    scene = _two_recordings(tmp_path)
+    scene = two_recordings(tmp_path)
     assert _evaluate(tmp_path / "one", f"interaction:{EP0}") == 0
     assert _evaluate(tmp_path / "two", f"interaction:{scene}", "--workers", "2") == 0
     one = pd.read_csv(tmp_path / "one" / "errors.csv")
@@ -172,7 +157,7 @@ def test_evaluate_pools_recordings_and_reports_each(tmp_path, ep0_dir, capsys):
 
 
 def test_a_bad_recording_stops_before_computing_unless_keep_going(tmp_path, ep0_dir, capsys):
-    scene = _two_recordings(tmp_path, bad=True)
+    scene = two_recordings(tmp_path, bad=True)
     assert _evaluate(tmp_path / "stop", f"interaction:{scene}") == 2
     err = capsys.readouterr().err
     assert "1 of 3 recording(s) cannot be used" in err and "vehicle_tracks_002.csv" in err

@@ -21,20 +21,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from hiergame_planner import cli
-from shared_data import EP0, require_ep0
+from shared_data import EP0, require_ep0, two_recordings
 
 WINDOW = ("--start", "10", "--end", "14")
-
-
-def _scene(tmp_path: Path) -> Path:
-    """A directory with recordings 000 and 001 (both EP0's tracks) under EP0's map."""
-    scene = tmp_path / "scene"
-    scene.mkdir()
-    (scene / "map.osm").symlink_to(EP0 / "DR_USA_Intersection_EP0.osm")
-    for rec in ("000", "001"):
-        (scene / f"vehicle_tracks_{rec}.csv").symlink_to(EP0 / "vehicle_tracks_000.csv")
-    (scene / "pedestrian_tracks_000.csv").symlink_to(EP0 / "pedestrian_tracks_000.csv")
-    return scene
 
 
 def _games(capsys, dataset: str, *extra: str) -> dict:
@@ -43,7 +32,7 @@ def _games(capsys, dataset: str, *extra: str) -> dict:
 
 
 def test_games_pools_many_recordings_and_counts_each(tmp_path, ep0_dir, capsys):
-    scene = _scene(tmp_path)
+    scene = two_recordings(tmp_path)
     one = _games(capsys, f"interaction:{EP0}", "--workers", "1", "--out",
                  str(tmp_path / "one.jsonl"))
     two = _games(capsys, f"interaction:{scene}", "--workers", "1", "--out",
@@ -83,7 +72,7 @@ def test_games_pools_many_recordings_and_counts_each(tmp_path, ep0_dir, capsys):
 
 def test_games_text_lists_the_recordings_and_a_bad_one_stops_everything(tmp_path, ep0_dir,
                                                                         capsys):
-    scene = _scene(tmp_path)
+    scene = two_recordings(tmp_path)
     assert cli.main(["games", "--dataset", f"interaction:{scene}", *WINDOW,
                      "--workers", "1"]) == 0
     text = capsys.readouterr().out
@@ -98,7 +87,7 @@ def test_games_text_lists_the_recordings_and_a_bad_one_stops_everything(tmp_path
 
 def test_run_refuses_a_dataset_of_several_recordings_naming_the_option(tmp_path, ep0_dir,
                                                                        capsys):
-    scene = _scene(tmp_path)
+    scene = two_recordings(tmp_path)
     for dataset, count in ((f"interaction:{scene}", 2), ("default:3", 3)):
         assert cli.main(["run", "--dataset", dataset, "--out", str(tmp_path / "bag")]) == 2
         err = capsys.readouterr().err
