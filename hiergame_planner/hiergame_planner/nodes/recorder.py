@@ -99,6 +99,10 @@ class RecorderNode(PipelineNode):
         self.summary = None
         self.result = None
         self._now = 0.0
+        #: stampless messages (a latched map) that came before any data time: written at the
+        #: first data time, so that a bag's log times do not depend on which came first
+        self._early: list[tuple[str, str, bytes]] = []
+        self._timed = False
         self.eval_pub = self.create_publisher(M.GameEvaluation, TOPIC_EVALUATION,
                                               stream_qos(self.qos_depth))
         self.summary_pub = self.create_publisher(M.EvaluationSummary, TOPIC_SUMMARY,
@@ -152,15 +156,14 @@ class RecorderNode(PipelineNode):
 
         def callback(msg, data: bytes) -> None:
             t = stamp_of(msg) if msg is not None else read_stamp(data)
-            self._now = max(self._now, t) if t is not None else self._now
+            if t is not None:
+                self._now, self._timed = max(self._now, t), True
             if not self.closed:
-                self.bag.add_topic(topic, name)
-                t_ns = int(round((t if t is not None else self._now) * 1e9))
-                self.bag.write(topic, data, t_ns)
-                if self.live is not None:
-                    self.live.publish(topic, data, t_ns)
-                    if topic == TOPIC_CLOCK:
-                        self.live.clock(t_ns)
+                if t is None and not self._timed:
+                    self._early.append((topic, name, data))
+                else:
+                    self._flush_early()
+                    self._write_bytes(topic, name, data, t if t is not None else self._now)
             try:
                 if handler is not None:
                     handler(msg)
@@ -168,6 +171,22 @@ class RecorderNode(PipelineNode):
                 self._check_done()
 
         self.subscribe(msg_type, topic, callback, qos, raw=True, decode=read_stamp is None)
+
+    def _write_bytes(self, topic: str, name: str, data: bytes, t: float) -> None:
+        """Write received CDR bytes at data time ``t`` and serve them live."""
+        self.bag.add_topic(topic, name)
+        t_ns = int(round(t * 1e9))
+        self.bag.write(topic, data, t_ns)
+        if self.live is not None:
+            self.live.publish(topic, data, t_ns)
+            if topic == TOPIC_CLOCK:
+                self.live.clock(t_ns)
+
+    def _flush_early(self) -> None:
+        """Write the stampless messages held back until the first data time."""
+        early, self._early = self._early, []
+        for topic, name, data in early:
+            self._write_bytes(topic, name, data, self._now)
 
     def _write(self, topic: str, msg, time: float | None = None) -> None:
         """Record (and serve live) a message this node publishes, at its stamp or ``time``."""
@@ -285,6 +304,7 @@ class RecorderNode(PipelineNode):
             self._write(TOPIC_SUMMARY, msg)
         except EstimationError as exc:
             log.warning(f"no estimation: {exc}")
+        self._flush_early()
         self.closed = True
         self.bag.close()
         if self.live is not None:
