@@ -128,8 +128,6 @@ __all__ = ["TruthLabel", "truth_manoeuvre", "LabelAgreement", "agreement_summary
 
 #: Longest leader chain followed to find a queue's head (more vehicles than fit on an approach).
 _MAX_CHAIN = 60
-#: The following kinds of the table (a queue whose head is free is followed).
-_FOLLOWING = frozenset({K.FOLLOW_LEAD, K.FOLLOW_LEAD_INTO_INTERSECTION, K.PROCEED_TURN})
 
 
 class _Track(Protocol):
@@ -198,10 +196,6 @@ def truth_manoeuvre(truth: _Truth, vehicle_id: int | str, t0: float, horizon: fl
     else:
         k = k0 + rest
         kind, cause = _rest_kind(truth, track, k, k0, k1, rest_at_t0)
-        if kind in _FOLLOWING and rest_at_t0 and _turning(track):
-            # at rest through the planning period (executes_wait), behind a lead that moves
-            # off: it waits for its lead, it does not follow it yet
-            kind, cause = K.WAIT_FOR_LEAD_TO_CROSS, "queue: at rest behind a discharging lead"
     return TruthLabel(int(track.track_id), frame0, Manoeuvre(kind, mode), cause,
                       int(track["frame"][k]), round(peak, 3))
 
@@ -262,6 +256,10 @@ def _queue_kind(truth: _Truth, track: _Track, k: int, k0: int,
         head_turn = head_reason in ("conflict", "pedestrian") or (head_reason == "signal" and held)
         if lead_turning and (head_turn or track["leader_in_junction"][k]):
             return K.WAIT_FOR_LEAD_TO_CROSS, "queue: turning lead yet to cross"
+    if rest_at_t0 and _turning(track):
+        # at rest through the planning period (executes_wait) behind a lead that moves off:
+        # it waits for its lead, it does not follow it yet
+        return K.WAIT_FOR_LEAD_TO_CROSS, "queue: at rest behind a discharging lead"
     kind = _following_kind(truth, track, k0)
     return kind, ("queue: following the lead" if kind is not K.PROCEED_TURN
                   else "queue: following a lead that has cleared the junction")

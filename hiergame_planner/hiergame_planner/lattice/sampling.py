@@ -110,12 +110,8 @@ def plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members,
     fixed_limits = RowLimits.of(lims)
     peak_fixed = peak_range(v0, a0, fixed, fixed_limits, config)[1]
     starts = np.cumsum([0] + [len(v) for v in speeds])
-    gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
+    gauss = _gaussian_members(members)
     if gauss:
-        if any(members[k][3] is None for k in gauss):
-            bad = next(members[k][0] for k in gauss if members[k][3] is None)
-            raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
-                             f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
         proto = starts[gauss]
         s_T, v_T, _ = profile(v0, a0, fixed[proto], peak_fixed[proto],
                               fixed_limits.take(proto)).at(T)
@@ -149,6 +145,16 @@ def plan_speeds(path: RoutePath, s0: float, v0: float, a0: float, members,
                       np.concatenate(speed), np.concatenate(peak), None)
 
 
+def _gaussian_members(members) -> list[int]:
+    """Indices of the S(1+G) requests among ``members``; each needs its seeded generator."""
+    gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
+    bad = next((members[k][0] for k in gauss if members[k][3] is None), None)
+    if bad is not None:
+        raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
+                         f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
+    return gauss
+
+
 def plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
                 stop_ranges: Sequence[tuple[float, float, float, float]]) -> _GroupPlan:
     """Endpoints of stop targets (package docstring, item 4), each request with the stop
@@ -163,12 +169,8 @@ def plan_stops(path: RoutePath, s0: float, members, config: LatticeConfig,
             d = max(min(d_far, target.stop_at - s0), d_min)
             d = d_max if d_max < d < d_near else d
         latest.append(d)
-    gauss = [k for k, m in enumerate(members) if m[1] == "S(1+G)"]
+    gauss = _gaussian_members(members)
     if gauss:
-        if any(members[k][3] is None for k in gauss):
-            bad = next(members[k][0] for k in gauss if members[k][3] is None)
-            raise ValueError(f"{bad.manoeuvre}: S(1+G) needs a seeded generator "
-                             f"(lattice.gaussian_rng(dataset, time, agent, manoeuvre))")
         s_end = s0 + np.array([latest[k] for k in gauss])
         x_end, y_end, _ = path.pose(s_end, 0.0)
         _, s_e, d_e = _draws(path, [members[k][3] for k in gauss], x_end, y_end,
