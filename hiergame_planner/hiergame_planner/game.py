@@ -183,24 +183,25 @@ def solve_level2(util: GameUtilities, response: str) -> Level1Game:
     shape, n = util.shape, util.n_agents
     choice = np.empty((n,) + shape, dtype=np.intp)
     for i in range(n):
-        value = _inhibitory_over_profiles(util, i, response)
-        value = aggregate(value, _along(util.ped[i], i, n), _along(util.exc[i], i, n),
-                          util.weights)
-        value = np.where(_along(util.valid[i], i, n), value, -np.inf)
+        value = aggregate(_inhibitory_over_profiles(util, i, response), _along(util.ped[i], i, n),
+                          _along(util.exc[i], i, n), util.weights)
+        if not util.valid[i].all():
+            value = np.where(_along(util.valid[i], i, n), value, -np.inf)
         choice[i] = np.argmax(np.broadcast_to(value, shape + value.shape[-1:]), axis=-1)
     # flat index (m_i, k_i) of every agent's chosen sample under every profile
-    own = [_along(np.arange(m)[:, None], i, n)[..., 0] * util.n_samples + choice[i]
-           for i, m in enumerate(shape)]
-    inh = [np.ones(shape) for _ in range(n)]
+    own = [_along(np.arange(0, m * util.n_samples, util.n_samples)[:, None], i, n)[..., 0]
+           + choice[i] for i, m in enumerate(shape)]
+    inh: list = [None] * n
     for i, j in itertools.combinations(range(n), 2):
         # u_v_inh(a_i, a_j) is symmetric: one gather serves both agents of the pair
         block = util.inh[(i, j)]                                # (M_i, K, M_j, K)
-        pair = np.take(block, own[i] * block.shape[2] * block.shape[3] + own[j])
-        np.minimum(inh[i], pair, out=inh[i])
-        np.minimum(inh[j], pair, out=inh[j])
+        pair = block.take(own[i] * (block.shape[2] * block.shape[3]) + own[j])
+        inh[i] = pair if inh[i] is None else np.minimum(inh[i], pair, out=inh[i])
+        inh[j] = pair.copy() if inh[j] is None else np.minimum(inh[j], pair, out=inh[j])
     payoffs = np.empty((n,) + shape)
     for i in range(n):
-        payoffs[i] = aggregate(inh[i], np.take(util.ped[i], own[i]), np.take(util.exc[i], own[i]),
+        term = np.ones(shape) if inh[i] is None else inh[i]    # u_v_inh = 1 with no other agent
+        payoffs[i] = aggregate(term, util.ped[i].take(own[i]), util.exc[i].take(own[i]),
                                util.weights)
     return Level1Game(NormalFormGame(payoffs), choice, response)
 
@@ -208,16 +209,21 @@ def solve_level2(util: GameUtilities, response: str) -> Level1Game:
 def _inhibitory_over_profiles(util: GameUtilities, i: int, response: str) -> np.ndarray:
     """min_j of max (MX) / min (MM) over j's samples of u_v_inh: shape (..profile.., K)."""
     n = util.n_agents
-    out = np.ones((1,) * n + (util.n_samples,))
+    out = None
     for j in range(n):
         if j == i:
             continue
-        block = util.inh[(i, j)]                       # (M_i, K, M_j, K_j)
-        fill = -np.inf if response == "MX" else np.inf
-        block = np.where(util.valid[j][None, None], block, fill)
-        agg = block.max(axis=3) if response == "MX" else block.min(axis=3)  # (M_i, K, M_j)
-        out = np.minimum(out, _place(agg.transpose(0, 2, 1), (i, j), n))
-    return out
+        agg = _place(_sample_extreme(util, i, j, response).transpose(0, 2, 1), (i, j), n)
+        out = agg if out is None else np.minimum(out, agg)
+    return np.ones((1,) * n + (util.n_samples,)) if out is None else out
+
+
+def _sample_extreme(util: GameUtilities, i: int, j: int, response: str) -> np.ndarray:
+    """max (MX) / min (MM) over j's valid samples of u_v_inh(a_i, a_j): (M_i, K, M_j)."""
+    block = util.inh[(i, j)]                           # (M_i, K, M_j, K_j)
+    if not util.valid[j].all():
+        block = np.where(util.valid[j][None, None], block, -np.inf if response == "MX" else np.inf)
+    return block.max(axis=3) if response == "MX" else block.min(axis=3)
 
 
 def _along(arr: np.ndarray, i: int, n: int) -> np.ndarray:
