@@ -13,7 +13,6 @@ from scipy.special import erf
 from hiergame_planner.config import UtilityConfig
 from hiergame_planner.examples import illustrative_game
 from hiergame_planner.spec import CollisionType
-from hiergame_planner.utilities import _floor_divide
 from hiergame_planner.utilities import (Footprints, GameUtilities, excitatory, footprint_discs,
                                         min_gaps, pedestrian_inhibitory, vehicle_inhibitory)
 
@@ -183,10 +182,3 @@ def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart)
     exact = gaps == full
     assert np.all(gaps[~exact] >= prune) and np.all(gaps <= full)
     np.testing.assert_array_equal(min_gaps(fa, fb), full)
-
-
-@given(st.lists(st.integers(0, 2**40 - 1), min_size=1, max_size=50), st.integers(1, 5000))
-def test_float_floor_divide_equals_integer_division(values, divisor):
-    """The float64 integer division of the sparse sweep's indices is exact."""
-    a = np.asarray(values, dtype=np.intp)
-    np.testing.assert_array_equal(_floor_divide(a, divisor), a // divisor)

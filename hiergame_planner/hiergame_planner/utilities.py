@@ -80,6 +80,21 @@ class Footprints:
         return cls(x, y, np.ascontiguousarray(traj[..., X]), np.ascontiguousarray(traj[..., Y]),
                    radius, float(np.abs(offsets).max() + radius), offsets)
 
+    @property
+    def origin(self) -> tuple[float, float]:
+        """The first footprint centre: the origin of the float32 sweeps of pairs (self, j)."""
+        return self.cx[0, 0], self.cy[0, 0]
+
+    @functools.cached_property
+    def local(self) -> tuple[np.ndarray, np.ndarray]:
+        """Footprint centres relative to ``origin`` in float32, computed once per agent."""
+        return _local(self.cx, self.cy, self.origin)
+
+    @functools.cached_property
+    def packed(self) -> np.ndarray:
+        """``_packed`` disc centres relative to ``origin``, computed once per agent."""
+        return _packed(self, self.origin)
+
     @functools.cached_property
     def spread(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per step, a circle (x, y, radius), each (T,), around every footprint centre (the
@@ -96,15 +111,15 @@ def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf)
     beyond which the utility saturates: erf(...) == 1.0 in float64, so utilities are
     unchanged); when every trajectory of i stays that far from every one of j
     (``_spread_bound``), nothing else is computed.  The sweeps run in float32 on coordinates
-    relative to one footprint centre (~1e-5 m resolution at scene scale), which halves memory
-    traffic; results are deterministic.
+    relative to i's first footprint centre (~1e-5 m resolution at scene scale), which halves
+    memory traffic; results are deterministic.
 
     Near pairs' disc gaps are evaluated only at the steps that can hold their minimum
     (``_exact_gaps``), which is exact: they equal the sweep over every step and disc pair bit
     for bit.
     """
-    origin = (fp_i.cx[0, 0], fp_i.cy[0, 0])
-    ci = _local(fp_i.cx, fp_i.cy, origin)
+    origin = fp_i.origin
+    ci = fp_i.local
     cj = _local(fp_j.cx, fp_j.cy, origin)
     outer = fp_i.bound + fp_j.bound
     if math.isfinite(prune_beyond):
@@ -117,7 +132,7 @@ def min_gaps(fp_i: Footprints, fp_j: Footprints, prune_beyond: float = math.inf)
     gaps = np.sqrt(closest) - outer
     near = gaps < prune_beyond
     if near.any():
-        gaps[near] = _exact_gaps(fp_i, fp_j, origin, centre2, step, near)
+        gaps[near] = _exact_gaps(fp_i, fp_j, centre2, step, near)
     return gaps
 
 
@@ -135,8 +150,8 @@ def _spread_bound(fp_i: Footprints, fp_j: Footprints) -> float:
 _BOUND_SLACK = 0.01
 
 
-def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
-                step: np.ndarray, near: np.ndarray) -> np.ndarray:
+def _exact_gaps(fp_i: Footprints, fp_j: Footprints, centre2: np.ndarray, step: np.ndarray,
+                near: np.ndarray) -> np.ndarray:
     """The exact disc gaps of the ``near`` pairs (in their order), evaluated only at the steps
     that can hold them.
 
@@ -147,29 +162,35 @@ def _exact_gaps(fp_i: Footprints, fp_j: Footprints, origin, centre2: np.ndarray,
     are evaluated, with the float32 arithmetic of the full sweep: the minimum is the same bit
     for bit.
     """
-    discs_i, discs_j = _packed(fp_i, origin), _packed(fp_j, origin)
-    n_j, n_steps = centre2.shape[1:]
+    discs_i, discs_j = fp_i.packed, _packed(fp_j, fp_i.origin)
+    n_i, n_j, n_steps = centre2.shape
+    rows_i, rows_j, pair_of = _entry_tables(n_i, n_j, n_steps)
     pairs = np.flatnonzero(near)                                 # row * n_j + col
-    rows, cols = np.divmod(pairs, n_j)
-    at = step.ravel()[pairs]
-    upper = _disc_min(discs_i, discs_j, rows * n_steps + at, cols * n_steps + at)
+    at = pairs * n_steps + step.ravel()[pairs]                   # entry pair * T + step
+    upper = _disc_min(discs_i, discs_j, rows_i.take(at), rows_j.take(at))
     reach = np.abs(fp_i.offsets).max() + np.abs(fp_j.offsets).max() + _WINDOW_SLACK
     limit = np.full(near.size, -1.0, dtype=np.float32)
     limit[pairs] = np.square(np.sqrt(upper.astype(np.float64)) + reach)
     entry = np.flatnonzero(centre2.reshape(-1, n_steps) <= limit[:, None])  # pair * T + step
-    pair = _floor_divide(entry, n_steps)                         # sorted by pair
-    t = entry - pair * n_steps
-    r = _floor_divide(pair, n_j)
-    best = _disc_min(discs_i, discs_j, r * n_steps + t, (pair - r * n_j) * n_steps + t)
+    best = _disc_min(discs_i, discs_j, rows_i.take(entry), rows_j.take(entry))
+    pair = pair_of.take(entry)                                   # sorted by pair
     first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # each pair has its step
     best = np.minimum.reduceat(best, first)
     return np.sqrt(best.astype(np.float64)) - fp_i.radius - fp_j.radius
 
 
-def _floor_divide(a: np.ndarray, d: int) -> np.ndarray:
-    """a // d for non-negative integers a < 2^40, through float64: (a + 0.5) / d lies at least
-    0.5 / d from an integer, far beyond the rounding (integer division has no SIMD path)."""
-    return np.floor((a + 0.5) * (1.0 / d)).astype(np.intp)
+@functools.lru_cache(maxsize=32)
+def _entry_tables(n_i: int, n_j: int, n_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every entry pair * T + step of an (n_i, n_j, T) sweep: the column of i's and of
+    j's ``_packed`` discs (trajectory * T + step) and the pair; built once per game shape
+    (integer division has no SIMD path, a table lookup is one gather)."""
+    t = np.arange(n_steps)
+    rows_i = (np.repeat(np.arange(n_i) * n_steps, n_j)[:, None] + t).ravel()
+    rows_j = (np.tile(np.arange(n_j) * n_steps, n_i)[:, None] + t).ravel()
+    pair = np.repeat(np.arange(n_i * n_j), n_steps)
+    for table in (rows_i, rows_j, pair):
+        table.flags.writeable = False
+    return rows_i, rows_j, pair
 
 
 def _packed(fp: Footprints, origin) -> np.ndarray:
