@@ -29,7 +29,8 @@ import numpy as np
 def argmax_set(values: np.ndarray, tol: float) -> tuple[int, ...]:
     """Every index whose value is within ``tol`` of the maximum (ascending)."""
     values = np.asarray(values, dtype=float)
-    return tuple(int(k) for k in np.flatnonzero(values >= values.max() - tol))
+    top = values.max() - tol                      # NaN: nothing qualifies
+    return tuple(k for k, v in enumerate(values.ravel().tolist()) if v >= top)
 
 
 def others_axes(n: int, i: int) -> tuple[int, ...]:
@@ -133,15 +134,18 @@ def ql0(payoffs: np.ndarray, i: int, response: str, tol: float = 1e-9) -> AgentS
     """
     if response not in ("MX", "MM"):
         raise ValueError(f"level-0 response must be 'MX' or 'MM', got {response!r}")
-    values = maxmax_values(payoffs, i) if response == "MX" else maxmin_values(payoffs, i)
+    own = payoffs[i]
+    rows = own.transpose((i,) + others_axes(own.ndim, i)).reshape(own.shape[i], -1)
+    if response == "MX":
+        values, belief = rows.max(axis=1), rows.argmax(axis=1)
+    else:
+        values, belief = rows.min(axis=1), rows.argmin(axis=1)
+    others = own.shape[:i] + own.shape[i + 1:]            # rows: a_i; columns: a_-i in order
     profiles = []
     for a in argmax_set(values, tol):
-        own = np.take(payoffs[i], a, axis=i)
-        flat = int(np.argmax(own) if response == "MX" else np.argmin(own))
-        rest = list(np.unravel_index(flat, own.shape)) if own.ndim else []
-        profiles.append(tuple(int(x) for x in rest[:i] + [a] + rest[i:]))
-    return AgentSolution(i, tuple(profiles), np.broadcast_to(values, (len(profiles),) +
-                                                             values.shape).copy())
+        rest = [int(x) for x in np.unravel_index(int(belief[a]), others)] if others else []
+        profiles.append(tuple(rest[:i] + [a] + rest[i:]))
+    return AgentSolution(i, tuple(profiles), np.repeat(values[None], len(profiles), axis=0))
 
 
 def best_responses(payoffs: np.ndarray, i: int, beliefs: Sequence[Sequence[int]],
