@@ -28,9 +28,12 @@ import numpy as np
 
 def argmax_set(values: np.ndarray, tol: float) -> tuple[int, ...]:
     """Every index whose value is within ``tol`` of the maximum (ascending)."""
-    values = np.asarray(values, dtype=float)
-    top = values.max() - tol                      # NaN: nothing qualifies
-    return tuple(k for k, v in enumerate(values.ravel().tolist()) if v >= top)
+    flat = np.asarray(values, dtype=float).ravel().tolist()
+    top = max(flat)
+    if top != top or any(v != v for v in flat):  # NaN: np.max is NaN, nothing qualifies
+        return ()
+    top -= tol
+    return tuple(k for k, v in enumerate(flat) if v >= top)
 
 
 def others_axes(n: int, i: int) -> tuple[int, ...]:
