@@ -213,7 +213,9 @@ def _inhibitory_over_profiles(util: GameUtilities, i: int, response: str) -> np.
     for j in range(n):
         if j == i:
             continue
-        agg = _place(_sample_extreme(util, i, j, response).transpose(0, 2, 1), (i, j), n)
+        # contiguous (M_i, M_j, K): broadcasting keeps K as a unit-stride inner loop
+        agg = np.ascontiguousarray(_sample_extreme(util, i, j, response).transpose(0, 2, 1))
+        agg = _place(agg, (i, j), n)
         out = agg if out is None else np.minimum(out, agg)
     return np.ones((1,) * n + (util.n_samples,)) if out is None else out
 
