@@ -183,11 +183,7 @@ def solve_level2(util: GameUtilities, response: str) -> Level1Game:
     shape, n = util.shape, util.n_agents
     choice = np.empty((n,) + shape, dtype=np.intp)
     for i in range(n):
-        value = aggregate(_inhibitory_over_profiles(util, i, response), _along(util.ped[i], i, n),
-                          _along(util.exc[i], i, n), util.weights)
-        if not util.valid[i].all():
-            value = np.where(_along(util.valid[i], i, n), value, -np.inf)
-        choice[i] = np.argmax(np.broadcast_to(value, shape + value.shape[-1:]), axis=-1)
+        choice[i] = _best_samples(util, i, response)
     # flat index (m_i, k_i) of every agent's chosen sample under every profile
     own = [_along(np.arange(0, m * util.n_samples, util.n_samples)[:, None], i, n)[..., 0]
            + choice[i] for i, m in enumerate(shape)]
@@ -206,18 +202,30 @@ def solve_level2(util: GameUtilities, response: str) -> Level1Game:
     return Level1Game(NormalFormGame(payoffs), choice, response)
 
 
-def _inhibitory_over_profiles(util: GameUtilities, i: int, response: str) -> np.ndarray:
-    """min_j of max (MX) / min (MM) over j's samples of u_v_inh: shape (..profile.., K)."""
+def _best_samples(util: GameUtilities, i: int, response: str) -> np.ndarray:
+    """Agent i's G_2 choice (first best sample) under every manoeuvre profile: (M_1, ..., M_N).
+
+    The values W . [u_v_inh, u_p_inh, u_v_exc] are laid out (m_-i..., m_i, k): i's own terms
+    (M_i, K) then broadcast over the leading axes, and every operand keeps the trailing
+    (M_i, K) block unit-stride.
+    """
     n = util.n_agents
-    out = None
-    for j in range(n):
-        if j == i:
-            continue
-        # contiguous (M_i, M_j, K): broadcasting keeps K as a unit-stride inner loop
-        agg = np.ascontiguousarray(_sample_extreme(util, i, j, response).transpose(0, 2, 1))
-        agg = _place(agg, (i, j), n)
-        out = agg if out is None else np.minimum(out, agg)
-    return np.ones((1,) * n + (util.n_samples,)) if out is None else out
+    others = [j for j in range(n) if j != i]
+    inh = None
+    for pos, j in enumerate(others):
+        agg = np.ascontiguousarray(_sample_extreme(util, i, j, response).transpose(2, 0, 1))
+        target = [1] * (n - 1) + list(agg.shape[1:])      # (M_j, M_i, K) on axes (pos, -2, -1)
+        target[pos] = agg.shape[0]
+        agg = agg.reshape(target)
+        inh = agg if inh is None else np.minimum(inh, agg)
+    if inh is None:                                       # no other agent: u_v_inh = 1
+        inh = np.ones(util.exc[i].shape)
+    value = aggregate(inh, util.ped[i], util.exc[i], util.weights)
+    if not util.valid[i].all():
+        value = np.where(util.valid[i], value, -np.inf)
+    full = tuple(util.shape[j] for j in others) + util.exc[i].shape
+    best = np.argmax(np.broadcast_to(value, full), axis=-1)           # (m_-i..., m_i)
+    return best.transpose(tuple(range(i)) + (n - 1,) + tuple(range(i, n - 1)))
 
 
 def _sample_extreme(util: GameUtilities, i: int, j: int, response: str) -> np.ndarray:
