@@ -357,6 +357,6 @@ def _pair_inhibitory(spec: GameSpec, cfg: UtilityConfig, i: int, j: int,
     gaps = min_gaps(flat[i], flat[j], prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
     block = vehicle_inhibitory(gaps, safe_gap, cfg.sigma)
     block = block.reshape(len(ai.manoeuvres), k_max, len(aj.manoeuvres), k_max)
-    pad = ~(valid[i][:, :, None, None] & valid[j][None, None, :, :])
-    block[pad] = np.nan
+    if not (valid[i].all() and valid[j].all()):
+        block[~(valid[i][:, :, None, None] & valid[j][None, None, :, :])] = np.nan
     return block
