@@ -209,14 +209,20 @@ def test_oncoming_straight_vehicle_joins_the_west_north_left_turn(ep0):
 def test_games_cli_json_and_out_file(tmp_path, capsys, ep0):
     out1, out2 = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
     name = "interaction:" + str(EP0)
+    summaries = []
     for out, workers in ((out1, "1"), (out2, "2")):
-        assert cli_main(["games", "--dataset", name, "--json", "--start", "3", "--end", "4",
+        assert cli_main(["games", "--dataset", name, "--json", "--start", "3", "--end", "8",
                          "--out", str(out), "--workers", workers]) == 0
-    summary = json.loads(capsys.readouterr().out.split("\n}\n")[0] + "\n}")
+        summaries.append(json.loads(capsys.readouterr().out))
+    summary = summaries[0]
     assert JSON_KEYS <= set(summary)
     assert out1.read_bytes() == out2.read_bytes()  # byte-identical, for any --workers
+    # so is the summary, work counters included (route paths count distinct routes)
+    assert summary["work"]["route_paths"] > 0
+    assert [{k: v for k, v in s.items() if k != "seconds"} for s in summaries[1:]] == \
+        [{k: v for k, v in summary.items() if k != "seconds"}]
     rows = [json.loads(line) for line in out1.read_text().splitlines()]
-    assert rows and all(r["time"] in (3.0, 4.0) for r in rows)
+    assert rows and all(3.0 <= r["time"] <= 8.0 for r in rows)
     assert summary["games"] == len(rows) and summary["subjects"] == len({r["subject"]
                                                                           for r in rows})
     assert summary["illegal_route_transitions"] == 0

@@ -237,7 +237,10 @@ class GameBuilder:
         self.limits = speed_limits(imap, config.state.default_speed_limit_mps)
         self.crosswalks = crosswalk_geometry(imap)
         self._paths: dict[tuple, lat.RoutePath] = {}
-        #: work counters (agent builds, lattice calls, route paths built) for reports
+        #: the routes whose path was built (``stats["route_paths"]`` is how many: distinct
+        #: routes, so the count does not depend on how worker processes shared the steps)
+        self.routes_built: set[tuple] = set()
+        #: work counters (agent builds, lattice calls, distinct route paths) for reports
         self.stats = {"agent_builds": 0, "lattice_calls": 0, "route_paths": 0}
 
     # ------------------------------------------------------------------ planning steps
@@ -278,9 +281,10 @@ class GameBuilder:
         context = multiprocessing.get_context("fork")
         try:
             with context.Pool(workers) as pool:
-                for games, stats in pool.imap(_build_frame, frames, chunksize=chunk):
+                for games, stats, routes in pool.imap(_build_frame, frames, chunksize=chunk):
                     for key, value in stats.items():
                         self.stats[key] += value
+                    self._count_route(*routes)
                     yield from games
         finally:
             _WORKER_BUILDER = None
@@ -429,11 +433,16 @@ class GameBuilder:
         if key not in self._paths:
             base = self._paths.get((sit.route, None))
             if base is None:
-                self.stats["route_paths"] += 1
+                self._count_route(sit.route)
                 base = self._paths[(sit.route, None)] = lat.RoutePath.from_lanelets(
                     self.imap, sit.route, vehicle_width=sit.width, config=self.cfg.lattice)
             self._paths[key] = base.with_vehicle_width(sit.width)
         return self._paths[key]
+
+    def _count_route(self, *routes: tuple) -> None:
+        """Note routes whose path was built (here or in a worker) in ``stats``."""
+        self.routes_built.update(routes)
+        self.stats["route_paths"] = len(self.routes_built)
 
     def _observe(self, vid: str, t: float, context: LabelContext,
                  samples: tuple[np.ndarray, ...]) -> ObservedAction:
@@ -596,12 +605,14 @@ _PARALLEL_CHUNK = 8
 _WORKER_BUILDER: GameBuilder | None = None
 
 
-def _build_frame(frame_id: int) -> tuple[list[BuiltGame], dict[str, int]]:
-    """Worker task: the games of one planning step and the work counters it added."""
+def _build_frame(frame_id: int) -> tuple[list[BuiltGame], dict[str, int], set]:
+    """Worker task: the games of one planning step, the work counters it added and the
+    routes this worker has built paths for (the parent counts distinct routes)."""
     builder = _WORKER_BUILDER
     before = dict(builder.stats)
     games = builder.games_at(frame_id)
-    return games, {k: builder.stats[k] - before[k] for k in before}
+    added = {k: builder.stats[k] - before[k] for k in before if k != "route_paths"}
+    return games, added, set(builder.routes_built)
 
 
 def same_trajectory(a: np.ndarray, b: np.ndarray) -> bool:
