@@ -36,21 +36,23 @@ def time_build(recording, imap, builder_cfg, workers: int) -> tuple[float, int]:
     return time.perf_counter() - started, games
 
 
-def run(data: Path, runs: int, workers: int) -> dict:
+def run(data: Path, runs: int, workers: int, cases=tuple(CASES)) -> dict:
     core = Config()
     recording = open_dataset(f"interaction:{data}")
     imap = IntersectionMap.load(recording.map_path, dataclasses.replace(
         core.map, origin=tuple(recording.map_origin)))
     out = {"dataset": str(data), "runs": runs, "workers": workers, "cpus": os.cpu_count(),
            "target_seconds_all": TARGET_SECONDS, "cases": {}}
-    for name, schemes in CASES.items():
+    for name in cases:
+        schemes = CASES[name]
         cfg = dataclasses.replace(core.builder, schemes=schemes)
         results = [time_build(recording, imap, cfg, workers) for _ in range(runs)]
         seconds = statistics.median(r[0] for r in results)
         games = results[0][1]
         out["cases"][name] = {"schemes": list(schemes), "games": games,
                               "seconds_median": seconds, "games_per_second": games / seconds}
-    out["meets_target"] = out["cases"]["all"]["seconds_median"] < TARGET_SECONDS
+    if "all" in out["cases"]:
+        out["meets_target"] = out["cases"]["all"]["seconds_median"] < TARGET_SECONDS
     return out
 
 
@@ -60,10 +62,12 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="INTERACTION directory")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--case", action="append", choices=tuple(CASES),
+                        help="time only this case (repeatable; default: all four)")
     args = parser.parse_args()
     if not args.data.is_dir():
         raise SystemExit(f"build_bench: no INTERACTION data at {args.data}")
-    result = run(args.data, args.runs, args.workers)
+    result = run(args.data, args.runs, args.workers, tuple(args.case or CASES))
     if args.json:
         print(json.dumps(result, indent=1))
         return

@@ -20,7 +20,7 @@ from ..spec import Manoeuvre
 from .late_stops import hold_range
 from .limits import EPS, LatticeConfig, Limits
 from .path import RoutePath
-from .profiles import peak_range, peak_reaching, profile
+from .profiles import peak_range, peak_reaching, reach
 from .targets import ManoeuvreTarget
 
 __all__ = ["CHECKS", "LatticeResult", "check", "fallback", "stop_range", "trajectory_kinematics"]
@@ -106,11 +106,11 @@ def stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
     """
     zero = np.zeros(1)
     p_min, p_max = peak_range(v0, a0, zero, limits, config)
-    hardest = profile(v0, a0, zero, p_max, limits)
-    d_min = float(hardest.reach_distance[0])
-    budget = max(horizon_s, float(hardest.reach_time[0]))
+    hardest_time, hardest_distance = reach(v0, a0, zero, p_max, limits)
+    d_min = float(hardest_distance[0])
+    budget = max(horizon_s, float(hardest_time[0]))
     p_late = peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
-    d_max = max(float(profile(v0, a0, zero, p_late, limits).reach_distance[0]), d_min)
+    d_max = max(float(reach(v0, a0, zero, p_late, limits)[1][0]), d_min)
     d_near, d_far = hold_range(v0, a0, limits, config, horizon_s)
     return d_min, d_max, d_near, max(d_far, d_max)
 

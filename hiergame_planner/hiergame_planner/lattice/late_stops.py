@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .profiles import peak_range, peak_reaching, profile, profile_rows, solve_monotone
+from .profiles import peak_range, peak_reaching, profile, profile_rows, reach, solve_monotone
 
 __all__ = ["hold_range", "DelayedStops"]
 
@@ -57,7 +57,7 @@ def _brake_window(v_c, t_a, limits, config, horizon_s: float):
     zero = np.zeros_like(v_c)
     p_min, p_max = peak_range(v_c, 0.0, zero, limits, config)
     p_lo = peak_reaching(v_c, 0.0, zero, p_min, p_max, limits, horizon_s - t_a)
-    t_fast = profile(v_c, 0.0, zero, p_max, limits).reach_time
+    t_fast = reach(v_c, 0.0, zero, p_max, limits)[0]
     need = np.where(np.asarray(limits.min_peak) > 0,
                     np.asarray(limits.min_peak) + config.aggressive_peak_margin, 0.0)
     feasible = (v_c > 0) & (t_a + t_fast <= horizon_s) & (p_max >= need)
@@ -66,9 +66,9 @@ def _brake_window(v_c, t_a, limits, config, horizon_s: float):
 
 def _covered(v_c, s_a, t_a, p, limits, horizon_s: float):
     """f(p): distance covered by the hold-then-brake stop that rests at the horizon."""
-    brake = profile(v_c, 0.0, np.zeros_like(p), p, limits)
-    tau = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
-    return s_a + v_c * tau + brake.reach_distance
+    brake_time, brake_distance = reach(v_c, 0.0, np.zeros_like(p), p, limits)
+    tau = np.maximum(horizon_s - t_a - brake_time, 0.0)
+    return s_a + v_c * tau + brake_distance
 
 
 def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[float, float]:
@@ -81,7 +81,7 @@ def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[
     p_lo, p_max, ok = _brake_window(v_c, t_a, limits, config, horizon_s)
     if not ok[0]:
         return math.inf, -math.inf
-    hardest = profile(v_c, 0.0, np.zeros(1), p_max, limits).reach_distance
+    hardest = reach(v_c, 0.0, np.zeros(1), p_max, limits)[1]
     far = _covered(v_c, s_a, t_a, p_max, limits, horizon_s)
     return float(s_a + hardest[0]), float(far[0])
 
@@ -118,8 +118,8 @@ class DelayedStops:
                             grid_limits, horizon_s) - distance[..., None]
 
         def shortfall(p):  # D - s_a - D_b(p), increasing in p
-            brake = profile(v_c[..., None], 0.0, np.zeros_like(p), p, grid_limits)
-            return distance[..., None] - s_a[..., None] - brake.reach_distance
+            brake_distance = reach(v_c[..., None], 0.0, np.zeros_like(p), p, grid_limits)[1]
+            return distance[..., None] - s_a[..., None] - brake_distance
 
         p_min = peak_range(v_c, 0.0, np.zeros_like(v_c), limits, config)[0]
         p = np.maximum(solve_monotone(excess, p_lo, p_max),

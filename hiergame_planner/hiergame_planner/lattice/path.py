@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from ..scene import geometry as geo
 from .limits import DEFAULT_LATTICE, EPS, LatticeConfig
 
-__all__ = ["RoutePath", "RoutePathError", "norm2"]
+__all__ = ["RoutePath", "RoutePathError", "cubic_value_slope", "norm2", "spline_value_slope"]
 
 
 class RoutePathError(ValueError):
@@ -209,8 +209,7 @@ class RoutePath:
         """(x, y, heading) at arc lengths ``s`` shifted ``d`` metres to the left (broadcast)."""
         s, d = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(d, dtype=float))
         inside = np.clip(s, 0.0, self.length)
-        xy = self._spline(inside)
-        tangent = self._spline(inside, 1)
+        xy, tangent = spline_value_slope(self._spline, inside)
         heading = np.arctan2(tangent[..., 1], tangent[..., 0])
         beyond = s - inside  # straight extension past either end
         cos, sin = np.cos(heading), np.sin(heading)
@@ -269,7 +268,7 @@ class RoutePath:
             return s, d
         s_in, p_in = s[inner], pts[inner]
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
-            c, tan = self._spline(s_in), self._spline(s_in, 1)
+            c, tan = spline_value_slope(self._spline, s_in)
             tan /= norm2(tan)[:, None]
             rel = p_in - c
             along = (rel * tan).sum(axis=1)
@@ -325,6 +324,29 @@ def norm2(v: np.ndarray) -> np.ndarray:
     (sqrt of x*x + y*y, as numpy reduces it) without its generic overhead."""
     x, y = v[..., 0], v[..., 1]
     return np.sqrt(x * x + y * y)
+
+
+def cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of cubic pieces with coefficients ``c`` (4, ...) (highest
+    power first, as scipy's ``PPoly``) at the offsets ``z`` from their breakpoints: scipy's own
+    power sum (``evaluate_poly1``, term by term from the constant), the same values bit for bit
+    as ``spline(x)`` and ``spline(x, 1)``, from one interval search and one coefficient gather."""
+    z2 = z * z
+    value = (((0.0 + c[3]) + c[2] * z) + c[1] * z2) + c[0] * (z2 * z)
+    slope = ((0.0 + c[2] * 1.0) + c[1] * z * 2.0) + c[0] * (z * z) * 3.0
+    return value, slope
+
+
+def spline_value_slope(spline: CubicSpline, x) -> tuple[np.ndarray, np.ndarray]:
+    """``(spline(x), spline(x, 1))`` of a cubic spline of 2-vectors (values (K, 2)) at any
+    array ``x`` (results ``x.shape + (2,)``), extrapolating from the end pieces as scipy does:
+    the same values bit for bit (:func:`cubic_value_slope`)."""
+    x = np.asarray(x, dtype=float)
+    flat = x.ravel()
+    knots = spline.x
+    iv = np.clip(np.searchsorted(knots, flat, side="right") - 1, 0, len(knots) - 2)
+    value, slope = cubic_value_slope(spline.c[:, iv], (flat - knots[iv])[:, None])
+    return value.reshape(x.shape + (2,)), slope.reshape(x.shape + (2,))
 
 
 #: Single-point projections a route path remembers (cleared when full).

@@ -18,7 +18,7 @@ import numpy as np
 from .limits import EPS, LatticeConfig, Limits, RowLimits
 
 __all__ = ["Profiles", "peak_for_distance", "peak_range", "peak_reaching", "profile",
-           "profile_rows", "solve_monotone", "start_accel"]
+           "profile_rows", "reach", "solve_monotone", "start_accel"]
 
 
 @dataclass(frozen=True)
@@ -142,12 +142,28 @@ def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> Profiles:
     ph = _phases(v0, a0, v_target, peak, limits.jerk)
     sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
     t1, t2, t3 = ph.t1, ph.t2, ph.t3
-    pt = np.stack([zero, t1, t1 + t2, t1 + t2 + t3], axis=-1)
-    pj = np.stack([ph.j0, zero, zero - jerk, zero], axis=-1)
-    ps = np.stack([zero, ph.s1, ph.s2, ph.s3], axis=-1)
-    pv = np.stack([sv0 + zero, ph.v1, ph.v2, ph.v3], axis=-1)
-    pa = np.stack([sa0 + zero, p, p, zero], axis=-1)
+    pt = _columns(zero, t1, t1 + t2, t1 + t2 + t3)
+    pj = _columns(ph.j0, zero, zero - jerk, zero)
+    ps = _columns(zero, ph.s1, ph.s2, ph.s3)
+    pv = _columns(sv0 + zero, ph.v1, ph.v2, ph.v3)
+    pa = _columns(sa0 + zero, p, p, zero)
     return Profiles(sign, pt, ps, pv, pa, pj)
+
+
+def _columns(c0, c1, c2, c3) -> np.ndarray:
+    """``np.stack([c0, c1, c2, c3], axis=-1)`` of arrays of one shape, without its generic
+    overhead (the phase tables of :func:`profile`)."""
+    out = np.empty(np.shape(c0) + (4,))
+    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = c0, c1, c2, c3
+    return out
+
+
+def reach(v0: float, a0: float, v_target, peak, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    """``(reach_time, reach_distance)`` of ``profile(v0, a0, v_target, peak, limits)``: the same
+    arithmetic, bit for bit, without tabulating the phases (stop ranges and the late stops'
+    root searches ask for nothing else)."""
+    ph = _phases(v0, a0, v_target, peak, limits.jerk)
+    return ph.t1 + ph.t2 + ph.t3, ph.sign * ph.s3
 
 
 def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,

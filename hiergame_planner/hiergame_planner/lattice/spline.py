@@ -15,7 +15,7 @@ from scipy.interpolate import CubicSpline
 
 from ..scene import geometry as geo
 from .limits import LatticeConfig
-from .path import RoutePath, norm2
+from .path import RoutePath, cubic_value_slope, norm2
 from .targets import StartState
 
 __all__ = ["Spline"]
@@ -39,18 +39,16 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return np.where(x < xp_rows[:, :1], fp[0], res)
 
 
-def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray, nu: int) -> np.ndarray:
-    """Derivative ``nu`` (0 or 1) of column ``cols[i]`` of a cubic spline (values (K, n, 2))
+def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of column ``cols[i]`` of a cubic spline (values (K, n, 2))
     at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
-    sum) vectorised, the same values bit for bit."""
+    sum) vectorised, the same values bit for bit (:func:`.path.cubic_value_slope`)."""
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
     cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
-    if nu == 0:
-        z2 = s * s
-        return (((0.0 + cc[3]) + cc[2] * s) + cc[1] * z2) + cc[0] * (z2 * s)
-    return ((0.0 + cc[2] * 1.0) + cc[1] * s * 2.0) + cc[0] * (s * s) * 3.0
+    return cubic_value_slope(cc, s)
 
 
 class Spline:
@@ -106,8 +104,7 @@ class Spline:
             cols, travelled = rows[moving], dist[moving]
             within = np.minimum(travelled, self.length[cols][:, None])
             u = _interp_rows(within, self.cum[:, cols], self.u)
-            p = _ppoly_rows(self.spline, u, cols, 0)
-            t = _ppoly_rows(self.spline, u, cols, 1)
+            p, t = _ppoly_rows(self.spline, u, cols)
             heading = np.arctan2(t[..., 1], t[..., 0])
             extra = travelled - within
             x[moving] = p[..., 0] + extra * np.cos(heading)
