@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from ..scene import geometry as geo
 from .limits import DEFAULT_LATTICE, EPS, LatticeConfig
 
-__all__ = ["RoutePath", "RoutePathError", "cubic_value_slope", "norm2", "spline_value_slope"]
+__all__ = ["RoutePath", "RoutePathError", "norm2"]
 
 
 class RoutePathError(ValueError):
@@ -209,7 +209,8 @@ class RoutePath:
         """(x, y, heading) at arc lengths ``s`` shifted ``d`` metres to the left (broadcast)."""
         s, d = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(d, dtype=float))
         inside = np.clip(s, 0.0, self.length)
-        xy, tangent = spline_value_slope(self._spline, inside)
+        xy = self._spline(inside)
+        tangent = self._spline(inside, 1)
         heading = np.arctan2(tangent[..., 1], tangent[..., 0])
         beyond = s - inside  # straight extension past either end
         cos, sin = np.cos(heading), np.sin(heading)
@@ -268,7 +269,7 @@ class RoutePath:
             return s, d
         s_in, p_in = s[inner], pts[inner]
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
-            c, tan = spline_value_slope(self._spline, s_in)
+            c, tan = self._spline(s_in), self._spline(s_in, 1)
             tan /= norm2(tan)[:, None]
             rel = p_in - c
             along = (rel * tan).sum(axis=1)
@@ -326,29 +327,6 @@ def norm2(v: np.ndarray) -> np.ndarray:
     return np.sqrt(x * x + y * y)
 
 
-def cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Value and first derivative of cubic pieces with coefficients ``c`` (4, ...) (highest
-    power first, as scipy's ``PPoly``) at the offsets ``z`` from their breakpoints: scipy's own
-    power sum (``evaluate_poly1``, term by term from the constant), the same values bit for bit
-    as ``spline(x)`` and ``spline(x, 1)``, from one interval search and one coefficient gather."""
-    z2 = z * z
-    value = (((0.0 + c[3]) + c[2] * z) + c[1] * z2) + c[0] * (z2 * z)
-    slope = ((0.0 + c[2] * 1.0) + c[1] * z * 2.0) + c[0] * (z * z) * 3.0
-    return value, slope
-
-
-def spline_value_slope(spline: CubicSpline, x) -> tuple[np.ndarray, np.ndarray]:
-    """``(spline(x), spline(x, 1))`` of a cubic spline of 2-vectors (values (K, 2)) at any
-    array ``x`` (results ``x.shape + (2,)``), extrapolating from the end pieces as scipy does:
-    the same values bit for bit (:func:`cubic_value_slope`)."""
-    x = np.asarray(x, dtype=float)
-    flat = x.ravel()
-    knots = spline.x
-    iv = np.clip(np.searchsorted(knots, flat, side="right") - 1, 0, len(knots) - 2)
-    value, slope = cubic_value_slope(spline.c[:, iv], (flat - knots[iv])[:, None])
-    return value.reshape(x.shape + (2,)), slope.reshape(x.shape + (2,))
-
-
 #: Single-point projections a route path remembers (cleared when full).
 _SINGLE_CACHE = 1024
 
@@ -395,18 +373,26 @@ class _DensePolyline:
 
     def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         _, idx = self.tree.query(pts, k=2)
-        cand = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.vec) - 1)  # (N, 4)
+        n = len(pts)
+        cand = np.empty((n, 4), dtype=np.intp)          # segments before and after each vertex
+        np.subtract(idx, 1, out=cand[:, :2])
+        cand[:, 2:] = idx
+        np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
+        px, py = self._px[cand], self._py[cand]
         vx, vy = self._vx[cand], self._vy[cand]
-        rx, ry = qx - self._px[cand], qy - self._py[cand]
-        t = np.clip((rx * vx + ry * vy) / self._len2[cand], 0.0, 1.0)
-        ex, ey = qx - (self._px[cand] + t * vx), qy - (self._py[cand] + t * vy)
-        d2 = ex * ex + ey * ey
-        rows = np.arange(len(pts))
-        best = np.argmin(d2, axis=1)
-        seg, tt = cand[rows, best], t[rows, best]
-        cross = self._vx[seg] * ry[rows, best] - self._vy[seg] * rx[rows, best]
-        dist = np.sqrt(d2[rows, best])
+        rx, ry = qx - px, qy - py
+        t = (rx * vx + ry * vy) / self._len2[cand]
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)       # np.clip(t, 0, 1)
+        px += t * vx                                             # nearest point of each segment
+        py += t * vy
+        ex, ey = np.subtract(qx, px, out=px), np.subtract(qy, py, out=py)
+        d2 = ex * ex
+        d2 += ey * ey
+        pick = np.arange(0, 4 * n, 4) + np.argmin(d2, axis=1)     # flat index of the nearest
+        seg, tt = cand.ravel()[pick], t.ravel()[pick]
+        cross = self._vx[seg] * ry.ravel()[pick] - self._vy[seg] * rx.ravel()[pick]
+        dist = np.sqrt(d2.ravel()[pick])
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
 
 

@@ -110,10 +110,12 @@ class _Phases(NamedTuple):
 def _phases(v0: float, a0: float, v_target, peak, jerk: float) -> _Phases:
     """Ramp to the plateau, hold, ramp back to 0 at the target speed (see :func:`profile`);
     each phase integrated exactly."""
-    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
+    vt, p = np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float)
+    if vt.shape != p.shape:
+        vt, p = np.broadcast_arrays(vt, p)
     sign, p_tri = _direction(v0, a0, vt, jerk)
     sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
-    p = np.clip(p, 0.0, p_tri)
+    p = np.minimum(np.maximum(p, 0.0), p_tri)   # np.clip(p, 0, p_tri), without its overhead
     t1 = np.abs(p - sa0) / jerk
     dv1 = 0.5 * (sa0 + p) * t1
     t2 = np.where(p > EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
@@ -174,15 +176,17 @@ def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np
     ``passes`` grid calls replace tens of bisection steps (cell width (hi - lo) / 15^passes)."""
     lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
     frac = np.linspace(0.0, 1.0, points)
+    # flat index of each row's first grid point, to pick the bracketing cell per row
+    base = np.arange(lo.size).reshape(lo.shape) * points
     for k in range(passes):
         grid = lo[..., None] + (hi - lo)[..., None] * frac
         vals = f(grid)
-        cell = np.clip((vals <= 0).sum(axis=-1) - 1, 0, points - 2)[..., None]
-        x0 = np.take_along_axis(grid, cell, axis=-1)[..., 0]
-        x1 = np.take_along_axis(grid, cell + 1, axis=-1)[..., 0]
+        cell = base + np.minimum(np.maximum((vals <= 0).sum(axis=-1) - 1, 0), points - 2)
+        flat_grid = grid.reshape(-1)
+        x0, x1 = flat_grid[cell], flat_grid[cell + 1]
         if k == passes - 1:
-            f0 = np.take_along_axis(vals, cell, axis=-1)[..., 0]
-            f1 = np.take_along_axis(vals, cell + 1, axis=-1)[..., 0]
+            flat_vals = vals.reshape(-1)
+            f0, f1 = flat_vals[cell], flat_vals[cell + 1]
             w = np.where(f1 > f0, np.clip(-f0 / np.where(f1 > f0, f1 - f0, 1.0), 0.0, 1.0),
                          np.where(f0 > 0, 0.0, 1.0))
             return x0 + w * (x1 - x0)

@@ -15,7 +15,7 @@ from scipy.interpolate import CubicSpline
 
 from ..scene import geometry as geo
 from .limits import LatticeConfig
-from .path import RoutePath, cubic_value_slope, norm2
+from .path import RoutePath, norm2
 from .targets import StartState
 
 __all__ = ["Spline"]
@@ -39,11 +39,22 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return np.where(x < xp_rows[:, :1], fp[0], res)
 
 
+def cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of cubic pieces with coefficients ``c`` (4, ...) (highest
+    power first, as scipy's ``PPoly``) at the offsets ``z`` from their breakpoints: scipy's own
+    power sum (``evaluate_poly1``, term by term from the constant), the same values bit for bit
+    as ``spline(x)`` and ``spline(x, 1)``, from one interval search and one coefficient gather."""
+    z2 = z * z
+    value = (((0.0 + c[3]) + c[2] * z) + c[1] * z2) + c[0] * (z2 * z)
+    slope = ((0.0 + c[2] * 1.0) + c[1] * z * 2.0) + c[0] * (z * z) * 3.0
+    return value, slope
+
+
 def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative of column ``cols[i]`` of a cubic spline (values (K, n, 2))
     at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
-    sum) vectorised, the same values bit for bit (:func:`.path.cubic_value_slope`)."""
+    sum) vectorised, the same values bit for bit (:func:`cubic_value_slope`)."""
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
