@@ -54,28 +54,71 @@ def generate_many(path: RoutePath, state, requests: Sequence[LatticeRequest], *,
 
     Requests that differ only in the manoeuvre kind (same speeds or stop point, mode, limits
     and a scheme without random draws, e.g. two waits that stop at the same line) are computed
-    once and share their arrays."""
+    once and share their arrays; an S(1) request next to the S(1+B) request of the same target
+    is that request's sample 0 (the prototype, the same bit for bit), not computed again."""
+    keys = [_request_key(r, config) for r in requests]
+    bounds = {key[:-1] for key in keys if key is not None and key[-1] == "S(1+B)"}
     reqs, which, seen = [], [], {}
-    for r in requests:
-        if r.scheme not in SCHEMES:
-            raise ValueError(f"unknown sampling scheme {r.scheme!r}; known: {', '.join(SCHEMES)}")
-        limits = config.limits(r.target.mode) if r.limits is None else r.limits
-        t = r.target
-        key = None if r.scheme == "S(1+G)" else (
-            t.is_stop, t.mode, t.v_lower, t.v_nominal, t.v_upper, t.stop_at, r.scheme, limits)
-        if key is not None and key in seen:
+    for r, key in zip(requests, keys):
+        if key is not None and key[-1] == "S(1)" and key[:-1] in bounds:
+            key = key[:-1] + ("S(1+B)",)   # filled in from the S(1+B) request's results
+            which.append((key,))
+            if key in seen:
+                continue
+            r = dataclasses.replace(r, scheme="S(1+B)")
+        elif key is not None and key in seen:
             which.append(seen[key])
             continue
+        else:
+            which.append(len(reqs))
         if key is not None:
             seen[key] = len(reqs)
-        which.append(len(reqs))
-        reqs.append((t, r.scheme, limits, r.rng))
+        reqs.append((r.target, r.scheme, key[-2] if key is not None else _limits(r, config),
+                     r.rng))
     if not reqs:
         return []
     results = _generate_batch(path, state, reqs, config, horizon)
-    return [results[k] if results[k].target is r.target else
-            dataclasses.replace(results[k], target=r.target)
-            for r, k in zip(requests, which)]
+    prototypes: dict[int, LatticeResult] = {}
+    out = []
+    for r, k in zip(requests, which):
+        if isinstance(k, tuple):      # S(1): sample 0 of the S(1+B) request
+            k = seen[k[0]]
+            if k not in prototypes:
+                prototypes[k] = _prototype(results[k])
+            result = prototypes[k]
+        else:
+            result = results[k]
+        out.append(result if result.target is r.target else
+                   dataclasses.replace(result, target=r.target))
+    return out
+
+
+def _limits(request: LatticeRequest, config: LatticeConfig) -> Limits:
+    return config.limits(request.target.mode) if request.limits is None else request.limits
+
+
+def _request_key(request: LatticeRequest, config: LatticeConfig):
+    """What a request's samples depend on besides the start (None for S(1+G): its draws)."""
+    if request.scheme not in SCHEMES:
+        raise ValueError(f"unknown sampling scheme {request.scheme!r}; known: "
+                         f"{', '.join(SCHEMES)}")
+    if request.scheme == "S(1+G)":
+        return None
+    t = request.target
+    return (t.is_stop, t.mode, t.v_lower, t.v_nominal, t.v_upper, t.stop_at,
+            _limits(request, config), request.scheme)
+
+
+def _prototype(bounds: LatticeResult) -> LatticeResult:
+    """The S(1) result of a manoeuvre from its S(1+B) result: sample 0, the prototype."""
+    arrays = [bounds.trajectories[:1].copy(), bounds.feasible[:1].copy(),
+              bounds.severity[:1].copy(), bounds.accel[:1].copy()]
+    rest = None if bounds.rest_s is None else bounds.rest_s[:1].copy()
+    for arr in arrays + ([] if rest is None else [rest]):
+        arr.flags.writeable = False
+    traj, feasible, severity, accel = arrays
+    return LatticeResult(bounds.target, "S(1)", traj, feasible, bounds.reasons[:1],
+                         bounds.codes[:1], severity, accel, rest)
 
 
 def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
