@@ -182,8 +182,10 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
     table = np.stack([excess[k] for k in CHECKS], axis=1)     # (n, checks)
     bad = table > tol
     feasible = ~bad.any(axis=1)
-    codes = tuple(tuple(CHECKS[j] for j in np.flatnonzero(bad[i])) if not feasible[i] else ()
-                  for i in range(n))
-    reasons = tuple("; ".join(detail[c](i) for c in codes[i]) for i in range(n))
+    codes, reasons = [()] * n, [""] * n
+    for i in np.flatnonzero(~feasible).tolist():       # feasible samples: no codes, no reason
+        codes[i] = tuple(CHECKS[j] for j in np.flatnonzero(bad[i]))
+        reasons[i] = "; ".join(detail[c](i) for c in codes[i])
+    codes, reasons = tuple(codes), tuple(reasons)
     severity = np.where(feasible, 0.0, np.where(bad, table, 0.0).max(axis=1))
     return feasible, reasons, codes, severity
