@@ -22,21 +22,13 @@ __all__ = ["Spline"]
 
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """``np.interp(x[i], xp[:, i], fp)`` for every row i at once (xp strictly increasing per
-    column), with numpy's own arithmetic: the same values bit for bit."""
-    m = xp.shape[0]
+    """``np.interp(x[i], xp[:, i], fp)`` for every row i (xp strictly increasing per column):
+    one ``np.interp`` per row on the transposed table, faster than a vectorised search here."""
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
-    j = np.empty(x.shape, dtype=np.intp)
-    for i in range(x.shape[0]):         # largest j with xp[j] <= x
-        j[i] = np.searchsorted(xp_rows[i], x[i], side="right")
-    j = np.clip(j - 1, 0, m - 1)
-    rows = np.arange(x.shape[0])[:, None]
-    nxt = np.minimum(j + 1, m - 1)
-    xj, xj1 = xp_rows[rows, j], xp_rows[rows, nxt]
-    slope = (fp[nxt] - fp[j]) / np.where(nxt > j, xj1 - xj, 1.0)
-    res = slope * (x - xj) + fp[j]
-    res = np.where((j == m - 1) | (xj == x), fp[j], res)
-    return np.where(x < xp_rows[:, :1], fp[0], res)
+    out = np.empty(x.shape)
+    for i in range(x.shape[0]):
+        out[i] = np.interp(x[i], xp_rows[i], fp)
+    return out
 
 
 def cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
