@@ -111,8 +111,11 @@ def _phases(v0: float, a0: float, v_target, peak, jerk: float) -> _Phases:
     """Ramp to the plateau, hold, ramp back to 0 at the target speed (see :func:`profile`);
     each phase integrated exactly."""
     vt, p = np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float)
-    if vt.shape != p.shape:
-        vt, p = np.broadcast_arrays(vt, p)
+    shape = np.broadcast_shapes(vt.shape, p.shape)
+    if p.shape != shape:
+        p = np.broadcast_to(p, shape)
+    # the direction per target, on the targets' own shape (a root search's grid repeats them);
+    # everything from the plateau on has the full shape
     sign, p_tri = _direction(v0, a0, vt, jerk)
     sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
     p = np.minimum(np.maximum(p, 0.0), p_tri)   # np.clip(p, 0, p_tri), without its overhead
@@ -144,6 +147,7 @@ def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> Profiles:
     ph = _phases(v0, a0, v_target, peak, limits.jerk)
     sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
     t1, t2, t3 = ph.t1, ph.t2, ph.t3
+    sign = sign + zero                          # the full shape (sign is +-1: exact)
     pt = _columns(zero, t1, t1 + t2, t1 + t2 + t3)
     pj = _columns(ph.j0, zero, zero - jerk, zero)
     ps = _columns(zero, ph.s1, ph.s2, ph.s3)
