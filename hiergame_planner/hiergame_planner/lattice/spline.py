@@ -31,7 +31,7 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return out
 
 
-def cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative of cubic pieces with coefficients ``c`` (4, ...) (highest
     power first, as scipy's ``PPoly``) at the offsets ``z`` from their breakpoints: scipy's own
     power sum (``evaluate_poly1``, term by term from the constant), the same values bit for bit
@@ -46,12 +46,12 @@ def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative of column ``cols[i]`` of a cubic spline (values (K, n, 2))
     at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
-    sum) vectorised, the same values bit for bit (:func:`cubic_value_slope`)."""
+    sum) vectorised, the same values bit for bit (:func:`_cubic_value_slope`)."""
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
     cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
-    return cubic_value_slope(cc, s)
+    return _cubic_value_slope(cc, s)
 
 
 class Spline:
