@@ -373,18 +373,26 @@ class _DensePolyline:
 
     def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         _, idx = self.tree.query(pts, k=2)
-        cand = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.vec) - 1)  # (N, 4)
+        n = len(pts)
+        cand = np.empty((n, 4), dtype=np.intp)          # segments before and after each vertex
+        np.subtract(idx, 1, out=cand[:, :2])
+        cand[:, 2:] = idx
+        np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
+        px, py = self._px[cand], self._py[cand]
         vx, vy = self._vx[cand], self._vy[cand]
-        rx, ry = qx - self._px[cand], qy - self._py[cand]
-        t = np.clip((rx * vx + ry * vy) / self._len2[cand], 0.0, 1.0)
-        ex, ey = qx - (self._px[cand] + t * vx), qy - (self._py[cand] + t * vy)
-        d2 = ex * ex + ey * ey
-        rows = np.arange(len(pts))
-        best = np.argmin(d2, axis=1)
-        seg, tt = cand[rows, best], t[rows, best]
-        cross = self._vx[seg] * ry[rows, best] - self._vy[seg] * rx[rows, best]
-        dist = np.sqrt(d2[rows, best])
+        rx, ry = qx - px, qy - py
+        t = (rx * vx + ry * vy) / self._len2[cand]
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)       # np.clip(t, 0, 1)
+        px += t * vx                                             # nearest point of each segment
+        py += t * vy
+        ex, ey = np.subtract(qx, px, out=px), np.subtract(qy, py, out=py)
+        d2 = ex * ex
+        d2 += ey * ey
+        pick = np.arange(0, 4 * n, 4) + np.argmin(d2, axis=1)     # flat index of the nearest
+        seg, tt = cand.ravel()[pick], t.ravel()[pick]
+        cross = self._vx[seg] * ry.ravel()[pick] - self._vy[seg] * rx.ravel()[pick]
+        dist = np.sqrt(d2.ravel()[pick])
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
 
 

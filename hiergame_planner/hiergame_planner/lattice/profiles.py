@@ -18,7 +18,7 @@ import numpy as np
 from .limits import EPS, LatticeConfig, Limits, RowLimits
 
 __all__ = ["Profiles", "peak_for_distance", "peak_range", "peak_reaching", "profile",
-           "profile_rows", "solve_monotone", "start_accel"]
+           "profile_rows", "reach", "solve_monotone", "start_accel"]
 
 
 @dataclass(frozen=True)
@@ -110,10 +110,15 @@ class _Phases(NamedTuple):
 def _phases(v0: float, a0: float, v_target, peak, jerk: float) -> _Phases:
     """Ramp to the plateau, hold, ramp back to 0 at the target speed (see :func:`profile`);
     each phase integrated exactly."""
-    vt, p = np.broadcast_arrays(np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float))
+    vt, p = np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float)
+    shape = np.broadcast_shapes(vt.shape, p.shape)
+    if p.shape != shape:
+        p = np.broadcast_to(p, shape)
+    # the direction per target, on the targets' own shape (a root search's grid repeats them);
+    # everything from the plateau on has the full shape
     sign, p_tri = _direction(v0, a0, vt, jerk)
     sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
-    p = np.clip(p, 0.0, p_tri)
+    p = np.minimum(np.maximum(p, 0.0), p_tri)   # np.clip(p, 0, p_tri), without its overhead
     t1 = np.abs(p - sa0) / jerk
     dv1 = 0.5 * (sa0 + p) * t1
     t2 = np.where(p > EPS, np.maximum(dv - dv1 - p * p / (2.0 * jerk), 0.0)
@@ -142,12 +147,29 @@ def profile(v0: float, a0: float, v_target, peak, limits: Limits) -> Profiles:
     ph = _phases(v0, a0, v_target, peak, limits.jerk)
     sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
     t1, t2, t3 = ph.t1, ph.t2, ph.t3
-    pt = np.stack([zero, t1, t1 + t2, t1 + t2 + t3], axis=-1)
-    pj = np.stack([ph.j0, zero, zero - jerk, zero], axis=-1)
-    ps = np.stack([zero, ph.s1, ph.s2, ph.s3], axis=-1)
-    pv = np.stack([sv0 + zero, ph.v1, ph.v2, ph.v3], axis=-1)
-    pa = np.stack([sa0 + zero, p, p, zero], axis=-1)
+    sign = sign + zero                          # the full shape (sign is +-1: exact)
+    pt = _columns(zero, t1, t1 + t2, t1 + t2 + t3)
+    pj = _columns(ph.j0, zero, zero - jerk, zero)
+    ps = _columns(zero, ph.s1, ph.s2, ph.s3)
+    pv = _columns(sv0 + zero, ph.v1, ph.v2, ph.v3)
+    pa = _columns(sa0 + zero, p, p, zero)
     return Profiles(sign, pt, ps, pv, pa, pj)
+
+
+def _columns(c0, c1, c2, c3) -> np.ndarray:
+    """``np.stack([c0, c1, c2, c3], axis=-1)`` of arrays of one shape, without its generic
+    overhead (the phase tables of :func:`profile`)."""
+    out = np.empty(np.shape(c0) + (4,))
+    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = c0, c1, c2, c3
+    return out
+
+
+def reach(v0: float, a0: float, v_target, peak, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
+    """``(reach_time, reach_distance)`` of ``profile(v0, a0, v_target, peak, limits)``: the same
+    arithmetic, bit for bit, without tabulating the phases (stop ranges and the late stops'
+    root searches ask for nothing else)."""
+    ph = _phases(v0, a0, v_target, peak, limits.jerk)
+    return ph.t1 + ph.t2 + ph.t3, ph.sign * ph.s3
 
 
 def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
@@ -158,15 +180,17 @@ def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np
     ``passes`` grid calls replace tens of bisection steps (cell width (hi - lo) / 15^passes)."""
     lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
     frac = np.linspace(0.0, 1.0, points)
+    # flat index of each row's first grid point, to pick the bracketing cell per row
+    base = np.arange(lo.size).reshape(lo.shape) * points
     for k in range(passes):
         grid = lo[..., None] + (hi - lo)[..., None] * frac
         vals = f(grid)
-        cell = np.clip((vals <= 0).sum(axis=-1) - 1, 0, points - 2)[..., None]
-        x0 = np.take_along_axis(grid, cell, axis=-1)[..., 0]
-        x1 = np.take_along_axis(grid, cell + 1, axis=-1)[..., 0]
+        cell = base + np.minimum(np.maximum((vals <= 0).sum(axis=-1) - 1, 0), points - 2)
+        flat_grid = grid.reshape(-1)
+        x0, x1 = flat_grid[cell], flat_grid[cell + 1]
         if k == passes - 1:
-            f0 = np.take_along_axis(vals, cell, axis=-1)[..., 0]
-            f1 = np.take_along_axis(vals, cell + 1, axis=-1)[..., 0]
+            flat_vals = vals.reshape(-1)
+            f0, f1 = flat_vals[cell], flat_vals[cell + 1]
             w = np.where(f1 > f0, np.clip(-f0 / np.where(f1 > f0, f1 - f0, 1.0), 0.0, 1.0),
                          np.where(f0 > 0, 0.0, 1.0))
             return x0 + w * (x1 - x0)

@@ -22,35 +22,36 @@ __all__ = ["Spline"]
 
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """``np.interp(x[i], xp[:, i], fp)`` for every row i at once (xp strictly increasing per
-    column), with numpy's own arithmetic: the same values bit for bit."""
-    m = xp.shape[0]
+    """``np.interp(x[i], xp[:, i], fp)`` for every row i (xp strictly increasing per column):
+    one ``np.interp`` per row on the transposed table, faster than a vectorised search here."""
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
-    j = np.empty(x.shape, dtype=np.intp)
-    for i in range(x.shape[0]):         # largest j with xp[j] <= x
-        j[i] = np.searchsorted(xp_rows[i], x[i], side="right")
-    j = np.clip(j - 1, 0, m - 1)
-    rows = np.arange(x.shape[0])[:, None]
-    nxt = np.minimum(j + 1, m - 1)
-    xj, xj1 = xp_rows[rows, j], xp_rows[rows, nxt]
-    slope = (fp[nxt] - fp[j]) / np.where(nxt > j, xj1 - xj, 1.0)
-    res = slope * (x - xj) + fp[j]
-    res = np.where((j == m - 1) | (xj == x), fp[j], res)
-    return np.where(x < xp_rows[:, :1], fp[0], res)
+    out = np.empty(x.shape)
+    for i in range(x.shape[0]):
+        out[i] = np.interp(x[i], xp_rows[i], fp)
+    return out
 
 
-def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray, nu: int) -> np.ndarray:
-    """Derivative ``nu`` (0 or 1) of column ``cols[i]`` of a cubic spline (values (K, n, 2))
+def _cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of cubic pieces with coefficients ``c`` (4, ...) (highest
+    power first, as scipy's ``PPoly``) at the offsets ``z`` from their breakpoints: scipy's own
+    power sum (``evaluate_poly1``, term by term from the constant), the same values bit for bit
+    as ``spline(x)`` and ``spline(x, 1)``, from one interval search and one coefficient gather."""
+    z2 = z * z
+    value = (((0.0 + c[3]) + c[2] * z) + c[1] * z2) + c[0] * (z2 * z)
+    slope = ((0.0 + c[2] * 1.0) + c[1] * z * 2.0) + c[0] * (z * z) * 3.0
+    return value, slope
+
+
+def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Value and first derivative of column ``cols[i]`` of a cubic spline (values (K, n, 2))
     at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
-    sum) vectorised, the same values bit for bit."""
+    sum) vectorised, the same values bit for bit (:func:`_cubic_value_slope`)."""
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
     cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
-    if nu == 0:
-        z2 = s * s
-        return (((0.0 + cc[3]) + cc[2] * s) + cc[1] * z2) + cc[0] * (z2 * s)
-    return ((0.0 + cc[2] * 1.0) + cc[1] * s * 2.0) + cc[0] * (s * s) * 3.0
+    return _cubic_value_slope(cc, s)
 
 
 class Spline:
@@ -106,8 +107,7 @@ class Spline:
             cols, travelled = rows[moving], dist[moving]
             within = np.minimum(travelled, self.length[cols][:, None])
             u = _interp_rows(within, self.cum[:, cols], self.u)
-            p = _ppoly_rows(self.spline, u, cols, 0)
-            t = _ppoly_rows(self.spline, u, cols, 1)
+            p, t = _ppoly_rows(self.spline, u, cols)
             heading = np.arctan2(t[..., 1], t[..., 0])
             extra = travelled - within
             x[moving] = p[..., 0] + extra * np.cos(heading)
