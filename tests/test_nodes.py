@@ -183,44 +183,64 @@ def test_replay_loops_with_time_and_ids_shifted(ros):
     assert not replay._ended
 
 
-def test_solver_publishes_the_ego_plan_of_its_model(ros):
-    """With ``ego`` set, the decision of ``ego_model`` for that vehicle is the plan."""
+@pytest.mark.parametrize("workers", [0, 1])
+def test_solver_publishes_the_ego_plan_of_its_model(ros, workers):
+    """With ``ego`` set, the decision of ``ego_model`` for that vehicle in its own game (it is
+    the subject) is the plan; in another subject's game (ego 26, a predicted player) there is
+    none.  Inline and with a worker process the messages are the same."""
     from hiergame_planner.msgs.convert import decisions_from_msg
     from hiergame_planner.solver import solve_models
     from hiergame_planner.models import get
 
     context, executor, add = ros
-    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
-        {"models": ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"], "ego": 26,
-         "ego_model": "QlkR:BR-R:MX_S(1+B)", "min_subscribers": 1})))
-    tester, games = _publisher(context, M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
-    add(tester)
+    model = "QlkR:BR-R:MX_S(1+B)"
+    topics = ("games", "plan", "plan_markers", "decisions", "end")
+    solvers = [add(SolverNode(context=context, cli_args=["--ros-args"] + [
+                   a for t in topics for a in ("-r", f"/hiergame/{t}:=/n{ego}/hiergame/{t}")],
+                              parameter_overrides=common.overrides(
+                                  {"models": ["Ql1:MX_S(1)", model], "ego": ego,
+                                   "ego_model": model, "min_subscribers": 1,
+                                   "workers": workers})))
+               for ego in (14, 26)]
     from visualization_msgs.msg import MarkerArray
 
-    plans, decided, drawn = [], [], []
-    tester.create_subscription(M.AgentDecision, common.TOPIC_PLAN, plans.append, 10)
-    tester.create_subscription(MarkerArray, common.TOPIC_PLAN_MARKERS, drawn.append, 10)
-    tester.create_subscription(M.DecisionArray, common.TOPIC_DECISIONS, decided.append,
-                               common.stream_qos())
-    spin_until(executor, lambda: games.get_subscription_count() >= 1
-               and solver.plan_pub.get_subscription_count() >= 1
-               and solver.decisions_pub.matched)
+    got = {}
+    for ego, solver in zip((14, 26), solvers):
+        tester, games = _publisher(context, M.HierGameSet, f"/n{ego}/hiergame/games",
+                                   common.stream_qos())
+        add(tester)
+        plans, decided, drawn = [], [], []
+        got[ego] = (games, plans, decided, drawn)
+        tester.create_subscription(M.AgentDecision, f"/n{ego}/hiergame/plan", plans.append, 10)
+        tester.create_subscription(MarkerArray, f"/n{ego}/hiergame/plan_markers",
+                                   drawn.append, 10)
+        tester.create_subscription(M.DecisionArray, f"/n{ego}/hiergame/decisions",
+                                   decided.append, common.stream_qos())
+    spin_until(executor, lambda: all(
+        got[e][0].get_subscription_count() >= 1 and s.plan_pub.get_subscription_count() >= 1
+        and s.decisions_pub.matched for e, s in zip((14, 26), solvers)))
     specs = illustrative_games()
-    games.publish(game_set_to_msg(specs, GameInfo("g1", time=3.0)))
-    spin_until(executor, lambda: plans and decided and drawn)
-    (plan,) = plans
-    want = solve_models(specs, [get("QlkR:BR-R:MX_S(1+B)")])["QlkR:BR-R:MX_S(1+B)"]
-    assert plan.agent_id == 26 and plan.has_chosen
-    assert (plan.chosen_manoeuvre, plan.chosen_sample) == want.chosen(1)
-    assert list(plan.solution) == list(want.manoeuvres(1))
+    for ego in (14, 26):
+        got[ego][0].publish(game_set_to_msg(specs, GameInfo("g1", time=3.0)))
+    spin_until(executor, lambda: got[14][1] and all(got[e][2] and got[e][3] for e in got))
+    for _ in range(20):  # a plan for 26 would follow its decisions at once: give it the time
+        executor.spin_once(timeout_sec=0.01)
+    assert got[26][1] == [] and solvers[1].plans_sent == 0
+    (plan,) = got[14][1]
+    want = solve_models(specs, [get(model)])[model]
+    assert plan.agent_id == 14 and plan.has_chosen
+    assert (plan.chosen_manoeuvre, plan.chosen_sample) == want.chosen(0)
+    assert list(plan.solution) == list(want.manoeuvres(0))
     # the plan markers draw every player's chosen trajectory of ego_model, the ego's as well
-    (markers,) = drawn
+    (markers,) = got[14][3]
     assert [m.ns for m in markers.markers] == ["plans/g1", "plans/g1"]
-    line = markers.markers[1]
+    line = markers.markers[0]
     assert [(p.x, p.y) for p in line.points] == list(zip(plan.chosen_trajectory.x,
                                                          plan.chosen_trajectory.y))
-    (decisions,) = [decisions_from_msg(d) for d in decided]
-    assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)"]
+    (decisions,) = [decisions_from_msg(d) for d in got[14][2]]
+    assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", model]
+    from rclpy.serialization import serialize_message  # (NaN alpha: compare the bytes)
+    assert serialize_message(got[14][2][0]) == serialize_message(got[26][2][0])
 
 
 def test_stamps_read_from_the_bytes_equal_the_decoded_stamps():

@@ -5,10 +5,19 @@ DESIGN.md 1 and 8; paper, "Solution concepts" and the 30 models.  Subscribes
 :func:`hiergame_planner.solver.solve_models` -- the same call as the batch path -- with the
 models of parameter ``models`` (empty: all 30), and ``/hiergame/decisions`` gets one
 ``DecisionArray`` per game: per model and player the solution manoeuvre set, the quantal
-(mixed) response at ``precision`` and the chosen trajectory.  With ``ego`` set to a vehicle id,
-the decision of ``ego_model`` for that vehicle, whenever it plays, is the planner's output on
-``/hiergame/plan`` (``AgentDecision``).  ``/hiergame/plan_markers`` shows every player's
-chosen trajectory under ``ego_model`` (:mod:`.markers`).
+(mixed) response at ``precision`` and the chosen trajectory.  With ``ego`` set to a vehicle id
+(the ego planner, issue 11), the planner's output on ``/hiergame/plan`` (``AgentDecision``) is
+the decision of ``ego_model`` for that vehicle in the game whose *subject* it is -- its own
+game, one per planning step; in the other vehicles' games it is only a predicted player, and
+those decisions are not plans (they stay on ``/hiergame/decisions``).  ``/hiergame/plan_markers``
+shows every player's chosen trajectory under ``ego_model`` (:mod:`.markers`).
+
+``workers`` > 0 (issue 11: the second core) solves the games in that many worker processes
+(:class:`.workers.OrderedPool`): each ``HierGameSet`` goes to a worker as its CDR bytes, the
+worker does what the inline path does (check, convert, :func:`solve_models`, the decisions,
+plan and markers messages) and hands back their CDR bytes, and the node publishes them strictly
+in the order the games arrived.  So the messages are the same, byte for byte and in order, for
+any number of workers; only while a game is being solved the node goes on receiving.
 
 The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
 uses ``solver.ql1_alpha`` and ``solver.ql1_precision_l0`` / ``_l1`` (default: ``precision``),
@@ -20,7 +29,11 @@ from __future__ import annotations
 
 import sys
 
+from dataclasses import dataclass
+from typing import Any
+
 from hiergame_msgs import msg as M
+from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
 
 from hiergame_planner.msgs.convert import (MessageError, decisions_to_msg, game_set_from_msg,
@@ -32,6 +45,7 @@ from ..solver import Precisions, solve_models, study_precisions
 from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
                      PipelineNode, latched_qos, spin_node, stream_qos)
 from .markers import plan_markers
+from .workers import OrderedPool
 
 DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
 
@@ -60,9 +74,16 @@ class SolverNode(PipelineNode):
                                     -1, 2 ** 62)
         self.ego_model = registry.get(str(self.declare_value(
             "ego_model", DEFAULT_EGO_MODEL, "model whose decision for ego is the plan"))).name
+        self.workers = self.declare_int(
+            "workers", 0, "worker processes solving the games (0 = inline, in this node's "
+            "thread); the published messages do not depend on it", 0, 64)
         self.games_done = 0
         self.last_time = 0.0  # planning time of the latest game solved
         self.decisions_sent = 0
+        self.plans_sent = 0
+        #: (decisions_sent, plans_sent) after each game handled, in arrival order (the
+        #: harness's test that everything a frame caused has been published)
+        self.counts: list[tuple[int, int]] = []
         self._end: int | None = None
         self._ended = False
         self.decisions_pub = self.gated(M.DecisionArray, TOPIC_DECISIONS)
@@ -70,39 +91,67 @@ class SolverNode(PipelineNode):
         self.markers_pub = self.create_publisher(MarkerArray, TOPIC_PLAN_MARKERS,
                                                  stream_qos(self.qos_depth))
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
-        self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
+        self.task = SolveTask(tuple(m.name for m in self.models), self.config, self.precisions,
+                              self.ego, self.ego_model)
+        self.pool = None
+        if self.workers:
+            self.pool = OrderedPool(self, self.workers, _init_worker, (self.task,),
+                                    self._on_solved)
+            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_bytes, raw=True,
+                           decode=False)
+        else:
+            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
 
     def on_games(self, msg) -> None:
+        """Inline: solve and publish now."""
         try:
-            self._solve(msg)
+            self._publish(*self.task.solve(msg, self.models))
         finally:
-            self.games_done += 1
-            self._check_end()
+            self._handled()
 
-    def _solve(self, msg) -> None:
+    def on_game_bytes(self, _msg, data: bytes) -> None:
+        """With workers: queue the game's CDR bytes for a worker."""
+        self.pool.submit(_solve_bytes, data)
 
+    def _on_solved(self, future, _tag) -> None:
+        """A worker's result, in arrival order: publish its messages' bytes."""
+        try:
+            kind, *result = future.result()
+            if kind == "error":
+                value_error, text = result
+                raise (ValueError if value_error else RuntimeError)(text)
+            self._publish(*result)
+        except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next game
+            self.reject(TOPIC_GAMES, None, exc)
+        finally:
+            self._handled()
 
-        check_size(msg, self.config.nodes)
-        specs, info = game_set_from_msg(msg)
-        self.last_time = max(self.last_time, info.time)
-        ids = [a.agent_id for a in next(iter(specs.values())).agents]
-        solutions = solve_models(specs, self.models, self.config, self.precisions)
-        given = self.precisions
-        decisions = [Decision.from_solution(sol, ids, info.game_id, given[name].precision,
-                                            given[name].precision_l0)
-                     for name, sol in solutions.items()]
-        out = decisions_to_msg(decisions, specs, info.time)
+    def _publish(self, out, plan, markers, time: float) -> None:
+        """Publish one game's decisions, the ego plan (before the markers: the ego path is
+        latency-bound) and the plan markers (messages, or their CDR bytes from a worker)."""
+        self.last_time = max(self.last_time, time)
         self.decisions_pub.publish(out)
         self.decisions_sent += 1
-        if self.ego in ids:  # the plan before the markers: the ego path is latency-bound
-            self._plan(out, ids.index(self.ego))
-        self.markers_pub.publish(plan_markers(out, self.ego_model))
+        if plan is not None:
+            self.plan_pub.publish(plan)
+            self.plans_sent += 1
+        self.markers_pub.publish(markers)
 
-    def _plan(self, decisions_msg, i: int) -> None:
-        for decision in decisions_msg.decisions:
-            if decision.model == self.ego_model:
-                self.plan_pub.publish(decision.agents[i])
+    def _handled(self) -> None:
+        self.games_done += 1
+        self.counts.append((self.decisions_sent, self.plans_sent))
+        self._check_end()
+
+    def idle(self) -> bool:
+        return super().idle() and (self.pool is None or not self.pool.pending)
+
+    def destroy_node(self) -> None:
+        """Stop the worker processes, then the node."""
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+        super().destroy_node()
 
     def on_end(self, msg) -> None:
         if msg.node == "game_builder":
@@ -115,6 +164,61 @@ class SolverNode(PipelineNode):
             self.decisions_pub.release()
             self.end_pub.publish(stream_end_to_msg("solver", TOPIC_DECISIONS,
                                                    self.decisions_sent, self.last_time))
+
+
+@dataclass(frozen=True)
+class SolveTask:
+    """What solving one ``HierGameSet`` needs, picklable (a worker process gets it once)."""
+
+    models: tuple[str, ...]
+    config: Any
+    precisions: dict
+    ego: int
+    ego_model: str
+
+    def solve(self, msg, models) -> tuple:
+        """(``DecisionArray``, the ego's plan ``AgentDecision`` or None, the plan markers,
+        the game's time) of one ``HierGameSet`` (module docstring)."""
+        check_size(msg, self.config.nodes)
+        specs, info = game_set_from_msg(msg)
+        ids = [a.agent_id for a in next(iter(specs.values())).agents]
+        solutions = solve_models(specs, models, self.config, self.precisions)
+        given = self.precisions
+        decisions = [Decision.from_solution(sol, ids, info.game_id, given[name].precision,
+                                            given[name].precision_l0)
+                     for name, sol in solutions.items()]
+        out = decisions_to_msg(decisions, specs, info.time)
+        return out, self.plan(out, ids), plan_markers(out, self.ego_model), info.time
+
+    def plan(self, decisions_msg, ids):
+        """The ego's decision under ``ego_model`` in its own game (subject ``ids[0]``)."""
+        if self.ego < 0 or not ids or ids[0] != self.ego:
+            return None
+        return next((d.agents[0] for d in decisions_msg.decisions if d.model == self.ego_model),
+                    None)
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(task: SolveTask) -> None:
+    """Worker process set-up: the task and its models, once."""
+    _WORKER["task"] = task
+    _WORKER["models"] = tuple(registry.get(n) for n in task.models)
+
+
+def _solve_bytes(data: bytes) -> tuple:
+    """In a worker: solve a ``HierGameSet`` given as CDR bytes; ("ok", decisions, plan,
+    markers, time) with the messages as CDR bytes, or ("error", is a ValueError, text) (the
+    node logs and counts it as it does inline)."""
+    task = _WORKER["task"]
+    try:
+        out, plan, markers, time = task.solve(deserialize_message(data, M.HierGameSet),
+                                              _WORKER["models"])
+    except Exception as exc:  # noqa: BLE001 -- handed to the node, which rejects the game
+        return "error", isinstance(exc, ValueError), str(exc)
+    return ("ok", serialize_message(out), None if plan is None else serialize_message(plan),
+            serialize_message(markers), time)
 
 
 def check_size(msg, limits) -> None:
