@@ -8,9 +8,20 @@ caused (the downstream counters catch up and nothing waits in a publisher queue)
 So the run is deterministic -- the same input gives the same messages in the same order -- and
 as fast as the machine allows.  Messages still travel over DDS between the nodes, exactly as
 between processes.  ``ROS_DOMAIN_ID`` (argument ``domain_id``) isolates concurrent runs.
+
+``workers`` (issue 11: use the second core; default :func:`default_workers`, 1 on a 2-core
+machine) > 0 solves the games in that many worker processes (the solver node's ``workers``)
+and lets the replay run up to :data:`WINDOW` frames ahead of the last frame whose decisions
+are all recorded, so that solving overlaps building and recording.  The recorder runs with
+``hold``: it handles each frame's messages only when the harness releases the frame, once
+everything the frame caused has arrived, in a canonical order (the lock-step run releases
+every frame the same way).  So the bag, the evaluations and the results are byte for byte
+the same for any ``workers``; only the wall time changes.
 """
 from __future__ import annotations
 
+import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,12 +33,22 @@ from rclpy.executors import SingleThreadedExecutor
 
 from hiergame_planner.nodes.replay import FRAME_PERIOD, ReplayNode
 
-from .nodes.common import overrides
+from .nodes.common import (TOPIC_AGENT_MARKERS, TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES,
+                           TOPIC_PLAN, TOPIC_PLAN_MARKERS, overrides)
 from .nodes.game_builder import GameBuilderNode
 from .nodes.recorder import RecorderNode
 from .nodes.solver import SolverNode
 
-__all__ = ["PipelineRun", "run_pipeline", "HarnessError"]
+__all__ = ["PipelineRun", "run_pipeline", "HarnessError", "default_workers", "WINDOW"]
+
+#: With workers: frames the replay may be ahead of the last fully recorded frame (3 planning
+#: steps: a step's games are solved while the next ones are built).
+WINDOW = 30
+
+
+def default_workers() -> int:
+    """Solver worker processes by default: one per core beyond the first, at most 4."""
+    return max(0, min(4, (os.cpu_count() or 1) - 1))
 
 
 class HarnessError(RuntimeError):
@@ -62,11 +83,9 @@ class PipelineRun:
 def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                  end: float | None = None, config: str = "", models: Sequence[str] = (),
                  params: Mapping[str, Any] | None = None, domain_id: int | None = None,
-                 timeout: float = 120.0) -> PipelineRun:
+                 timeout: float = 120.0, workers: int | None = None) -> PipelineRun:
     """Run replay -> game builder -> solver -> recorder on one window; see the module doc."""
-
-
-
+    workers = default_workers() if workers is None else int(workers)
     context = Context()
     init_args = {"domain_id": int(domain_id)} if domain_id is not None else {}
     rclpy.init(context=context, **init_args)
@@ -84,9 +103,10 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                                    "end": -1.0 if end is None else float(end),
                                    "wait_for_subscribers": 2})
         builder = make(GameBuilderNode, {"min_subscribers": 2})
-        solver = make(SolverNode, {"models": list(models) or [""], "min_subscribers": 1})
+        solver = make(SolverNode, {"models": list(models) or [""], "min_subscribers": 1,
+                                   "workers": workers})
         recorder = make(RecorderNode, {"out": str(out), "exit_when_done": True,
-                                       "wall_clock_flush": False})
+                                       "wall_clock_flush": False, "hold": True})
         executor = SingleThreadedExecutor(context=context)
         for node in nodes:
             executor.add_node(node)
@@ -94,24 +114,12 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
               and solver.decisions_pub.matched and builder.builder is not None, timeout,
               "discovery between the nodes")
 
-        def caught_up() -> bool:
-            return (builder.frames_done == replay.sent and recorder.seen[
-                "/hiergame/agents"] == replay.sent and solver.games_done == builder.games_sent
-                and recorder.seen["/hiergame/games"] == builder.games_sent
-                and recorder.seen["/hiergame/decisions"] == solver.decisions_sent
-                and recorder.received.get("/hiergame/agent_markers", 0) == replay.sent
-                and recorder.received.get("/hiergame/plan_markers", 0) == solver.decisions_sent
-                and all(n.idle() for n in nodes))
-
-        latencies = []
-        while True:
-            games_before, t0 = builder.games_sent, time.perf_counter()
-            if not replay.publish_next():
-                break
-            _wait(executor, caught_up, timeout, f"frame {replay.sent}")
-            if builder.games_sent > games_before:
-                latencies.append(time.perf_counter() - t0)
-        _wait(executor, lambda: recorder.closed, timeout, "the end of the streams")
+        latencies = _step(executor, replay, builder, solver, recorder,
+                          WINDOW if workers else 1, timeout)
+        _wait(executor, lambda: recorder.received.get(TOPIC_END, 0) >= 3, timeout,
+              "the end of the streams")
+        recorder.release(math.inf)
+        _wait(executor, lambda: recorder.closed, timeout, "the recorder to close")
         seconds = time.perf_counter() - started
         return PipelineRun(
             bag=Path(out), frames=replay.sent, games=builder.games_sent,
@@ -129,6 +137,60 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                 node.close()
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _step(executor, replay, builder, solver, recorder, window: int, timeout: float) -> list:
+    """Publish the frames, at most ``window`` ahead of the last released one (1: lock-step),
+    and release each frame to the recorder once everything it caused has been recorded;
+    the latencies (wall seconds from publishing a planning frame to its release)."""
+    latencies, sent_at, done, more = [], [], 0, True
+    deadline = time.monotonic() + timeout
+    while more or done < replay.sent:
+        if more and replay.sent - done < window:
+            sent_at.append(time.perf_counter())
+            more = replay.publish_next()
+        elif done < replay.sent and _frame_recorded(done, builder, solver, recorder):
+            before = builder.games_by_frame[done - 1] if done else 0
+            _release(done, builder, solver, recorder)
+            if builder.games_by_frame[done] > before:
+                latencies.append(time.perf_counter() - sent_at[done])
+            done += 1
+        elif time.monotonic() > deadline:
+            raise HarnessError(f"no progress for {timeout:.0f} s waiting for frame {done + 1}")
+        else:
+            executor.spin_once(timeout_sec=0.01)
+            continue
+        deadline = time.monotonic() + timeout
+    return latencies
+
+
+def _counts(k: int, builder, solver) -> tuple[int, int, int]:
+    """(games, decisions, plans) published up to frame ``k`` (its games solved)."""
+    games = builder.games_by_frame[k]
+    return (games, *solver.counts[games - 1]) if games else (0, 0, 0)
+
+
+def _frame_recorded(k: int, builder, solver, recorder) -> bool:
+    """Everything frame ``k`` (0-based) caused has reached the recorder: the frame and its
+    markers, its games, and their decisions, plans and plan markers."""
+    if len(builder.games_by_frame) <= k or len(recorder.frame_stamps) <= k:
+        return False
+    games = builder.games_by_frame[k]
+    if solver.games_done < games:
+        return False
+    _, decisions, plans = _counts(k, builder, solver)
+    got = recorder.received
+    return (got.get(TOPIC_AGENT_MARKERS, 0) > k and got.get(TOPIC_GAMES, 0) >= games
+            and got.get(TOPIC_DECISIONS, 0) >= decisions
+            and got.get(TOPIC_PLAN_MARKERS, 0) >= decisions and got.get(TOPIC_PLAN, 0) >= plans)
+
+
+def _release(k: int, builder, solver, recorder) -> None:
+    """Let the recorder handle frame ``k`` (its stampless messages at the frame's time)."""
+    _, decisions, plans = _counts(k, builder, solver)
+    stamp = recorder.frame_stamps[k]
+    recorder.release(stamp + FRAME_PERIOD / 2, stamp, {
+        TOPIC_AGENT_MARKERS: k + 1, TOPIC_PLAN_MARKERS: decisions, TOPIC_PLAN: plans})
 
 
 def _wait(executor, condition, timeout: float, what: str) -> None:

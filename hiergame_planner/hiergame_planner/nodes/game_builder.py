@@ -57,6 +57,9 @@ class GameBuilderNode(PipelineNode):
         self.frames_done = 0
         self.last_time = 0.0  # stamp of the latest frame processed
         self.games_sent = 0
+        #: games_sent after each frame handled, in order (the harness's test that a frame's
+        #: games are all out)
+        self.games_by_frame: list[int] = []
         #: missing: frames without their signals; last_known / skipped: how they were handled;
         #: late: signals that came after their frame was handled; unpaired: signals of a frame
         #: that never came
@@ -106,6 +109,7 @@ class GameBuilderNode(PipelineNode):
             self.frames[frame.t] = (msg, frame, intents_from_msg(msg))
         except ValueError:
             self.frames_done += 1  # handled: rejected (the guard logs and counts it)
+            self.games_by_frame.append(self.games_sent)
             self._check_end()
             raise
         self._drain()
@@ -207,6 +211,7 @@ class GameBuilderNode(PipelineNode):
         """The frame at ``t`` is handled: count it, drop signals of frames that never came."""
         self.last_time = max(self.last_time, t)
         self.frames_done += 1
+        self.games_by_frame.append(self.games_sent)
         for stamp in [s for s in self.signals if s <= t]:
             del self.signals[stamp]
             self.stats["unpaired"] += 1

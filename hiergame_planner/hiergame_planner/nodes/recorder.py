@@ -26,13 +26,26 @@ track once the game is labelled (:mod:`hiergame_planner.foxglove.game_view`).  W
 same CDR bytes with the MCAP's schemas and log times, on a Foxglove WebSocket server
 (:class:`hiergame_planner.foxglove.bridge.FoxgloveBridge`; never blocking, drops counted in
 the end-of-run log).
+
+Parameter ``hold`` (the harness, issue 11): the messages a handler uses (frames, games,
+decisions, ends) and the stampless stream messages (agent and plan markers, the plan) are held
+on arrival and handled -- and the stampless ones written, at the frame's time -- only when
+:meth:`RecorderNode.release` is called for a frame, in a canonical order (stamp, then
+frames, games, decisions, then arrival order within a topic; the ends last).  So when the
+nodes upstream run ahead (worker processes), the evaluations, summaries and game markers the
+recorder makes, and every log time, are those of the lock-step run: the bag does not depend
+on timing.  (The bag itself is rewritten in canonical order on close, so arrival order
+between topics never mattered for it.)
 """
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import sys
+from collections import deque
 from pathlib import Path
+from typing import Mapping
 
 from hiergame_msgs import msg as M
 from rclpy.serialization import serialize_message
@@ -61,6 +74,9 @@ from .markers import game_markers
 _ENDS = {"replay_node": TOPIC_AGENTS, "game_builder": TOPIC_GAMES, "solver": TOPIC_DECISIONS}
 #: Topics published once (transient local); the live view re-sends them to late subscribers.
 _LATCHED = (TOPIC_DATASET, TOPIC_MARKERS, TOPIC_SUMMARY)
+#: ``hold``: the topics whose handling waits for ``release``, in their canonical order at one
+#: stamp (the ends are handled after everything else).
+_HELD = {TOPIC_AGENTS: 0, TOPIC_GAMES: 1, TOPIC_DECISIONS: 2, TOPIC_END: 3}
 
 
 
@@ -85,6 +101,9 @@ class RecorderNode(PipelineNode):
             "this many labelled games (0 = only the final summary)", 0, 10 ** 9)
         wall = bool(self.declare_value("wall_clock_flush", True,
                                        "flush chunks on a wall-clock timer too (crash safety)"))
+        self.hold = bool(self.declare_value(
+            "hold", False, "handle inputs only when released frame by frame (the harness's "
+            "deterministic pipelined run; module docstring)"))
         self.bag = BagWriter(self.out, WriterConfig(wall_clock_flush=wall))
         self.stream = EvaluationStream(self.config.estimation, self.config)
         self.dataset = ""
@@ -98,7 +117,15 @@ class RecorderNode(PipelineNode):
         self.running = 0  # running summaries published
         self.summary = None
         self.result = None
-        self._now = 0.0
+        self._now = 0.0  # data time of what has been handled (with hold: released)
+        self._latest = 0.0  # latest stamp received
+        #: hold: (key, stamp, topic, handler, msg) waiting; stampless messages per topic
+        self._held: list = []
+        self._seq = itertools.count()
+        self._stampless: dict[str, deque] = {}
+        self._taken: dict[str, int] = {}
+        #: stamps of the frames (``/hiergame/agents``) in arrival order
+        self.frame_stamps: list[float] = []
         #: stampless messages (a latched map) that came before any data time: written at the
         #: first data time, so that a bag's log times do not depend on which came first
         self._early: list[tuple[str, str, bytes]] = []
@@ -157,13 +184,23 @@ class RecorderNode(PipelineNode):
         def callback(msg, data: bytes) -> None:
             t = stamp_of(msg) if msg is not None else read_stamp(data)
             if t is not None:
-                self._now, self._timed = max(self._now, t), True
+                self._latest, self._timed = max(self._latest, t), True
+                self._now = self._now if self.hold else self._latest
+                if topic == TOPIC_AGENTS:
+                    self.frame_stamps.append(t)
+            if self.hold and t is None and topic not in _LATCHED:
+                self._stampless.setdefault(topic, deque()).append((name, data))
+                return
             if not self.closed:
                 if t is None and not self._timed:
                     self._early.append((topic, name, data))
                 else:
                     self._flush_early()
                     self._write_bytes(topic, name, data, t if t is not None else self._now)
+            if self.hold and topic in _HELD:
+                key = (math.inf if topic == TOPIC_END else t, _HELD[topic], next(self._seq))
+                self._held.append((key, t, topic, handler, msg))
+                return
             try:
                 if handler is not None:
                     handler(msg)
@@ -171,6 +208,32 @@ class RecorderNode(PipelineNode):
                 self._check_done()
 
         self.subscribe(msg_type, topic, callback, qos, raw=True, decode=read_stamp is None)
+
+    def release(self, until: float, at: float | None = None,
+                counts: Mapping[str, int] | None = None) -> int:
+        """``hold``: write the first ``counts[topic]`` stampless messages of each topic (in
+        total, over all calls) at data time ``at``, then handle every held message stamped
+        up to ``until`` in canonical order (module docstring); how many were handled.
+        ``until`` = inf: everything, the ends too."""
+        for topic, n in (counts or {}).items():
+            queue, name = self._stampless.get(topic, deque()), None
+            while self._taken.get(topic, 0) < n and queue:
+                name, data = queue.popleft()
+                self._taken[topic] = self._taken.get(topic, 0) + 1
+                if not self.closed:
+                    self._flush_early()
+                    self._write_bytes(topic, name, data, self._latest if at is None else at)
+        ready = sorted((h for h in self._held if h[0][0] <= until), key=lambda h: h[0])
+        self._held = [h for h in self._held if h[0][0] > until]
+        for _, t, topic, handler, msg in ready:
+            self._now = max(self._now, t)
+            try:
+                handler(msg)
+            except Exception as exc:  # noqa: BLE001 -- as the subscription guard does
+                self.reject(topic, msg, exc)
+            finally:
+                self._check_done()
+        return len(ready)
 
     def _write_bytes(self, topic: str, name: str, data: bytes, t: float) -> None:
         """Write received CDR bytes at data time ``t`` and serve them live."""
@@ -183,10 +246,11 @@ class RecorderNode(PipelineNode):
                 self.live.clock(t_ns)
 
     def _flush_early(self) -> None:
-        """Write the stampless messages held back until the first data time."""
-        early, self._early = self._early, []
+        """Write the stampless messages held back until the first data time (a fixed
+        topic order: which latched message came first does not matter)."""
+        early, self._early = sorted(self._early, key=lambda e: e[0]), []
         for topic, name, data in early:
-            self._write_bytes(topic, name, data, self._now)
+            self._write_bytes(topic, name, data, self._latest)
 
     def _write(self, topic: str, msg, time: float | None = None) -> None:
         """Record (and serve live) a message this node publishes, at its stamp or ``time``."""

@@ -15,8 +15,9 @@ shows every player's chosen trajectory under ``ego_model`` (:mod:`.markers`).
 ``workers`` > 0 (issue 11: the second core) solves the games in that many worker processes
 (:class:`.workers.OrderedPool`): each ``HierGameSet`` goes to a worker as its CDR bytes, the
 worker does what the inline path does (check, convert, :func:`solve_models`, the decisions,
-plan and markers messages) and hands back their CDR bytes, and the node publishes them strictly
-in the order the games arrived.  So the messages are the same, byte for byte and in order, for
+plan and markers messages) and hands the messages back (pickled), and the node publishes them
+strictly in the order the games arrived.  (Not as CDR bytes: ``rclpy.serialization`` on Fast
+DDS sizes the buffer by the type's size estimate, so some messages carry trailing bytes.)  So the messages are the same, byte for byte and in order, for
 any number of workers; only while a game is being solved the node goes on receiving.
 
 The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
@@ -33,7 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hiergame_msgs import msg as M
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
 
 from hiergame_planner.msgs.convert import (MessageError, decisions_to_msg, game_set_from_msg,
@@ -115,7 +116,7 @@ class SolverNode(PipelineNode):
         self.pool.submit(_solve_bytes, data)
 
     def _on_solved(self, future, _tag) -> None:
-        """A worker's result, in arrival order: publish its messages' bytes."""
+        """A worker's result, in arrival order: publish its messages."""
         try:
             kind, *result = future.result()
             if kind == "error":
@@ -129,7 +130,7 @@ class SolverNode(PipelineNode):
 
     def _publish(self, out, plan, markers, time: float) -> None:
         """Publish one game's decisions, the ego plan (before the markers: the ego path is
-        latency-bound) and the plan markers (messages, or their CDR bytes from a worker)."""
+        latency-bound) and the plan markers."""
         self.last_time = max(self.last_time, time)
         self.decisions_pub.publish(out)
         self.decisions_sent += 1
@@ -209,16 +210,15 @@ def _init_worker(task: SolveTask) -> None:
 
 def _solve_bytes(data: bytes) -> tuple:
     """In a worker: solve a ``HierGameSet`` given as CDR bytes; ("ok", decisions, plan,
-    markers, time) with the messages as CDR bytes, or ("error", is a ValueError, text) (the
-    node logs and counts it as it does inline)."""
+    markers, time), or ("error", is a ValueError, text) (the node logs and counts it as it
+    does inline)."""
     task = _WORKER["task"]
     try:
         out, plan, markers, time = task.solve(deserialize_message(data, M.HierGameSet),
                                               _WORKER["models"])
     except Exception as exc:  # noqa: BLE001 -- handed to the node, which rejects the game
         return "error", isinstance(exc, ValueError), str(exc)
-    return ("ok", serialize_message(out), None if plan is None else serialize_message(plan),
-            serialize_message(markers), time)
+    return "ok", out, plan, markers, time
 
 
 def check_size(msg, limits) -> None:

@@ -1,0 +1,38 @@
+"""The harness's bag does not depend on its number of worker processes (issue 11).
+
+Real rclpy nodes over DDS on a short window of the default scenario, run lock-step inline
+(``workers=0``) and pipelined with two solver worker processes (``workers=2``, the replay
+running ahead of the recorder): the bags are equal byte for byte -- the ``.mcap`` file and its
+``metadata.yaml`` -- and so are the recorded evaluations and results.
+"""
+from __future__ import annotations
+
+import os
+
+from ros_env import require_interfaces
+
+require_interfaces()
+
+from hiergame_msgs_py.mcap_io import bag_info  # noqa: E402
+from hiergame_planner.harness import run_pipeline  # noqa: E402
+
+DOMAIN = 60 + os.getpid() % 30
+MODELS = ("Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)", "PNE-QE:MM_S(1+G)")
+
+
+def test_workers_do_not_change_the_bag(tmp_path):
+    runs = {}
+    for workers in (0, 2):
+        # the same bag name in both runs (it is written into metadata.yaml)
+        runs[workers] = run_pipeline("default", tmp_path / str(workers) / "bag", 120.0, 127.0,
+                                     models=MODELS, domain_id=DOMAIN, workers=workers,
+                                     params={"report": False, "ego": 73,
+                                             "ego_model": MODELS[1]})
+    inline, pooled = runs[0], runs[2]
+    counts = {name: t.count for name, t in bag_info(inline.bag).topics.items()}
+    assert inline.games > 0 and counts["/hiergame/decisions"] == inline.games
+    assert counts.get("/hiergame/plan", 0) > 0 and counts["/hiergame/evaluation"] > 0
+    assert inline.recorded == pooled.recorded and inline.published == pooled.published
+    for name in ("bag_0.mcap", "metadata.yaml"):
+        assert (inline.bag / name).read_bytes() == (pooled.bag / name).read_bytes(), name
+    assert inline.text.replace(str(inline.bag), "") == pooled.text.replace(str(pooled.bag), "")
