@@ -11,17 +11,21 @@
   wall second (process start-up and discovery included) and the recorded counts.
 * ``--ego`` (with ``--processes``; issue 11 target 2): the ego planner -- one model
   (``--ego-model``, default the solver node's; the builder builds only its sampling scheme,
-  ``builder.schemes``; the ego vehicle's games first, parameter ``ego`` of the builder too),
-  replay at rate 1.0, four processes; the bench
+  ``builder.schemes``; the ego vehicle's own game first, parameter ``ego`` of the builder
+  too), replay at rate 1.0, four processes; the bench
   listens on ``/hiergame/agents``, ``/hiergame/decisions`` and ``/hiergame/plan`` and prints
   ``ego_latency_p50_s`` / ``_p99_s``: wall seconds from a frame's arrival to the plan made from
-  it (the plan follows its game's ``DecisionArray``, whose stamp is the frame's).  The ego
+  it (the plan -- the ego's decision in its own game, one per planning step -- follows its
+  game's ``DecisionArray``, whose stamp is the frame's).  The ego
   vehicle (``--ego-id``, default: the vehicle playing in most games of the window, found by
   building the window's games once in this process).
 
-The harness case also reports ``peak_rss_mb``: the peak resident memory of this process,
-which runs the four nodes (issue 11 target 5: < 1 GB on EP0), and ``cpu_seconds``: the CPU
-time of the run (all threads), steadier than the wall time on a shared machine.
+The harness case (``--workers N``, default the harness's ``default_workers()``) also reports
+``peak_rss_mb``: the peak of the summed resident memory of this process, which runs the four
+nodes, and of every process below it (the solver's worker processes and their forkserver),
+sampled every 0.1 s (issue 11 target 5: < 1 GB on EP0; ``peak_rss_self_mb`` is this process
+alone), and ``cpu_seconds``: the CPU time of the run of that whole process tree (all threads),
+steadier than the wall time on a shared machine.
 Targets (issues 5, 11): >= 10x real time through the harness with zero lost messages.
 """
 from __future__ import annotations
@@ -32,6 +36,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -57,8 +62,70 @@ print(len(client.messages))
 """
 
 
-def harness(dataset: str, start, end, out: Path, foxglove: bool = False) -> dict:
-    from hiergame_planner.harness import run_pipeline
+class TreeMonitor:
+    """Samples (from /proc) the resident memory and CPU time of this process and of every
+    process below it, every ``period`` s in a thread: the peak summed RSS and each process's
+    last CPU time (so workers that have exited still count)."""
+
+    def __init__(self, period: float = 0.1):
+        self.period, self.peak_rss = period, 0
+        self._cpu: dict[int, float] = {}
+        self._stop = threading.Event()
+        self._tick = os.sysconf("SC_CLK_TCK")
+        self._page = os.sysconf("SC_PAGE_SIZE")
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> "TreeMonitor":
+        self._base = self._sample()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+
+    @property
+    def cpu_seconds(self) -> float:
+        return sum(self._cpu.values()) - self._base
+
+    def _tree(self) -> list[int]:
+        pids, todo = [], [os.getpid()]
+        while todo:
+            pid = todo.pop()
+            pids.append(pid)
+            try:
+                for task in os.listdir(f"/proc/{pid}/task"):
+                    with open(f"/proc/{pid}/task/{task}/children") as f:
+                        todo += [int(c) for c in f.read().split()]
+            except OSError:
+                continue
+        return pids
+
+    def _sample(self) -> float:
+        rss = 0
+        for pid in self._tree():
+            try:
+                with open(f"/proc/{pid}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                with open(f"/proc/{pid}/statm") as f:
+                    rss += int(f.read().split()[1]) * self._page
+            except OSError:
+                continue
+            self._cpu[pid] = (int(fields[11]) + int(fields[12])) / self._tick
+        self.peak_rss = max(self.peak_rss, rss)
+        return sum(self._cpu.values())
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period):
+            self._sample()
+
+
+def harness(dataset: str, start, end, out: Path, foxglove: bool = False,
+            workers: int | None = None) -> dict:
+    from hiergame_planner.harness import default_workers, run_pipeline
+
+    workers = default_workers() if workers is None else workers
 
     params, client = {"report": False}, None
     if foxglove:  # the live view on, with one client subscribed to everything
@@ -71,11 +138,10 @@ def harness(dataset: str, start, end, out: Path, foxglove: bool = False) -> dict
         client = subprocess.Popen([sys.executable, "-c", _CLIENT, str(ROOT / "tests"),
                                    str(params["foxglove_port"])], stdout=subprocess.PIPE,
                                   text=True)
-    before = resource.getrusage(resource.RUSAGE_SELF)
-    cpu_before = before.ru_utime + before.ru_stime
     try:
-        run = run_pipeline(dataset, out, start, end, params=params,
-                           domain_id=90 + os.getpid() % 50, timeout=600)
+        with TreeMonitor() as tree:
+            run = run_pipeline(dataset, out, start, end, params=params,
+                               domain_id=90 + os.getpid() % 50, timeout=600, workers=workers)
     finally:
         if client is not None:
             client.terminate()
@@ -89,9 +155,10 @@ def harness(dataset: str, start, end, out: Path, foxglove: bool = False) -> dict
             "lost": {t: run.published[t] - recorded[t] for t in recorded},
             "latency_p50_s": round(float(np.nanpercentile(lat, 50)), 4),
             "latency_p99_s": round(float(np.nanpercentile(lat, 99)), 4),
-            "rejected": run.rejected,
-            "cpu_seconds": round(usage.ru_utime + usage.ru_stime - cpu_before, 2),
-            "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
+            "rejected": run.rejected, "workers": workers,
+            "cpu_seconds": round(tree.cpu_seconds, 2),
+            "peak_rss_mb": round(tree.peak_rss / 2 ** 20, 1),
+            "peak_rss_self_mb": round(usage.ru_maxrss / 1024, 1),
             **({"foxglove_client_messages": received} if client else {})}
 
 
@@ -227,6 +294,8 @@ def main() -> int:
     parser.add_argument("--ego-model", default="", help="default: the solver node's")
     parser.add_argument("--foxglove", action="store_true",
                         help="harness with the Foxglove live view and one connected client")
+    parser.add_argument("--workers", type=int,
+                        help="harness solver worker processes (default: default_workers())")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if args.ego:
@@ -245,7 +314,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         result = {"dataset": args.dataset, "window": [args.start, args.end],
                   "harness": harness(args.dataset, args.start, args.end, Path(tmp) / "h",
-                                     args.foxglove)}
+                                     args.foxglove, args.workers)}
         if args.processes:
             result["processes"] = processes(args.dataset, args.start, args.end,
                                             Path(tmp) / "p")

@@ -10,8 +10,8 @@ as fast as the machine allows.  Messages still travel over DDS between the nodes
 between processes.  ``ROS_DOMAIN_ID`` (argument ``domain_id``) isolates concurrent runs.
 
 ``workers`` (issue 11: use the second core; default :func:`default_workers`, 1 on a 2-core
-machine) > 0 solves the games in that many worker processes (the solver node's ``workers``)
-and lets the replay run up to :data:`WINDOW` frames ahead of the last frame whose decisions
+machine) > 0 builds the games in a worker process (the builder node's ``workers`` = 1), solves
+them in ``workers`` worker processes (the solver node's ``workers``) and lets the replay run up to :data:`WINDOW` frames ahead of the last frame whose decisions
 are all recorded, so that solving overlaps building and recording.  The recorder runs with
 ``hold``: it handles each frame's messages only when the harness releases the frame, once
 everything the frame caused has arrived, in a canonical order (the lock-step run releases
@@ -102,7 +102,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                                    "start": -1.0 if start is None else float(start),
                                    "end": -1.0 if end is None else float(end),
                                    "wait_for_subscribers": 2})
-        builder = make(GameBuilderNode, {"min_subscribers": 2})
+        builder = make(GameBuilderNode, {"min_subscribers": 2, "workers": min(workers, 1)})
         solver = make(SolverNode, {"models": list(models) or [""], "min_subscribers": 1,
                                    "workers": workers})
         recorder = make(RecorderNode, {"out": str(out), "exit_when_done": True,

@@ -7,8 +7,15 @@ into :class:`hiergame_planner.scene.live.LiveGameBuilder` and, at every planning
 the N-player 2-level game under every sampling scheme.  Frames are processed in stamp order
 once the dataset info (and, with signals, the frame's signal states) is there.  After the
 replay's end of stream and all its frames, it sends its own ``/hiergame/end``.  With ``ego``
-set to a vehicle id (the ego planner, issue 11), the games that vehicle plays in are built and
-published first, each as soon as it is built, so that the plan waits only for them.
+set to a vehicle id (the ego planner, issue 11), the ego's own game (it is the subject; the
+solver's plan is its decision there) is built and published first, as soon as it is built,
+so that the plan waits only for it; the other games follow, reusing its agents.
+
+``workers`` = 1 (issue 11: the second core) keeps the :class:`LiveGameBuilder` in one worker
+process (:class:`.workers.OrderedPool`; the builder's state is sequential, so one process):
+the node pairs frames and signals as inline, hands each frame to the worker and publishes the
+``HierGameSet`` messages it gets back, in frame order, so the stream is the same as inline
+while the node goes on receiving.
 """
 from __future__ import annotations
 
@@ -27,6 +34,7 @@ from ..scene.lanelet_map import IntersectionMap
 from ..scene.live import LiveGameBuilder, SignalState, StreamError
 from .common import (TOPIC_AGENTS, TOPIC_DATASET, TOPIC_END, TOPIC_GAMES, TOPIC_SIGNALS,
                      PipelineNode, latched_qos, spin_node)
+from .workers import OrderedPool
 
 
 class GameBuilderNode(PipelineNode):
@@ -48,9 +56,14 @@ class GameBuilderNode(PipelineNode):
         super().__init__("game_builder", **kwargs)
 
         self.ego = self.declare_int(
-            "ego", -1, "ego vehicle id: its games are built and published before the other "
-            "subjects' games of each planning step (-1: none, the builder's order)", -1, 2 ** 62)
-        self.builder = None
+            "ego", -1, "ego vehicle id: its own game (it is the subject) is built and published "
+            "before the other games of each planning step (-1: none, the builder's order)",
+            -1, 2 ** 62)
+        self.workers = self.declare_int(
+            "workers", 0, "1 = build the games in a worker process (0 = inline); the published "
+            "games do not depend on it", 0, 1)
+        self.builder = None  # the LiveGameBuilder, or with workers its pool
+        self.pool = None
         self.frames: dict[float, tuple] = {}  # stamp -> (message, Frame, intents) waiting
         self.signals: dict[float, object] = {}  # stamp -> SignalState waiting
         self.has_signals = False
@@ -85,9 +98,13 @@ class GameBuilderNode(PipelineNode):
         self._heard()
         if self.builder is not None:
             return
-        imap = IntersectionMap.load(msg.map_path, dataclasses.replace(
-            self.config.map, origin=(msg.origin_lat, msg.origin_lon)))
-        self.builder = LiveGameBuilder(imap, msg.tag, self.config.builder)
+        origin = (msg.origin_lat, msg.origin_lon)
+        if self.workers:  # the builder lives in the worker: ``builder`` is its pool
+            self.pool = self.builder = OrderedPool(
+                self, 1, _init_worker, (msg.map_path, origin, msg.tag, self.config),
+                self._on_built)
+        else:
+            self.builder = _live_builder(msg.map_path, origin, msg.tag, self.config)
         self.has_signals = bool(msg.has_signals)
         self.get_logger().info(f"building games of {msg.source} (tag {msg.tag})")
         self._drain()
@@ -109,7 +126,7 @@ class GameBuilderNode(PipelineNode):
             self.frames[frame.t] = (msg, frame, intents_from_msg(msg))
         except ValueError:
             self.frames_done += 1  # handled: rejected (the guard logs and counts it)
-            self.games_by_frame.append(self.games_sent)
+            self._count_frame()
             self._check_end()
             raise
         self._drain()
@@ -172,11 +189,12 @@ class GameBuilderNode(PipelineNode):
             msg, frame, intents = self.frames.pop(t)
             if signals is not None and age is None:
                 self._known = (t, signals)  # the frame's own: the last known from now on
+            queued = False
             try:
-                self._build(msg, frame, intents, signals, age)
+                queued = self._build(msg, frame, intents, signals, age)
             except Exception as exc:  # noqa: BLE001 -- log, count, go on with the next frame
                 self.reject(TOPIC_AGENTS, msg, exc)
-            self._done(t)
+            self._done(t, counted=queued)
         self._check_end()
 
     def _missing(self, t: float, timed_out: bool) -> str | None:
@@ -207,11 +225,13 @@ class GameBuilderNode(PipelineNode):
             f"{action} [missing-signals, policy {policy}]")
         return result
 
-    def _done(self, t: float) -> None:
-        """The frame at ``t`` is handled: count it, drop signals of frames that never came."""
+    def _done(self, t: float, counted: bool = False) -> None:
+        """The frame at ``t`` is handled: count it, drop signals of frames that never came
+        (``counted``: a worker builds it; its games are counted when they come back)."""
         self.last_time = max(self.last_time, t)
         self.frames_done += 1
-        self.games_by_frame.append(self.games_sent)
+        if not counted:
+            self._count_frame()
         for stamp in [s for s in self.signals if s <= t]:
             del self.signals[stamp]
             self.stats["unpaired"] += 1
@@ -219,10 +239,49 @@ class GameBuilderNode(PipelineNode):
                                       f"frame (frames went on to t={t:.3f} s) [unpaired-signals]")
         self._heard()
 
+    def _count_frame(self) -> None:
+        """A frame handled without building: its ``games_by_frame`` entry (with workers, in
+        order behind the frames still being built)."""
+        if self.pool is None:
+            self.games_by_frame.append(self.games_sent)
+        else:
+            self.pool.done()
+
+    def _on_built(self, future, _tag) -> None:
+        """With workers, in frame order: publish a frame's games (or reject the frame)."""
+        try:
+            result = future.result()
+            if result is not None:  # (None: a frame handled without building)
+                games, error = result
+                for game in games:
+                    self._publish(game)
+                if error is not None:
+                    self.reject(TOPIC_AGENTS, _tag, _worker_error(error, _tag))
+        except Exception as exc:  # noqa: BLE001 -- the worker died: log, count, go on
+            self.reject(TOPIC_AGENTS, _tag, exc)
+        finally:
+            self.games_by_frame.append(self.games_sent)
+            self._check_end()
+
+    def _publish(self, game_msg) -> None:
+        self.games_pub.publish(game_msg)
+        self.games_sent += 1
+
+    def idle(self) -> bool:
+        return super().idle() and (self.pool is None or not self.pool.pending)
+
+    def destroy_node(self) -> None:
+        """Stop the worker process, then the node."""
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+        super().destroy_node()
+
     def _check_end(self) -> None:
         """After the replay's end and all its frames: the end of the games stream."""
 
-        if self._end is not None and self.frames_done >= self._end and not self._ended:
+        if self._end is not None and self.frames_done >= self._end and not self._ended \
+                and (self.pool is None or not self.pool.pending):
             self._ended = True
             self.games_pub.release()
             self.end_pub.publish(stream_end_to_msg("game_builder", TOPIC_GAMES,
@@ -231,26 +290,75 @@ class GameBuilderNode(PipelineNode):
             self.get_logger().info(f"end of stream: {self.frames_done} frames, "
                                    f"{self.games_sent} games; signals: {counts}")
 
-    def _build(self, msg, frame, intents, signals, age: float | None) -> None:
-        """Games of one frame with its ``SignalState`` (or the last known one, ``age`` s old)."""
-
-
+    def _build(self, msg, frame, intents, signals, age: float | None) -> bool:
+        """Games of one frame with its ``SignalState`` (or the last known one, ``age`` s old);
+        True if a worker builds them (they are published when they come back)."""
         used = signals.aged(frame.t) if age is not None else signals
+        if self.pool is not None:
+            self.pool.submit(_build_frame, frame, intents, used, age, self.ego, tag=msg)
+            return True
+        games, error = build_frame(self.builder, frame, intents, used, age, self.ego,
+                                   self._publish, catch_all=False)
+        for game in games:
+            self._publish(game)
+        if error is not None:
+            raise _worker_error(error, msg)
+        return False
 
-        def publish(built) -> None:
-            meta = built.meta
-            dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
-            self.games_pub.publish(game_set_to_msg(built.specs, GameInfo.from_meta(meta),
-                                                   meta.left_out, dropped, age))
-            self.games_sent += 1
 
-        try:
-            built_games = self.builder.add(frame, intents, used,
-                                           *((self.ego, publish) if self.ego >= 0 else ()))
-        except StreamError as exc:
-            raise _located(exc, msg) from None
-        for built in built_games:
-            publish(built)
+def _live_builder(map_path: str, origin, tag: str, config) -> LiveGameBuilder:
+    imap = IntersectionMap.load(map_path, dataclasses.replace(config.map, origin=origin))
+    return LiveGameBuilder(imap, tag, config.builder)
+
+
+def build_frame(builder: LiveGameBuilder, frame, intents, signals, age, ego: int,
+                emit=None, catch_all: bool = True) -> tuple[list, tuple | None]:
+    """Add one frame to ``builder``: (its ``HierGameSet`` messages, the error or None).  With
+    ``ego`` >= 0 its own game goes to ``emit`` (or first into the list) as soon as it is
+    built.  The error is picklable: ("stream", detail, agent_id, field, reason) for a
+    :class:`StreamError`, ("value" | "other", text) for another exception (``catch_all``;
+    else it is raised)."""
+    early: list = []
+
+    def publish(built) -> None:
+        (emit or early.append)(_game_msg(built, age))
+
+    try:
+        rest = builder.add(frame, intents, signals, *((ego, publish, True) if ego >= 0 else ()))
+    except StreamError as exc:
+        return early, ("stream", exc.detail, exc.agent_id, exc.field, exc.reason)
+    except Exception as exc:  # noqa: BLE001 -- the node rejects the frame
+        if not catch_all:
+            raise
+        return early, ("value" if isinstance(exc, ValueError) else "other", str(exc))
+    return early + [_game_msg(built, age) for built in rest], None
+
+
+def _game_msg(built, age):
+    meta = built.meta
+    dropped = [f"{d.agent_id}:{d.manoeuvre}: {d.reason}" for d in meta.dropped]
+    return game_set_to_msg(built.specs, GameInfo.from_meta(meta), meta.left_out, dropped, age)
+
+
+def _worker_error(error: tuple, msg) -> Exception:
+    """The exception of a :func:`build_frame` error, located in ``msg`` (:func:`_located`)."""
+    if error[0] == "stream":
+        detail, agent_id, field, reason = error[1:]
+        return _located(StreamError(detail, agent_id=agent_id, field=field, reason=reason), msg)
+    return (ValueError if error[0] == "value" else RuntimeError)(error[1])
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(map_path: str, origin, tag: str, config) -> None:
+    """Worker process set-up: load the map, start the builder (once)."""
+    _WORKER["builder"] = _live_builder(map_path, origin, tag, config)
+
+
+def _build_frame(frame, intents, signals, age, ego: int):
+    """In the worker: :func:`build_frame` on its builder."""
+    return build_frame(_WORKER["builder"], frame, intents, signals, age, ego)
 
 
 def _located(exc, msg) -> ValueError:

@@ -11,7 +11,9 @@ DDS threads do not survive a fork) and never initialise rclpy themselves.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copyreg
 import multiprocessing
+import types
 from collections import deque
 from typing import Any, Callable
 
@@ -19,6 +21,15 @@ __all__ = ["OrderedPool", "START_METHOD"]
 
 #: How worker processes are started (a fresh server process forks them; see the module doc).
 START_METHOD = "forkserver"
+
+
+
+def _read_only(items: dict) -> types.MappingProxyType:
+    return types.MappingProxyType(items)
+
+
+# read-only mappings (frames, signal states) travel to the workers as what they wrap
+copyreg.pickle(types.MappingProxyType, lambda m: (_read_only, (dict(m),)))
 
 
 class OrderedPool:

@@ -286,7 +286,8 @@ class LiveGameBuilder(GameBuilder):
 
     def add(self, frame: "Frame", intents: Mapping[str, Intent] | None = None,
             signals: SignalState | None = None, first: int | None = None,
-            emit: Callable[[BuiltGame], None] | None = None) -> list[BuiltGame]:
+            emit: Callable[[BuiltGame], None] | None = None, own: bool = False
+            ) -> list[BuiltGame]:
         """Append a frame (and the signals then); the games of it if it is a planning step.
 
         All or nothing: a frame that fails a check (:meth:`check_intents`,
@@ -298,6 +299,8 @@ class LiveGameBuilder(GameBuilder):
         built before the others and handed to ``emit`` as soon as they are, so that the ego
         plan waits only for its own games; the other games are returned.  All or nothing then
         holds up to the emitted games; a failure after them is raised with the frame kept.
+        ``own``: only the game whose subject is ``first`` is emitted early (the ego plan is
+        its decision there).
         """
         self.check_intents(intents or {})
         self.live.add(frame, intents)
@@ -308,7 +311,7 @@ class LiveGameBuilder(GameBuilder):
         try:
             if first is None:
                 return self.games_at(frame.frame_id)
-            mine, others = self.subjects_with(frame.frame_id, first)
+            mine, others = self.subjects_with(frame.frame_id, first, own)
             cache: dict = {}  # the agents of the early games are not built twice
             early = self.games_at(frame.frame_id, mine, cache) if mine else []
         except Exception:
@@ -319,13 +322,15 @@ class LiveGameBuilder(GameBuilder):
             emit(game)
         return self.games_at(frame.frame_id, others, cache) if others else []
 
-    def subjects_with(self, frame_id: int, agent: int) -> tuple[list[str], list[str]]:
+    def subjects_with(self, frame_id: int, agent: int, own: bool = False
+                      ) -> tuple[list[str], list[str]]:
         """The subjects of the current frame split into (those whose game ``agent`` plays
-        in, the others), each in the builder's order."""
+        in -- with ``own``, only ``agent`` itself if it is a subject --, the others), each in
+        the builder's order."""
         scene = self.frame_scene(frame_id)
         mine, others = [], []
         for sid in scene.subjects:
-            players = (sid,) + scene.players_of(sid)[0]
+            players = (sid,) if own else (sid,) + scene.players_of(sid)[0]
             (mine if str(agent) in players else others).append(sid)
         return mine, others
 
