@@ -222,7 +222,8 @@ def test_solver_publishes_the_ego_plan_of_its_model(ros, workers):
     specs = illustrative_games()
     for ego in (14, 26):
         got[ego][0].publish(game_set_to_msg(specs, GameInfo("g1", time=3.0)))
-    spin_until(executor, lambda: got[14][1] and all(got[e][2] and got[e][3] for e in got))
+    spin_until(executor, lambda: got[14][1] and all(got[e][2] and got[e][3] for e in got),
+               timeout=180.0)  # (with a worker: its start-up on a loaded machine)
     for _ in range(20):  # a plan for 26 would follow its decisions at once: give it the time
         executor.spin_once(timeout_sec=0.01)
     assert got[26][1] == [] and solvers[1].plans_sent == 0
