@@ -240,8 +240,13 @@ def test_solver_publishes_the_ego_plan_of_its_model(ros, workers):
                                                          plan.chosen_trajectory.y))
     (decisions,) = [decisions_from_msg(d) for d in got[14][2]]
     assert [d.model.name for d in decisions] == ["Ql1:MX_S(1)", model]
-    from rclpy.serialization import serialize_message  # (NaN alpha: compare the bytes)
-    assert serialize_message(got[14][2][0]) == serialize_message(got[26][2][0])
+    from hiergame_msgs_py import definitions  # (NaN alpha: compare the canonical bytes)
+    from hiergame_msgs_py.cdr import CanonicalCdr
+    from rclpy.serialization import serialize_message
+    cdr, kind = CanonicalCdr(), "hiergame_msgs/msg/DecisionArray"
+    cdr.add(kind, definitions.full_text(kind))
+    assert cdr.canonical(serialize_message(got[14][2][0]), kind) == cdr.canonical(
+        serialize_message(got[26][2][0]), kind)
 
 
 def test_stamps_read_from_the_bytes_equal_the_decoded_stamps():

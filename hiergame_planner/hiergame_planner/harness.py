@@ -16,7 +16,9 @@ are all recorded, so that solving overlaps building and recording.  The recorder
 ``hold``: it handles each frame's messages only when the harness releases the frame, once
 everything the frame caused has arrived, in a canonical order (the lock-step run releases
 every frame the same way).  So the bag, the evaluations and the results are byte for byte
-the same for any ``workers``; only the wall time changes.
+the same for any ``workers``; only the wall time changes.  With the Foxglove live view on
+(``foxglove_port``) the default is 0, lock-step: pipelined with a client that stopped reading,
+a run was seen to take minutes instead of seconds (not yet understood; issue 11 notes).
 """
 from __future__ import annotations
 
@@ -85,7 +87,8 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                  params: Mapping[str, Any] | None = None, domain_id: int | None = None,
                  timeout: float = 120.0, workers: int | None = None) -> PipelineRun:
     """Run replay -> game builder -> solver -> recorder on one window; see the module doc."""
-    workers = default_workers() if workers is None else int(workers)
+    live = bool((params or {}).get("foxglove_port"))
+    workers = (0 if live else default_workers()) if workers is None else int(workers)
     context = Context()
     init_args = {"domain_id": int(domain_id)} if domain_id is not None else {}
     rclpy.init(context=context, **init_args)
