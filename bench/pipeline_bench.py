@@ -20,7 +20,7 @@
   vehicle (``--ego-id``, default: the vehicle playing in most games of the window, found by
   building the window's games once in this process).
 
-The harness case (``--workers N``, default the harness's ``default_workers()``) also reports
+The harness case (``--workers N``, default 0, the harness's lock-step) also reports
 ``peak_rss_mb``: the peak of the summed resident memory of this process, which runs the four
 nodes, and of every process below it (the solver's worker processes and their forkserver),
 sampled every 0.1 s (issue 11 target 5: < 1 GB on EP0; ``peak_rss_self_mb`` is this process
@@ -122,10 +122,9 @@ class TreeMonitor:
 
 
 def harness(dataset: str, start, end, out: Path, foxglove: bool = False,
-            workers: int | None = None) -> dict:
-    from hiergame_planner.harness import default_workers, run_pipeline
+            workers: int = 0) -> dict:
+    from hiergame_planner.harness import run_pipeline
 
-    workers = default_workers() if workers is None else workers
 
     params, client = {"report": False}, None
     if foxglove:  # the live view on, with one client subscribed to everything
@@ -294,8 +293,8 @@ def main() -> int:
     parser.add_argument("--ego-model", default="", help="default: the solver node's")
     parser.add_argument("--foxglove", action="store_true",
                         help="harness with the Foxglove live view and one connected client")
-    parser.add_argument("--workers", type=int,
-                        help="harness solver worker processes (default: default_workers())")
+    parser.add_argument("--workers", type=int, default=0,
+                        help="harness solver worker processes (default 0: lock-step)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if args.ego:

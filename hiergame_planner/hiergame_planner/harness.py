@@ -9,21 +9,23 @@ So the run is deterministic -- the same input gives the same messages in the sam
 as fast as the machine allows.  Messages still travel over DDS between the nodes, exactly as
 between processes.  ``ROS_DOMAIN_ID`` (argument ``domain_id``) isolates concurrent runs.
 
-``workers`` (issue 11: use the second core; default :func:`default_workers`, 1 on a 2-core
-machine) > 0 builds the games in a worker process (the builder node's ``workers`` = 1), solves
-them in ``workers`` worker processes (the solver node's ``workers``) and lets the replay run up to :data:`WINDOW` frames ahead of the last frame whose decisions
-are all recorded, so that solving overlaps building and recording.  The recorder runs with
-``hold``: it handles each frame's messages only when the harness releases the frame, once
-everything the frame caused has arrived, in a canonical order (the lock-step run releases
-every frame the same way).  So the bag, the evaluations and the results are byte for byte
-the same for any ``workers``; only the wall time changes.  With the Foxglove live view on
-(``foxglove_port``) the default is 0, lock-step: pipelined with a client that stopped reading,
-a run was seen to take minutes instead of seconds (not yet understood; issue 11 notes).
+``workers`` > 0 (issue 11: a way to use more cores; default 0, lock-step) builds the games in
+a worker process (the builder node's ``workers`` = 1), solves them in ``workers`` worker
+processes (the solver node's ``workers``) and lets the replay run up to :data:`WINDOW` frames
+ahead of the last frame whose decisions are all recorded, so that solving overlaps building
+and recording.  The recorder runs with ``hold``: it handles each frame's messages only when
+the harness releases the frame, once everything the frame caused has arrived, in a canonical
+order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
+the results are byte for byte the same for any ``workers``; only the wall time changes.  It is
+not the default because on 2 cores it is slower: the messages cross to the workers and back
+as pickled Python objects, which costs more CPU than the overlap saves (default scenario
+120-150 s: 38.6 s lock-step, 53.1 s with ``workers`` = 1; README, Performance).  With the
+Foxglove live view on (``foxglove_port``) the run is always lock-step: pipelined with a client
+that stopped reading, a run was seen to take minutes instead of seconds (not yet understood).
 """
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,16 +43,11 @@ from .nodes.game_builder import GameBuilderNode
 from .nodes.recorder import RecorderNode
 from .nodes.solver import SolverNode
 
-__all__ = ["PipelineRun", "run_pipeline", "HarnessError", "default_workers", "WINDOW"]
+__all__ = ["PipelineRun", "run_pipeline", "HarnessError", "WINDOW"]
 
 #: With workers: frames the replay may be ahead of the last fully recorded frame (3 planning
 #: steps: a step's games are solved while the next ones are built).
 WINDOW = 30
-
-
-def default_workers() -> int:
-    """Solver worker processes by default: one per core beyond the first, at most 4."""
-    return max(0, min(4, (os.cpu_count() or 1) - 1))
 
 
 class HarnessError(RuntimeError):
@@ -85,10 +82,10 @@ class PipelineRun:
 def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                  end: float | None = None, config: str = "", models: Sequence[str] = (),
                  params: Mapping[str, Any] | None = None, domain_id: int | None = None,
-                 timeout: float = 120.0, workers: int | None = None) -> PipelineRun:
+                 timeout: float = 120.0, workers: int = 0) -> PipelineRun:
     """Run replay -> game builder -> solver -> recorder on one window; see the module doc."""
     live = bool((params or {}).get("foxglove_port"))
-    workers = (0 if live else default_workers()) if workers is None else int(workers)
+    workers = 0 if live else int(workers)
     context = Context()
     init_args = {"domain_id": int(domain_id)} if domain_id is not None else {}
     rclpy.init(context=context, **init_args)
