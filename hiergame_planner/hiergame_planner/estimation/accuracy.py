@@ -90,24 +90,43 @@ def _set_labels(solution_set: str, by: str) -> tuple[str, ...]:
     return tuple(label(x, by) for x in solution_set.split("|")) if solution_set else ()
 
 
+def _per_value(values: pd.Series, fn) -> tuple[np.ndarray, np.ndarray]:
+    """(codes, ``fn`` of each distinct value): ``fn`` runs once per distinct string, not per
+    row (a 40k-game study has ~10^6 prediction rows but a few hundred distinct sets)."""
+    codes, uniques = pd.factorize(values, use_na_sentinel=False)
+    out = np.empty(len(uniques), dtype=object)
+    out[:] = [fn(u) for u in uniques]
+    return codes, out
+
+
 def scored(predictions: pd.DataFrame, by: str = "kind") -> pd.DataFrame:
     """Usable prediction rows: ``predictor``, ``obs``, ``labels`` (one per solution),
-    ``expected`` (share of solutions labelled ``obs``), ``in_set`` and ``strict``."""
+    ``expected`` (share of solutions labelled ``obs``), ``in_set`` and ``strict``.  Labels
+    and scores are computed once per distinct (observed, solution set) pair."""
     rows = predictions[predictions["status"] == ""]
-    obs = [label(s, by) for s in rows["observed"]]
-    sets = [_set_labels(s, by) for s in rows["solution_set"]]
-    first = [label(s, by) for s in rows["predicted"]]
-    expected = [sum(x == o for x in s) / len(s) if s else 0.0 for o, s in zip(obs, sets)]
-    return pd.DataFrame({"predictor": rows["predictor"].to_numpy(), "obs": obs,
-                         "labels": sets, "expected": np.array(expected, dtype=float),
-                         "in_set": [o in s for o, s in zip(obs, sets)],
-                         "strict": [f == o for f, o in zip(first, obs)]})
+    obs_code, obs_labels = _per_value(rows["observed"], lambda s: label(s, by))
+    set_code, set_labels = _per_value(rows["solution_set"], lambda s: _set_labels(s, by))
+    first_code, first_labels = _per_value(rows["predicted"], lambda s: label(s, by))
+    pairs, pair_of = np.unique(obs_code.astype(np.int64) * max(len(set_labels), 1) + set_code,
+                               return_inverse=True)
+    pair_obs = obs_labels[pairs // max(len(set_labels), 1)]
+    pair_set = set_labels[pairs % max(len(set_labels), 1)]
+    expected = np.array([sum(x == o for x in s) / len(s) if s else 0.0
+                         for o, s in zip(pair_obs, pair_set)], dtype=float)
+    in_set = np.array([o in s for o, s in zip(pair_obs, pair_set)], dtype=bool)
+    obs = obs_labels[obs_code]
+    return pd.DataFrame({"predictor": rows["predictor"].to_numpy(), "obs": obs.tolist(),
+                         "labels": set_labels[set_code].tolist(),
+                         "expected": expected[pair_of.reshape(-1)],
+                         "in_set": in_set[pair_of.reshape(-1)],
+                         "strict": first_labels[first_code] == obs})
 
 
 def labels_of(scores: pd.DataFrame, by: str = "kind") -> list[str]:
     """Labels present in ``scores`` (observed or predicted), in manoeuvre-table order."""
-    present = set(scores["obs"]) | {x for s in scores["labels"] for x in s}
-    if any(not s for s in scores["labels"]):
+    sets = pd.unique(scores["labels"])
+    present = set(scores["obs"]) | {x for s in sets for x in s}
+    if any(not s for s in sets):
         present.add(NONE_LABEL)
     known = [x for x in _order(by) if x in present]
     return known + sorted(present - set(known) - {NONE_LABEL}) + (
@@ -130,57 +149,84 @@ def with_majority(predictions: pd.DataFrame, by: str = "kind",
     cases = usable.drop_duplicates(["game_id", "agent"])
     if cases.empty:
         return predictions
-    observed = [label(s, by) for s in cases["observed"]]
+    codes, labels = _per_value(cases["observed"], lambda s: label(s, by))
+    observed = labels[codes]
     rows = cases[list(BASELINE_COLUMNS)].assign(predictor=MAJORITY_BASELINE)
     if not tests:
-        top = _majority_label(observed, by)
+        top = _majority_label(list(observed), by)
         rows = rows.assign(predicted=top, solution_set=top, status="")
         return pd.concat([predictions, rows], ignore_index=True)
-    games = cases["game_id"].to_numpy()
-    obs = np.array(observed, dtype=object)
-    held: list[list[str]] = [[] for _ in range(len(cases))]
-    for test in tests:
-        in_test = np.isin(games, np.asarray(test, dtype=object))
-        if in_test.all():
-            continue
-        top = _majority_label(list(obs[~in_test]), by)
-        for k in np.flatnonzero(in_test):
-            held[k].append(top)
-    rows = rows.assign(
-        predicted=[_majority_label(h, by) if h else "" for h in held],
-        solution_set=["|".join(h) for h in held],
-        status=["" if h else "never held out" for h in held])
+    lists, which = _held_majorities(cases["game_id"], observed, tests, by)
+    predicted = [_majority_label(h, by) if h else "" for h in lists]
+    joined = ["|".join(h) for h in lists]
+    rows = rows.assign(predicted=[predicted[w] for w in which],
+                       solution_set=[joined[w] for w in which],
+                       status=["" if lists[w] else "never held out" for w in which])
     return pd.concat([predictions, rows], ignore_index=True)
 
 
+def _held_majorities(games: pd.Series, observed: np.ndarray, tests: list, by: str
+                     ) -> tuple[list[list[str]], np.ndarray]:
+    """(distinct lists, list of each case): per case the train majorities of the splits that
+    hold its game out, in split order; splits whose test set holds every case are skipped.
+    A few dozen distinct lists serve tens of thousands of cases."""
+    game_code, universe = pd.factorize(games)
+    index = pd.Index(universe)
+    tops: list[str] = []
+    held = np.zeros((len(games), len(tests)), dtype=np.int32)  # label number + 1, 0: not held
+    for k, test in enumerate(tests):
+        where = index.get_indexer(np.asarray(test, dtype=object))
+        in_test = np.isin(game_code, where[where >= 0])
+        if in_test.all():
+            continue
+        top = _majority_label(list(observed[~in_test]), by)
+        if top not in tops:
+            tops.append(top)
+        held[in_test, k] = tops.index(top) + 1
+    # each case's held labels first (split order kept), then the zeros: one row per list
+    packed = np.take_along_axis(held, np.argsort(held == 0, axis=1, kind="stable"), axis=1)
+    distinct, which = np.unique(packed, axis=0, return_inverse=True)
+    return [[tops[c - 1] for c in row if c] for row in distinct], which.reshape(-1)
+
+
 def confusion(predictions: pd.DataFrame, predictor: str, by: str = "kind",
-              labels: list[str] | None = None) -> pd.DataFrame:
+              labels: list[str] | None = None, scores: pd.DataFrame | None = None
+              ) -> pd.DataFrame:
     """Tie-broken counts: rows observed label, columns predicted label (``labels`` shared if
-    given); each row of ``predictor`` spreads 1 uniformly over its solution set."""
-    scores = scored(predictions, by)
+    given); each row of ``predictor`` spreads 1 uniformly over its solution set.  ``scores``
+    is ``scored(predictions, by)`` when the caller already has it."""
+    scores = scores if scores is not None else scored(predictions, by)
     labels = labels if labels is not None else labels_of(scores, by)
-    index = {x: k for k, x in enumerate(labels)}
-    table = np.zeros((len(labels), len(labels)))
     mine = scores[scores["predictor"] == predictor]
-    for obs, sols in zip(mine["obs"], mine["labels"]):
-        for x in sols or (NONE_LABEL,):
-            if obs not in index or x not in index:
-                raise EstimationError(f"confusion of {predictor!r}: label {obs!r} or {x!r} is "
-                                      f"not among the shared labels {labels}")
-            table[index[obs], index[x]] += 1.0 / max(len(sols), 1)
+    sets = [s or (NONE_LABEL,) for s in mine["labels"]]
+    sizes = np.array([len(s) for s in mine["labels"]], dtype=float)
+    repeats = np.array([len(s) for s in sets], dtype=np.intp)
+    flat_obs = np.repeat(np.asarray(mine["obs"], dtype=object), repeats)
+    flat_sol = np.array([x for s in sets for x in s], dtype=object)
+    index = pd.Index(labels)
+    o, x = index.get_indexer(flat_obs), index.get_indexer(flat_sol)
+    bad = np.flatnonzero((o < 0) | (x < 0))
+    if len(bad):
+        raise EstimationError(f"confusion of {predictor!r}: label {flat_obs[bad[0]]!r} or "
+                              f"{flat_sol[bad[0]]!r} is not among the shared labels {labels}")
+    # bincount adds the weights in row order, exactly like a loop of table[o, x] += w
+    weight = np.repeat(1.0 / np.maximum(sizes, 1.0), repeats)
+    table = np.bincount(o * len(labels) + x, weights=weight,
+                        minlength=len(labels) ** 2).reshape(len(labels), len(labels))
     frame = pd.DataFrame(table, index=pd.Index(labels, name="observed"),
                          columns=pd.Index(labels, name="predicted"))
     return frame
 
 
 def accuracy_table(predictions: pd.DataFrame, predictors: list[str],
-                   by: str = "kind") -> pd.DataFrame:
-    """Per predictor the ``ACCURACY_COLUMNS`` (see the module docstring)."""
-    scores = scored(predictions, by)
+                   by: str = "kind", scores: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Per predictor the ``ACCURACY_COLUMNS`` (see the module docstring); ``scores`` is
+    ``scored(predictions, by)`` when the caller already has it."""
+    scores = scores if scores is not None else scored(predictions, by)
+    missing = predictions.loc[predictions["status"] != "", "predictor"].value_counts()
     out = []
     for name in predictors:
         mine = scores[scores["predictor"] == name]
-        missing = int(((predictions["predictor"] == name) & (predictions["status"] != "")).sum())
         n = len(mine)
         nan = float("nan")
         out.append({"predictor": name, "kind": predictor_kind(name), "n": n,
@@ -189,5 +235,5 @@ def accuracy_table(predictions: pd.DataFrame, predictors: list[str],
                     if n else nan,
                     "set_accuracy": float(mine["in_set"].mean()) if n else nan,
                     "strict_accuracy": float(mine["strict"].mean()) if n else nan,
-                    "missing": missing})
+                    "missing": int(missing.get(name, 0))})
     return pd.DataFrame(out, columns=list(ACCURACY_COLUMNS))

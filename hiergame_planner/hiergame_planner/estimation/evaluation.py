@@ -245,8 +245,9 @@ def heldout(table: ErrorTable, fits: dict[str, ModelFit],
     games = table.errors["game_id"]
     tests = split_games(games, cfg)
     universe = pd.Index(np.array(sorted(set(games)), dtype=object))
-    in_test = np.array([np.isin(universe, test) for test in tests],
-                       dtype=bool).reshape(len(tests), len(universe))
+    in_test = np.zeros((len(tests), len(universe)), dtype=bool)
+    for k, test in enumerate(tests):
+        in_test[k, universe.get_indexer(test)] = True  # test ids are games of the universe
     jobs = [(mf, in_test[:, universe.get_indexer(games.loc[mf.prep.index])], cfg)
             for mf in fits.values()]
     scores = []
@@ -282,7 +283,7 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
         if not fit.ok:
             return math.nan, 0, 0, 0, False
         pos = np.flatnonzero(test)
-        lam, _, known = fit.predict_codes(mf.prep.codes[pos])
+        lam, known = fit.predict_lambda(mf.prep.codes[pos])
         lam, floor = _floored(lam[known], cfg)
         ll = exp_loglik(lam, mf.prep.y[pos][known])
         return float(ll.sum()), int(known.sum()), int((~known).sum()), floor, True
@@ -293,8 +294,8 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
     if not ql1.ok:
         return math.nan, 0, 0, 0, False
     t0, t1 = p0[pair_test], p1[pair_test]
-    lam0, _, k0 = ql1.level0.predict_codes(mf.prep_l0.codes[t0])
-    lam1, _, k1 = ql1.level1.predict_codes(mf.prep.codes[t1])
+    lam0, k0 = ql1.level0.predict_lambda(mf.prep_l0.codes[t0])
+    lam1, k1 = ql1.level1.predict_lambda(mf.prep.codes[t1])
     known = k0 & k1
     lam0, f0 = _floored(lam0[known], cfg)
     lam1, f1 = _floored(lam1[known], cfg)

@@ -51,6 +51,7 @@ import math
 import warnings
 import zlib
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -104,6 +105,17 @@ class PreparedErrors:
     def raw(self) -> np.ndarray:
         """The errors as observed (zeros before the zero policy put back to 0)."""
         return np.where(self.is_zero, 0.0, self.y)
+
+    @cached_property
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """(codes of each distinct factor combination, cell of each row): computed once, so
+        every fit on some of the rows (the held-out splits) aggregates its design cells by
+        counting the rows' cell numbers instead of sorting its design matrix."""
+        key = np.zeros(len(self.codes), dtype=np.int64)
+        for f, levels in enumerate(self.levels):
+            key = key * max(len(levels), 1) + self.codes[:, f]
+        _, first, cell = np.unique(key, return_index=True, return_inverse=True)
+        return self.codes[first], cell.reshape(-1)
 
     def encode(self, frame: pd.DataFrame) -> np.ndarray:
         """Codes of new rows (-1 for a level these rows never had; merged levels map to the
@@ -285,14 +297,39 @@ class PrecisionFit:
     cov: np.ndarray
     positions: np.ndarray
     weights: np.ndarray
-    lam: np.ndarray
-    se: np.ndarray
-    loglik: float
     rank: int
     dropped_factors: dict[str, str]
     solver: str = ""
     fallback: str = ""
     notes: tuple[str, ...] = ()
+
+    @cached_property
+    def _rows(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(lam, se, loglik) of the fitted rows, computed on first use: the held-out refits
+        only need the estimates (their scores use the test rows' lambda)."""
+        if not self.ok:
+            nan = np.full(len(self.positions), math.nan)
+            return nan, nan.copy(), math.nan
+        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        lam = x @ self.params
+        se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
+        w = self.weights
+        return lam, se, float(np.sum(w * (np.log(lam) - lam * self.y)))
+
+    @property
+    def lam(self) -> np.ndarray:
+        """lambda-hat of each fitted row (NaN when the fit failed)."""
+        return self._rows[0]
+
+    @property
+    def se(self) -> np.ndarray:
+        """Standard error of each fitted row's lambda-hat."""
+        return self._rows[1]
+
+    @property
+    def loglik(self) -> float:
+        """sum_i w_i (log lambda_i - lambda_i eps_i) over the fitted rows."""
+        return self._rows[2]
 
     @property
     def model(self) -> str:
@@ -341,11 +378,23 @@ class PrecisionFit:
             nan = np.full(len(codes), math.nan)
             return nan, nan.copy(), np.zeros(len(codes), dtype=bool)
         x, known = self.coding.matrix(codes)
-        lam = x @ self.params
+        lam = self._lambda(x, known)
         se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
-        lam[~known] = math.nan
         se[~known] = math.nan
         return lam, se, known
+
+    def predict_lambda(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lambda, known) of ``predict_codes`` without the standard errors (held-out
+        scoring)."""
+        if not self.ok:
+            return np.full(len(codes), math.nan), np.zeros(len(codes), dtype=bool)
+        x, known = self.coding.matrix(codes)
+        return self._lambda(x, known), known
+
+    def _lambda(self, x: np.ndarray, known: np.ndarray) -> np.ndarray:
+        lam = x @ self.params
+        lam[~known] = math.nan
+        return lam
 
     def predict(self, frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(lambda, se, known) for new rows with the five factor columns."""
@@ -384,37 +433,56 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
         raise EstimationError(f"GLM solver must be one of {GLM_SOLVERS}, got {solver!r}")
     pos = np.arange(len(prep.y)) if positions is None else np.asarray(positions, dtype=np.intp)
     w = np.ones(len(pos)) if weights is None else np.asarray(weights, dtype=float)
-    y, codes = prep.y[pos], prep.codes[pos]
+    y = prep.y[pos]
     if len(pos) == 0 or not w.sum() > 0:
-        nan = np.full(len(pos), math.nan)
         return PrecisionFit(prep, False, Coding(prep.factors, prep.levels),
-                            np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, nan,
-                            nan.copy(), math.nan, 0, {}, notes=prep.notes + ("no rows to fit",))
-    coding, dropped = Coding.from_codes(prep, codes)
+                            np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, 0, {},
+                            notes=prep.notes + ("no rows to fit",))
+    cell_codes, cell_of = prep.cells
+    row_cell = cell_of[pos]
+    occupied = np.flatnonzero(np.bincount(row_cell, minlength=len(cell_codes)))
+    coding, dropped = Coding.from_codes(prep, cell_codes[occupied])
     if intercept_only:
         coding, dropped = coding.intercept_only(), {}
     notes = list(prep.notes)
     if dropped:
         notes.append("factors dropped: " + ", ".join(f"{f} ({why})" for f, why in dropped.items()))
-    x, _ = coding.matrix(codes)
     warm = _start_params(start, coding)
-    fitted = _glm_cells(y, x, w, cfg, warm, solver)
+    fitted = _fit_design(y, w, coding, cell_codes, occupied, row_cell, cfg, warm, solver)
     fallback = ""
     if isinstance(fitted, str):
         fallback = fitted
         notes.append(f"GLM failed ({fitted}); intercept-only fallback, lambda = 1/mean(eps)")
         coding = coding.intercept_only()
-        x = np.ones((len(y), 1))
         fitted = _intercept_only(y, w) + ("closed form", ())
     params, cov, rank, used, solver_notes = fitted
     notes += [f"{n}; {used} used" for n in solver_notes]
-    lam = x @ params
-    se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, cov, x), 0.0))
-    loglik = float(np.sum(w * (np.log(lam) - lam * y)))
     if prep.is_zero[pos].all():
         notes.append("all errors are zero: lambda reflects the zero policy only")
-    return PrecisionFit(prep, True, coding, params, cov, pos, w, lam, se, loglik, rank,
-                        dropped, used, fallback, tuple(notes))
+    return PrecisionFit(prep, True, coding, params, cov, pos, w, rank, dropped, used, fallback,
+                        tuple(notes))
+
+
+def _fit_design(y: np.ndarray, w: np.ndarray, coding: Coding, cell_codes: np.ndarray,
+                occupied: np.ndarray, row_cell: np.ndarray, cfg: EstimationConfig,
+                start_params: np.ndarray | None, solver: str):
+    """``_glm_cells`` of the rows with cells ``row_cell`` (into ``cell_codes``; ``occupied``
+    are the cells these rows fill) on ``coding``'s design, without building the rows' design
+    matrix: the distinct design rows are those of the occupied cells, sorted as
+    ``np.unique(x, axis=0)`` sorts them, and each row's cell number among them is looked up,
+    so the cells, weights and means (``bincount`` in row order) are exactly ``_cells``'s."""
+    if not coding.kept:
+        return _intercept_only(y, w) + ("closed form", ())
+    design, _ = coding.matrix(cell_codes[occupied])
+    cells, of_occupied = np.unique(design, axis=0, return_inverse=True)
+    of_cell = np.zeros(len(cell_codes), dtype=np.intp)
+    of_cell[occupied] = of_occupied.reshape(-1)
+    inverse = of_cell[row_cell]
+    weight = np.bincount(inverse, weights=w, minlength=len(cells))
+    total = np.bincount(inverse, weights=w * y, minlength=len(cells))
+    keep = weight > 0
+    return _fit_cells(cells[keep], weight[keep], total[keep] / weight[keep], cfg, start_params,
+                      solver)
 
 
 def _start_params(start: PrecisionFit | None, coding: Coding) -> np.ndarray | None:
@@ -444,7 +512,12 @@ def _glm_cells(y: np.ndarray, x: np.ndarray, w: np.ndarray, cfg: EstimationConfi
     one fails (statsmodels' IRLS has no step control and can leave lambda > 0)."""
     if x.shape[1] == 1:
         return _intercept_only(y, w) + ("closed form", ())
-    cells, weight, mean = _cells(x, y, w)
+    return _fit_cells(*_cells(x, y, w), cfg, start_params, solver)
+
+
+def _fit_cells(cells: np.ndarray, weight: np.ndarray, mean: np.ndarray, cfg: EstimationConfig,
+               start_params: np.ndarray | None = None, solver: str = "statsmodels"):
+    """``_glm_cells`` on the aggregated cells (distinct design rows, weights, mean response)."""
     notes = []
     for name in (solver,) + tuple(s for s in GLM_SOLVERS if s != solver):
         fitted = (_newton(cells, weight, mean, start_params, cfg.glm_max_iter) if name == "newton"

@@ -70,10 +70,12 @@ def evaluate_table(table: ErrorTable, cfg: EstimationConfig = EstimationConfig()
     predictors = s1 + list(BASELINES)
     predictions = with_majority(table.predictions(s1), confusion_by,
                                 split_games(table.errors["game_id"], cfg))
-    labels = labels_of(scored(predictions[predictions["predictor"].isin(predictors)],
-                              confusion_by), confusion_by)
-    confusions = {p: confusion(predictions, p, confusion_by, labels) for p in predictors}
-    accuracy = accuracy_table(predictions, predictors + list(TRIVIAL_BASELINES), confusion_by)
+    scores = scored(predictions, confusion_by)
+    labels = labels_of(scores[scores["predictor"].isin(predictors)], confusion_by)
+    confusions = {p: confusion(predictions, p, confusion_by, labels, scores)
+                  for p in predictors}
+    accuracy = accuracy_table(predictions, predictors + list(TRIVIAL_BASELINES), confusion_by,
+                              scores)
     rq = rq3(fits, cfg)
     return EvaluationResult(table, cfg, fits, lambda_table(fits, held, cfg),
                             lambda_by_factor(fits), held, accuracy, confusions, rq.table,
