@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from hiergame_planner import cli
 from hiergame_planner.models import MODELS, S1_MODELS
-from hiergame_planner.report import safe_name
+from hiergame_planner.report import FLOAT_FORMAT, _csv, safe_name
 
 from shared_data import EP0, MISSING  # noqa: E402
 WINDOW = ["--start", "10", "--end", "13"]
@@ -104,3 +105,20 @@ def test_bad_input_exits_with_a_message(tmp_path, capsys):
     code = cli.main(["evaluate", "--dataset", f"interaction:{EP0}", "--start", "500",
                      "--out", str(tmp_path / "z")])
     assert code == 2 and "covers 0.1 .. 200.0 s [empty-window]" in capsys.readouterr().err
+
+
+def test_csv_floats_are_written_exactly_as_pandas_formats_them(tmp_path):
+    """``report._csv`` formats float columns itself (speed): the file must be pandas'
+    ``to_csv(float_format=FLOAT_FORMAT)`` byte for byte, NaN, infinities, -0.0, tiny and huge
+    values, integer and string columns, a nullable string column and an index included."""
+    values = [0.1, -0.0, np.nan, np.inf, -np.inf, 1e-300, 123456789012.5, 2.0 / 3.0, 5e-324]
+    n = len(values)
+    frame = pd.DataFrame({"a": values, "s": ["x", "y, z", 'q"', "", "w", "v", "u", "t", "r"],
+                          "i": np.arange(n), "b": np.linspace(-1e9, 1e9, n),
+                          "n": pd.array(["p", None, "o", "n", "m", "l", "k", "j", "h"],
+                                        dtype="string")},
+                         index=pd.Index([f"r{k}" for k in range(n)], name="row"))
+    for index in (False, True):
+        expected = frame.to_csv(index=index, float_format=FLOAT_FORMAT, lineterminator="\n")
+        path = _csv(frame, tmp_path / f"t{index}.csv", index=index)
+        assert path.read_text() == expected

@@ -54,8 +54,25 @@ def safe_name(name: str) -> str:
 
 def _csv(frame: pd.DataFrame, path: Path, index: bool = False,
          float_format: str = FLOAT_FORMAT) -> Path:
-    frame.to_csv(path, index=index, float_format=float_format, lineterminator="\n")
+    _formatted(frame, float_format).to_csv(path, index=index, float_format=float_format,
+                                           lineterminator="\n")
     return path
+
+
+def _formatted(frame: pd.DataFrame, float_format: str) -> pd.DataFrame:
+    """``frame`` with its float64 columns as the strings ``to_csv(float_format=...)`` writes
+    for them (``float_format % value``, NaN as the empty string), formatted in one list
+    comprehension per column: pandas formats each float through several Python calls, the
+    bulk of writing a 10^6-row errors table.  The file is the same byte for byte."""
+    out = frame.copy(deep=False)
+    for j, dtype in enumerate(frame.dtypes):
+        if not (isinstance(dtype, np.dtype) and dtype == np.float64):
+            continue
+        values = frame.iloc[:, j].to_numpy()
+        text = np.array([float_format % v for v in values.tolist()], dtype=object)
+        text[np.isnan(values)] = ""
+        out.isetitem(j, pd.Series(text, index=frame.index, dtype=object))
+    return out
 
 
 def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
