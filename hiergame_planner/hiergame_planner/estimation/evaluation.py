@@ -205,7 +205,9 @@ def fit_models(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
     """``fit_model`` for every model of the table (or the given ones), by name; one job per
     model through ``mapper`` (module docstring; default: this process)."""
     names = list(models) if models is not None else list(table.models)
-    groups = dict(tuple(table.errors.groupby("model", sort=False)))
+    errors = table.errors
+    used = [c for c in errors.columns if c in ("model", "error", "error_l0") + FACTORS]
+    groups = dict(tuple(errors[used].groupby("model", sort=False)))  # what fit_model reads
     missing = [m for m in names if m not in groups]
     if missing:
         raise EstimationError(f"errors table has no rows for models {missing}")

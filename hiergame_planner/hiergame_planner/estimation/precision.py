@@ -304,32 +304,28 @@ class PrecisionFit:
     notes: tuple[str, ...] = ()
 
     @cached_property
-    def _rows(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """(lam, se, loglik) of the fitted rows, computed on first use: the held-out refits
-        only need the estimates (their scores use the test rows' lambda)."""
-        if not self.ok:
-            nan = np.full(len(self.positions), math.nan)
-            return nan, nan.copy(), math.nan
-        x, _ = self.coding.matrix(self.prep.codes[self.positions])
-        lam = x @ self.params
-        se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
-        w = self.weights
-        return lam, se, float(np.sum(w * (np.log(lam) - lam * self.y)))
-
-    @property
     def lam(self) -> np.ndarray:
-        """lambda-hat of each fitted row (NaN when the fit failed)."""
-        return self._rows[0]
+        """lambda-hat of each fitted row (NaN when the fit failed); computed on first use, like
+        ``se`` and ``loglik``: the held-out refits only need the estimates."""
+        if not self.ok:
+            return np.full(len(self.positions), math.nan)
+        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        return x @ self.params
 
-    @property
+    @cached_property
     def se(self) -> np.ndarray:
-        """Standard error of each fitted row's lambda-hat."""
-        return self._rows[1]
+        """Standard error of each fitted row's lambda-hat, sqrt(x_i Cov x_i^T)."""
+        if not self.ok:
+            return np.full(len(self.positions), math.nan)
+        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
 
-    @property
+    @cached_property
     def loglik(self) -> float:
         """sum_i w_i (log lambda_i - lambda_i eps_i) over the fitted rows."""
-        return self._rows[2]
+        if not self.ok:
+            return math.nan
+        return float(np.sum(self.weights * (np.log(self.lam) - self.lam * self.y)))
 
     @property
     def model(self) -> str:

@@ -132,8 +132,11 @@ def trajectory_rows(record, i: int) -> list[tuple]:
 def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
     """Per predictor (first-seen order): n, missing, mean and median of every metric."""
     out = []
-    for name in pd.unique(rows["predictor"]):
-        mine = rows[rows["predictor"] == name]
+    codes, names = pd.factorize(rows["predictor"])  # first-seen order
+    order = np.argsort(codes, kind="stable")  # each predictor's rows, in table order
+    bounds = np.searchsorted(codes[order], np.arange(len(names) + 1))
+    for k, name in enumerate(names):
+        mine = rows.iloc[order[bounds[k]:bounds[k + 1]]]
         valid = mine.dropna(subset=list(METRICS))
         row = {"predictor": name, "kind": mine["kind"].iloc[0], "n": len(valid),
                "missing": len(mine) - len(valid)}
