@@ -28,7 +28,7 @@ from hiergame_planner.estimation import (
     exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
     heldout, kruskal, lambda_by_factor, lambda_table, prepare_errors, rq3, split_games)
 from hiergame_planner.estimation.errors import ErrorTable, map_by_kind, read_errors_csv
-from hiergame_planner.estimation.precision import gamma_family
+from hiergame_planner.estimation.precision import Coding, gamma_family
 from hiergame_planner.estimation.results import evaluate_table
 from hiergame_planner.estimation.stats import adjust
 from hiergame_planner.spec import Manoeuvre, ManoeuvreKind, Mode
@@ -237,6 +237,86 @@ def test_bad_errors_give_clear_messages(simulated):
         fit_model(simulated.head(5).drop(columns="SPEED"), "QlkR:MX_S(1)")
     with pytest.raises(EstimationError, match="zero_policy"):
         EstimationConfig(zero_policy="ignore")
+
+
+def test_design_matrix_is_the_treatment_coding_of_the_codes():
+    """``Coding.matrix`` (filled from lookup tables) is the formula API's treatment coding
+    written out: intercept, then per kept factor one 0/1 column per seen level but the first;
+    a row is known when every level of it was seen (unseen codes, -1 or out of range, give
+    zero dummies); byte for byte, on random codings."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        n_factors = int(rng.integers(0, 5))
+        levels = tuple(tuple(f"l{i}" for i in range(rng.integers(1, 6)))
+                       for _ in range(n_factors))
+        seen = tuple(tuple(sorted(rng.choice(len(lv), rng.integers(0, len(lv) + 1),
+                                             replace=False).tolist())) for lv in levels)
+        kept = tuple(f for f in range(n_factors) if len(seen[f]) >= 2 and rng.random() < 0.8)
+        coding = Coding(tuple(f"F{f}" for f in range(n_factors)), levels, seen, kept)
+        n = int(rng.integers(0, 40))
+        codes = np.array([[rng.integers(-2, len(lv) + 2) for lv in levels] for _ in range(n)],
+                         dtype=np.intp).reshape(n, n_factors)
+        x, known = coding.matrix(codes)
+        expected = np.hstack([np.ones((n, 1))] + [
+            (codes[:, f][:, None] == np.asarray(seen[f][1:])[None, :]).astype(float)
+            for f in kept])
+        assert x.shape == expected.shape and x.tobytes() == expected.tobytes()
+        assert x.shape[1] == len(coding.columns)
+        assert known.tolist() == [all(c in seen[f] for f, c in enumerate(row))
+                                  for row in codes.tolist()]
+
+
+def test_cell_fits_are_the_design_matrix_fits_bit_for_bit(simulated):
+    """Every fit aggregates its rows by their factor cells (``PreparedErrors.cells``) instead
+    of the rows' design matrix: on random subsets (a split's training rows, a level missing,
+    a factor dropped) and weights, both solvers give exactly the estimates, covariance and
+    log-likelihood of ``_glm_cells`` on the design matrix; ``zero_cells`` counts the same
+    all-zero cells."""
+    from hiergame_planner.estimation import precision
+    from hiergame_planner.estimation.evaluation import zero_cells
+
+    rows = simulated.copy()
+    rows.loc[rows.index[:300], "error"] = 0.0  # replaced zeros: cells of tiny errors only
+    rows.loc[rows.index[:300], "RELEV_VEHICLE"] = ">5"
+    prep = prepare_errors(rows, "error", CFG, "QlkR:MX_S(1)")
+    rng = np.random.default_rng(3)
+    subsets = [np.flatnonzero(rng.random(len(prep.y)) < 0.75) for _ in range(4)]
+    subsets += [np.flatnonzero(prep.codes[:, 0] != 1),  # a SEGMENT level unseen
+                np.flatnonzero(prep.codes[:, 2] == 0),  # SPEED single-level: dropped
+                np.arange(250, 600)]                    # few of the zeros
+    for pos in subsets:
+        for solver, weights in (("statsmodels", None), ("newton", None),
+                                ("newton", rng.random(len(pos)))):
+            fit = fit_precision(prep, pos, weights, solver=solver)
+            x, _ = fit.coding.matrix(prep.codes[pos])
+            w = np.ones(len(pos)) if weights is None else weights
+            params, cov, rank, used, _ = precision._glm_cells(prep.y[pos], x, w, CFG, None,
+                                                              solver)
+            assert fit.params.tobytes() == params.tobytes() and used == fit.solver
+            assert fit.cov.tobytes() == cov.tobytes() and fit.rank == rank
+            assert fit.lam.tobytes() == (x @ params).tobytes()
+            assert fit.loglik == float(np.sum(w * (np.log(x @ params) - (x @ params) *
+                                                   prep.y[pos])))
+        _, inverse = np.unique(x, axis=0, return_inverse=True)
+        nonzero = np.bincount(inverse.reshape(-1), weights=(~prep.is_zero[pos]).astype(float))
+        assert zero_cells(fit) == int(np.sum(nonzero == 0))
+    assert zero_cells(fit_precision(prep)) >= 1
+
+
+def test_delta_lambda_is_the_stacked_design_fit():
+    """RQ3's eps ~ 1 + MX from its two cells equals ``_glm_cells`` on the stacked design."""
+    from hiergame_planner.estimation import precision
+    from hiergame_planner.estimation.rq3 import delta_lambda
+
+    rng = np.random.default_rng(8)
+    mx, mm = rng.exponential(0.1, 500), rng.exponential(0.2, 300)
+    est = delta_lambda(mx, mm)
+    y = np.concatenate([mx, mm])
+    x = np.column_stack([np.ones(len(y)), np.r_[np.ones(len(mx)), np.zeros(len(mm))]])
+    params, cov, _, solver, _ = precision._glm_cells(y, x, np.ones(len(y)), CFG)
+    assert (est.lambda_mx, est.lambda_mm, est.delta) == (
+        float(params[0] + params[1]), float(params[0]), float(params[1]))
+    assert est.se == float(math.sqrt(cov[1, 1])) and est.solver == solver
 
 
 def test_rank_deficient_design_still_fits():

@@ -41,7 +41,8 @@ from ..models import BY_NAME, BehaviourModel
 from .config import FACTORS, EstimationConfig, EstimationError
 from .errors import ErrorTable
 from .mixture import Ql1Fit, fit_ql1, paired_positions
-from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
+from .precision import (PrecisionFit, PreparedErrors, design_cells, exp_loglik, fit_precision,
+                        prepare_errors)
 from .rq3 import RQ3_GROUPS, RQ3Result, rq3, rq3_group  # noqa: F401  (re-exported)
 
 
@@ -222,9 +223,19 @@ def _fit_job(job: tuple[pd.DataFrame, str, EstimationConfig]) -> ModelFit:
 
 # --------------------------------------------------------------------------- held-out
 
+def game_universe(game_ids: Iterable[str]) -> np.ndarray:
+    """The distinct game ids, sorted (object array): what the splits permute.  A Series is
+    reduced with ``pd.unique`` first (iterating a million-row string column is slow)."""
+    if isinstance(game_ids, pd.Series):
+        distinct = np.asarray(pd.unique(game_ids), dtype=object).tolist()
+    else:
+        distinct = set(game_ids)
+    return np.array(sorted(distinct), dtype=object)
+
+
 def split_games(game_ids: Iterable[str], cfg: EstimationConfig) -> list[np.ndarray]:
     """The ``cfg.splits`` test sets (arrays of game ids); split k from default_rng([seed, k])."""
-    games = np.array(sorted(set(game_ids)), dtype=object)
+    games = game_universe(game_ids)
     if len(games) < 2:
         return []
     n_test = min(max(int(round(cfg.test_fraction * len(games))), 1), len(games) - 1)
@@ -246,11 +257,13 @@ def heldout(table: ErrorTable, fits: dict[str, ModelFit],
     """
     games = table.errors["game_id"]
     tests = split_games(games, cfg)
-    universe = pd.Index(np.array(sorted(set(games)), dtype=object))
+    universe = pd.Index(game_universe(games))
     in_test = np.zeros((len(tests), len(universe)), dtype=bool)
     for k, test in enumerate(tests):
         in_test[k, universe.get_indexer(test)] = True  # test ids are games of the universe
-    jobs = [(mf, in_test[:, universe.get_indexer(games.loc[mf.prep.index])], cfg)
+    game_of_row = universe.get_indexer(games)  # per errors-table row
+    rows_of = table.errors.index
+    jobs = [(mf, in_test[:, game_of_row[rows_of.get_indexer(mf.prep.index)]], cfg)
             for mf in fits.values()]
     scores = []
     for k, score in enumerate((mapper or serial_map)(score_model, jobs)):
@@ -360,10 +373,9 @@ def zero_cells(fit: PrecisionFit) -> int:
     dominate the ``pooled`` headline (a mean over rows); rare levels are merged against it."""
     if not fit.ok or fit.n == 0:
         return 0
-    x, _ = fit.coding.matrix(fit.prep.codes[fit.positions])
-    _, inverse = np.unique(x, axis=0, return_inverse=True)
-    nonzero = np.bincount(inverse.reshape(-1),
-                          weights=(~fit.prep.is_zero[fit.positions]).astype(float))
+    cells, inverse = design_cells(fit)
+    nonzero = np.bincount(inverse, weights=(~fit.prep.is_zero[fit.positions]).astype(float),
+                          minlength=len(cells))
     return int(np.sum(nonzero == 0))
 
 

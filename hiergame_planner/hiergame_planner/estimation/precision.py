@@ -266,15 +266,29 @@ class Coding:
 
     def matrix(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(design matrix, known) for rows with ``codes``; ``known`` is False where a factor
-        has a level this coding has not seen (such rows get zero dummies)."""
+        has a level this coding has not seen (such rows get zero dummies).  Filled through a
+        per-factor lookup table of each level's column (the dummies as 0.0 / 1.0)."""
         n = len(codes)
         known = np.ones(n, dtype=bool)
+        x = np.zeros((n, 1 + sum(len(self.seen[f]) - 1 for f in self.kept)))
+        x[:, 0] = 1.0
+        rows = np.arange(n)
+        offset = 1
         for f, seen in enumerate(self.seen):
-            known &= np.isin(codes[:, f], seen)
-        blocks = [np.ones((n, 1))] + [
-            (codes[:, f][:, None] == np.asarray(self.seen[f][1:])[None, :]).astype(float)
-            for f in self.kept]
-        return np.hstack(blocks), known
+            # slot 0: code -1 (a level the preparation never saw) or any code out of range
+            at = codes[:, f] + 1
+            at[(at < 0) | (at > len(self.levels[f]))] = 0
+            column = np.full(len(self.levels[f]) + 1, -1, dtype=np.intp)
+            column[np.asarray(seen, dtype=np.intp) + 1] = 0
+            known &= column[at] >= 0
+            if f in self.kept:
+                column[np.asarray(seen[1:], dtype=np.intp) + 1] = offset + np.arange(
+                    len(seen) - 1)
+                offset += len(seen) - 1
+                col = column[at]
+                hit = col > 0
+                x[rows[hit], col[hit]] = 1.0
+        return x, known
 
 
 # ------------------------------------------------------------------------------- fit
@@ -434,17 +448,16 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
         return PrecisionFit(prep, False, Coding(prep.factors, prep.levels),
                             np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, 0, {},
                             notes=prep.notes + ("no rows to fit",))
-    cell_codes, cell_of = prep.cells
-    row_cell = cell_of[pos]
-    occupied = np.flatnonzero(np.bincount(row_cell, minlength=len(cell_codes)))
-    coding, dropped = Coding.from_codes(prep, cell_codes[occupied])
+    row_cell, occupied = _occupied(prep, pos)
+    coding, dropped = Coding.from_codes(prep, prep.cells[0][occupied])
     if intercept_only:
         coding, dropped = coding.intercept_only(), {}
     notes = list(prep.notes)
     if dropped:
         notes.append("factors dropped: " + ", ".join(f"{f} ({why})" for f, why in dropped.items()))
     warm = _start_params(start, coding)
-    fitted = _fit_design(y, w, coding, cell_codes, occupied, row_cell, cfg, warm, solver)
+    fitted = _fit_design(y, w, *_design_cells(coding, prep, row_cell, occupied), cfg, warm,
+                         solver)
     fallback = ""
     if isinstance(fitted, str):
         fallback = fitted
@@ -459,21 +472,38 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
                         tuple(notes))
 
 
-def _fit_design(y: np.ndarray, w: np.ndarray, coding: Coding, cell_codes: np.ndarray,
-                occupied: np.ndarray, row_cell: np.ndarray, cfg: EstimationConfig,
-                start_params: np.ndarray | None, solver: str):
-    """``_glm_cells`` of the rows with cells ``row_cell`` (into ``cell_codes``; ``occupied``
-    are the cells these rows fill) on ``coding``'s design, without building the rows' design
-    matrix: the distinct design rows are those of the occupied cells, sorted as
-    ``np.unique(x, axis=0)`` sorts them, and each row's cell number among them is looked up,
-    so the cells, weights and means (``bincount`` in row order) are exactly ``_cells``'s."""
-    if not coding.kept:
-        return _intercept_only(y, w) + ("closed form", ())
+def _occupied(prep: PreparedErrors, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cell of each row at ``positions``, the cells these rows fill) (``PreparedErrors.cells``)."""
+    cell_codes, cell_of = prep.cells
+    row_cell = cell_of[positions]
+    return row_cell, np.flatnonzero(np.bincount(row_cell, minlength=len(cell_codes)))
+
+
+def _design_cells(coding: Coding, prep: PreparedErrors, row_cell: np.ndarray,
+                  occupied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct design rows, the design row of each row) for rows with cells ``row_cell``
+    filling the cells ``occupied``, without building the rows' design matrix: the distinct
+    rows are the occupied cells' design rows, sorted as ``np.unique(x, axis=0)`` sorts them,
+    so both are exactly ``np.unique(x, axis=0, return_inverse=True)`` of the rows' ``x``."""
+    cell_codes = prep.cells[0]
     design, _ = coding.matrix(cell_codes[occupied])
     cells, of_occupied = np.unique(design, axis=0, return_inverse=True)
     of_cell = np.zeros(len(cell_codes), dtype=np.intp)
     of_cell[occupied] = of_occupied.reshape(-1)
-    inverse = of_cell[row_cell]
+    return cells, of_cell[row_cell]
+
+
+def design_cells(fit: PrecisionFit) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct design rows, design row of each fitted row) of a fit (``_design_cells``)."""
+    return _design_cells(fit.coding, fit.prep, *_occupied(fit.prep, fit.positions))
+
+
+def _fit_design(y: np.ndarray, w: np.ndarray, cells: np.ndarray, inverse: np.ndarray,
+                cfg: EstimationConfig, start_params: np.ndarray | None, solver: str):
+    """``_glm_cells`` of rows whose design rows are ``cells[inverse]``: the same cells,
+    weights and means as ``_cells`` (``bincount`` in row order), from ``_design_cells``."""
+    if cells.shape[1] == 1:
+        return _intercept_only(y, w) + ("closed form", ())
     weight = np.bincount(inverse, weights=w, minlength=len(cells))
     total = np.bincount(inverse, weights=w * y, minlength=len(cells))
     keep = weight > 0

@@ -36,7 +36,7 @@ from scipy import stats as sps
 from ..models import BehaviourModel
 from . import stats
 from .config import EstimationConfig
-from .precision import GLM_SOLVERS, _glm_cells
+from .precision import GLM_SOLVERS, _fit_design
 
 #: The G_1 metamodel/response groups of table ``tab:rq3``, in its order.
 RQ3_GROUPS = ("Ql0:MX", "Ql0:MM", "Ql1:MX", "Ql1:MM", "PNE-QE", "QlkR")
@@ -112,8 +112,10 @@ def delta_lambda(mx: np.ndarray, mm: np.ndarray, cfg: EstimationConfig = Estimat
     """Fit eps ~ 1 + MX (Gamma, inverse link, scale 1) on the stacked MX and MM errors."""
     mx, mm = np.asarray(mx, dtype=float), np.asarray(mm, dtype=float)
     y = np.concatenate([mx, mm])
-    x = np.column_stack([np.ones(len(y)), np.r_[np.ones(len(mx)), np.zeros(len(mm))]])
-    fitted = _glm_cells(y, x, np.ones(len(y)), cfg, None, GLM_SOLVERS[0])
+    # the design rows (1, 1) of MX and (1, 0) of MM as cells, in np.unique's order
+    cells = np.array([[1.0, 0.0], [1.0, 1.0]])
+    of_row = np.r_[np.ones(len(mx), dtype=np.intp), np.zeros(len(mm), dtype=np.intp)]
+    fitted = _fit_design(y, np.ones(len(y)), cells, of_row, cfg, None, GLM_SOLVERS[0])
     if isinstance(fitted, str):
         return DeltaLambda(math.nan, math.nan, math.nan, math.nan, f"failed: {fitted}")
     params, cov, _, solver, _ = fitted
