@@ -107,18 +107,32 @@ def test_bad_input_exits_with_a_message(tmp_path, capsys):
     assert code == 2 and "covers 0.1 .. 200.0 s [empty-window]" in capsys.readouterr().err
 
 
-def test_csv_floats_are_written_exactly_as_pandas_formats_them(tmp_path):
-    """``report._csv`` formats float columns itself (speed): the file must be pandas'
-    ``to_csv(float_format=FLOAT_FORMAT)`` byte for byte, NaN, infinities, -0.0, tiny and huge
-    values, integer and string columns, a nullable string column and an index included."""
+def test_csv_files_are_written_exactly_as_pandas_writes_them(tmp_path, monkeypatch):
+    """``report._csv`` writes plain frames itself (speed): every file must be pandas'
+    ``to_csv(float_format=FLOAT_FORMAT)`` byte for byte -- NaN, infinities, -0.0, tiny and huge
+    floats, integers, empty and missing strings (nullable and object), non-ASCII text, rows
+    split over several chunks -- and frames with fields the csv module quotes (commas, quotes,
+    line breaks), a lone column, no rows or an index go through pandas."""
+    from hiergame_planner import report
+
+    monkeypatch.setattr(report, "CSV_CHUNK_ROWS", 4)
     values = [0.1, -0.0, np.nan, np.inf, -np.inf, 1e-300, 123456789012.5, 2.0 / 3.0, 5e-324]
     n = len(values)
-    frame = pd.DataFrame({"a": values, "s": ["x", "y, z", 'q"', "", "w", "v", "u", "t", "r"],
-                          "i": np.arange(n), "b": np.linspace(-1e9, 1e9, n),
-                          "n": pd.array(["p", None, "o", "n", "m", "l", "k", "j", "h"],
-                                        dtype="string")},
-                         index=pd.Index([f"r{k}" for k in range(n)], name="row"))
-    for index in (False, True):
-        expected = frame.to_csv(index=index, float_format=FLOAT_FORMAT, lineterminator="\n")
-        path = _csv(frame, tmp_path / f"t{index}.csv", index=index)
-        assert path.read_text() == expected
+    plain = pd.DataFrame({"a": values, "s": ["x", "", "ü-é", "t", "w", "v", "u", " t ", "r"],
+                          "i": np.arange(n) - 3, "b": np.linspace(-1e9, 1e9, n),
+                          "n": pd.array(["p", None, "o", "", "m", "l", "k", "j", "h"],
+                                        dtype="string"),
+                          "o": pd.Series(["a", None, np.nan, "d", "e", "f", "g", "h", "i"],
+                                         dtype=object)})
+    assert report._is_plain(plain)
+    quoted = [plain.assign(s=["x", "y, z"] + ["w"] * (n - 2)),
+              plain.assign(s=['q"'] + ["w"] * (n - 1)), plain.assign(s=["a\nb"] * n),
+              plain.rename(columns={"a": "a,b"})]
+    others = [plain[["a"]], plain.iloc[:0], plain.assign(m=[(1, 2)] * n)] + quoted
+    assert not any(report._is_plain(f) for f in others)
+    for k, frame in enumerate([plain] + others):
+        for index in (False, True):
+            expected = frame.to_csv(index=index, float_format=FLOAT_FORMAT,
+                                    lineterminator="\n")
+            path = _csv(frame, tmp_path / f"t{k}{index}.csv", index=index)
+            assert path.read_bytes() == expected.encode("utf-8")

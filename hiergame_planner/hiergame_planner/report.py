@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -52,27 +53,68 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "", text)
 
 
+#: Rows formatted and written at a time by ``_csv`` (bounds the text held in memory).
+CSV_CHUNK_ROWS = 100_000
+#: Characters that make the csv module quote a field (QUOTE_MINIMAL, "\n" line ends).
+_QUOTED = (",", '"', "\n", "\r")
+
+
 def _csv(frame: pd.DataFrame, path: Path, index: bool = False,
          float_format: str = FLOAT_FORMAT) -> Path:
-    _formatted(frame, float_format).to_csv(path, index=index, float_format=float_format,
-                                           lineterminator="\n")
+    """``frame.to_csv(path, index=index, float_format=float_format, lineterminator="\\n")``.
+
+    A frame of plain columns (float64, integers, strings; no value or name the csv module
+    would quote) is written by ``_plain_csv``, the same bytes several times faster (the
+    errors table of a 40k-game study has over a million rows); any other frame by pandas.
+    """
+    if index or not _is_plain(frame):
+        frame.to_csv(path, index=index, float_format=float_format, lineterminator="\n")
+        return path
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(frame.columns) + "\n")
+        for start in range(0, len(frame), CSV_CHUNK_ROWS):
+            part = frame.iloc[start:start + CSV_CHUNK_ROWS]
+            fields = [_csv_fields(part.iloc[:, j], float_format) for j in range(part.shape[1])]
+            fh.write("\n".join(map(",".join, zip(*fields))) + "\n")
     return path
 
 
-def _formatted(frame: pd.DataFrame, float_format: str) -> pd.DataFrame:
-    """``frame`` with its float64 columns as the strings ``to_csv(float_format=...)`` writes
-    for them (``float_format % value``, NaN as the empty string), formatted in one list
-    comprehension per column: pandas formats each float through several Python calls, the
-    bulk of writing a 10^6-row errors table.  The file is the same byte for byte."""
-    out = frame.copy(deep=False)
+def _is_plain(frame: pd.DataFrame) -> bool:
+    """Rows, at least two columns (pandas quotes a lone empty field), string column names,
+    and only float64, integer and string columns whose values need no quoting."""
+    if frame.empty or frame.shape[1] < 2 or not isinstance(frame.columns, pd.Index) or \
+            isinstance(frame.columns, pd.MultiIndex):
+        return False
+    names = list(frame.columns)
+    if not all(isinstance(c, str) for c in names) or _needs_quotes(names):
+        return False
     for j, dtype in enumerate(frame.dtypes):
-        if not (isinstance(dtype, np.dtype) and dtype == np.float64):
+        if isinstance(dtype, np.dtype) and (dtype == np.float64 or dtype.kind in "iu"):
             continue
-        values = frame.iloc[:, j].to_numpy()
-        text = np.array([float_format % v for v in values.tolist()], dtype=object)
-        text[np.isnan(values)] = ""
-        out.isetitem(j, pd.Series(text, index=frame.index, dtype=object))
-    return out
+        column = frame.iloc[:, j]
+        if not (isinstance(dtype, pd.StringDtype) or dtype == object):
+            return False
+        distinct = pd.unique(column)
+        if pd.api.types.infer_dtype(distinct, skipna=True) not in ("string", "empty") or \
+                _needs_quotes([v for v in distinct if isinstance(v, str)]):
+            return False
+    return True
+
+
+def _needs_quotes(values) -> bool:
+    text = "\x00".join(values)
+    return any(c in text for c in _QUOTED)
+
+
+def _csv_fields(column: pd.Series, float_format: str) -> list[str]:
+    """The column's fields as ``to_csv`` writes them: floats ``float_format % value``, NaN
+    and missing strings empty, integers ``str``."""
+    dtype = column.dtype
+    if isinstance(dtype, np.dtype) and dtype == np.float64:
+        return [float_format % v if v == v else "" for v in column.tolist()]
+    if isinstance(dtype, np.dtype) and dtype.kind in "iu":
+        return [str(v) for v in column.tolist()]
+    return column.to_numpy(dtype=object, na_value="").tolist()
 
 
 def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
@@ -271,7 +313,8 @@ def _pct(value: float) -> str:
 def labels_section(labels: pd.DataFrame) -> list[str]:
     """"Labels": both methods' label distributions by kind and their agreement (DESIGN.md 9)."""
 
-    cmp = compare_labels(zip(labels["label"], labels["label_speed_rule"]))
+    cmp = compare_labels(Counter(zip(labels["label"].tolist(),
+                                     labels["label_speed_rule"].tolist())))
     lines = ["", "## Labels", "",
              f"Observed manoeuvres of {cmp['n']} labelled agents (`labels.csv`): the label used "
              f"(nearest lattice trajectories, unless `labels.method` says otherwise) beside the "

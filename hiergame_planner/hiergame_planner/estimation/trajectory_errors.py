@@ -151,6 +151,12 @@ def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
 def metamodel_summary(rows: pd.DataFrame) -> pd.DataFrame:
     """``trajectory_summary`` with the models' rows pooled per metamodel (baselines kept)."""
 
-    pooled = rows.assign(predictor=[BY_NAME[p].metamodel if k == "model" and p in BY_NAME
-                                    else p for p, k in zip(rows["predictor"], rows["kind"])])
-    return trajectory_summary(pooled)
+    predictor, names = pd.factorize(rows["predictor"])
+    kind, kinds = pd.factorize(rows["kind"])
+    pairs, pair_of = np.unique(predictor.astype(np.int64) * max(len(kinds), 1) + kind,
+                               return_inverse=True)  # each distinct (predictor, kind) once
+    pooled = np.empty(len(pairs), dtype=object)
+    pooled[:] = [BY_NAME[p].metamodel if k == "model" and p in BY_NAME else p
+                 for p, k in zip(names[pairs // max(len(kinds), 1)],
+                                 kinds[pairs % max(len(kinds), 1)])]
+    return trajectory_summary(rows.assign(predictor=pooled[pair_of.reshape(-1)].tolist()))
