@@ -270,8 +270,8 @@ def test_cell_fits_are_the_design_matrix_fits_bit_for_bit(simulated):
     """Every fit aggregates its rows by their factor cells (``PreparedErrors.cells``) instead
     of the rows' design matrix: on random subsets (a split's training rows, a level missing,
     a factor dropped) and weights, both solvers give exactly the estimates, covariance and
-    log-likelihood of ``_glm_cells`` on the design matrix; ``zero_cells`` counts the same
-    all-zero cells."""
+    log-likelihood of ``_glm_cells`` on the design matrix, ``predict_rows`` the lambdas of
+    ``predict_codes``; ``zero_cells`` counts the same all-zero cells."""
     from hiergame_planner.estimation import precision
     from hiergame_planner.estimation.evaluation import zero_cells
 
@@ -295,6 +295,10 @@ def test_cell_fits_are_the_design_matrix_fits_bit_for_bit(simulated):
             assert fit.params.tobytes() == params.tobytes() and used == fit.solver
             assert fit.cov.tobytes() == cov.tobytes() and fit.rank == rank
             assert fit.lam.tobytes() == (x @ params).tobytes()
+            rest = np.setdiff1d(np.arange(len(prep.y)), pos)  # e.g. a split's test rows
+            lam, _, known = fit.predict_codes(prep.codes[rest])
+            assert [a.tobytes() for a in fit.predict_rows(rest)] == [lam.tobytes(),
+                                                                     known.tobytes()]
             assert fit.loglik == float(np.sum(w * (np.log(x @ params) - (x @ params) *
                                                    prep.y[pos])))
         _, inverse = np.unique(x, axis=0, return_inverse=True)

@@ -41,6 +41,7 @@ from .estimation.errors import (BASELINES, PREVIOUS_BASELINE, PROCEED_BASELINE, 
                                 WAIT_BASELINE)
 from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE, metamodel_summary
 from .estimation.results import EvaluationResult
+from .estimation.stats import row_groups
 from .report_paper import (HEADLINE_TEXT, PAPER, _fmt, paper_section,  # noqa: F401
                            paper_vs_here)
 from .observed import compare_labels
@@ -181,7 +182,10 @@ def plot_errors(result: EvaluationResult, path: Path) -> Path:
     plt = _pyplot()
     errors = result.table.errors.dropna(subset=["error"])
     means = errors.groupby("model", sort=False)["error"].mean().sort_values()
-    data = [errors.loc[errors["model"] == m, "error"].to_numpy() for m in means.index]
+    names, positions = row_groups(errors["model"])
+    values = errors["error"].to_numpy()
+    of_model = {name: values[at] for name, at in zip(names, positions)}
+    data = [of_model[m] for m in means.index]
     fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(data) + 1.5))
     ax.boxplot(data, orientation="horizontal", showmeans=True, flierprops={"markersize": 2})
     ax.set_yticks(np.arange(1, len(data) + 1), list(means.index), fontsize=7)

@@ -298,7 +298,7 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
         if not fit.ok:
             return math.nan, 0, 0, 0, False
         pos = np.flatnonzero(test)
-        lam, known = fit.predict_lambda(mf.prep.codes[pos])
+        lam, known = fit.predict_rows(pos)
         lam, floor = _floored(lam[known], cfg)
         ll = exp_loglik(lam, mf.prep.y[pos][known])
         return float(ll.sum()), int(known.sum()), int((~known).sum()), floor, True
@@ -309,8 +309,8 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
     if not ql1.ok:
         return math.nan, 0, 0, 0, False
     t0, t1 = p0[pair_test], p1[pair_test]
-    lam0, k0 = ql1.level0.predict_lambda(mf.prep_l0.codes[t0])
-    lam1, k1 = ql1.level1.predict_lambda(mf.prep.codes[t1])
+    lam0, k0 = ql1.level0.predict_rows(t0)
+    lam1, k1 = ql1.level1.predict_rows(t1)
     known = k0 & k1
     lam0, f0 = _floored(lam0[known], cfg)
     lam1, f1 = _floored(lam1[known], cfg)

@@ -323,7 +323,7 @@ class PrecisionFit:
         ``se`` and ``loglik``: the held-out refits only need the estimates."""
         if not self.ok:
             return np.full(len(self.positions), math.nan)
-        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        x, _ = self._design(self.positions)
         return x @ self.params
 
     @cached_property
@@ -331,7 +331,7 @@ class PrecisionFit:
         """Standard error of each fitted row's lambda-hat, sqrt(x_i Cov x_i^T)."""
         if not self.ok:
             return np.full(len(self.positions), math.nan)
-        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        x, _ = self._design(self.positions)
         return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
 
     @cached_property
@@ -393,13 +393,21 @@ class PrecisionFit:
         se[~known] = math.nan
         return lam, se, known
 
-    def predict_lambda(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(lambda, known) of ``predict_codes`` without the standard errors (held-out
-        scoring)."""
+    def predict_rows(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lambda, known) of the rows at ``positions`` of the fit's own preparation (e.g. a
+        split's test rows): ``predict_codes`` of their codes without the standard errors."""
         if not self.ok:
-            return np.full(len(codes), math.nan), np.zeros(len(codes), dtype=bool)
-        x, known = self.coding.matrix(codes)
+            return np.full(len(positions), math.nan), np.zeros(len(positions), dtype=bool)
+        x, known = self._design(positions)
         return self._lambda(x, known), known
+
+    def _design(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``coding.matrix(prep.codes[positions])``, gathered from the design rows of the
+        preparation's cells (each row of the matrix depends on its codes only)."""
+        cell_codes, cell_of = self.prep.cells
+        x, known = self.coding.matrix(cell_codes)
+        at = cell_of[positions]
+        return x[at], known[at]
 
     def _lambda(self, x: np.ndarray, known: np.ndarray) -> np.ndarray:
         lam = x @ self.params
@@ -419,7 +427,7 @@ class PrecisionFit:
         """
         if not self.ok or self.n == 0:
             return math.nan, math.nan
-        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        x, _ = self._design(self.positions)
         xbar = np.average(x, axis=0, weights=self.weights)
         return float(xbar @ self.params), float(math.sqrt(max(xbar @ self.cov @ xbar, 0.0)))
 

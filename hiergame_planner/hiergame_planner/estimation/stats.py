@@ -23,6 +23,16 @@ from scipy import stats
 from .config import EstimationError
 
 
+def row_groups(values: pd.Series) -> tuple[pd.Index, list[np.ndarray]]:
+    """(distinct values in first-seen order, positions of each one's rows in table order):
+    what ``frame[frame[col] == v]`` selects for every v, by one stable sort instead of one
+    comparison of the whole column per value (tens of models over a million rows)."""
+    codes, names = pd.factorize(values)
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(len(names) + 1))
+    return names, [order[bounds[k]:bounds[k + 1]] for k in range(len(names))]
+
+
 def kruskal(groups: Mapping[str, Sequence[float]]) -> tuple[float, float]:
     """(H, p) of the Kruskal-Wallis test; NaN when it is undefined (fewer than two groups
     with data, or all values equal)."""

@@ -30,6 +30,7 @@ import pandas as pd
 
 from ..spec import T, V, X, Y, YAW
 from .config import EstimationError
+from .stats import row_groups
 from ..models import BY_NAME
 
 CONSTANT_VELOCITY = "constant-velocity"
@@ -132,11 +133,9 @@ def trajectory_rows(record, i: int) -> list[tuple]:
 def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
     """Per predictor (first-seen order): n, missing, mean and median of every metric."""
     out = []
-    codes, names = pd.factorize(rows["predictor"])  # first-seen order
-    order = np.argsort(codes, kind="stable")  # each predictor's rows, in table order
-    bounds = np.searchsorted(codes[order], np.arange(len(names) + 1))
-    for k, name in enumerate(names):
-        mine = rows.iloc[order[bounds[k]:bounds[k + 1]]]
+    names, positions = row_groups(rows["predictor"])
+    for name, at in zip(names, positions):
+        mine = rows.iloc[at]
         valid = mine.dropna(subset=list(METRICS))
         row = {"predictor": name, "kind": mine["kind"].iloc[0], "n": len(valid),
                "missing": len(mine) - len(valid)}
