@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ from .estimation.errors import (BASELINES, PREVIOUS_BASELINE, PROCEED_BASELINE, 
                                 WAIT_BASELINE)
 from .estimation.trajectory_errors import CONSTANT_VELOCITY, NEAREST_PROTOTYPE, metamodel_summary
 from .estimation.results import EvaluationResult
+from .estimation.stats import row_groups
 from .report_paper import (HEADLINE_TEXT, PAPER, _fmt, paper_section,  # noqa: F401
                            paper_vs_here)
 from .observed import compare_labels
@@ -52,10 +54,68 @@ def safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "", text)
 
 
+#: Rows formatted and written at a time by ``_csv`` (bounds the text held in memory).
+CSV_CHUNK_ROWS = 100_000
+#: Characters that make the csv module quote a field (QUOTE_MINIMAL, "\n" line ends).
+_QUOTED = (",", '"', "\n", "\r")
+
+
 def _csv(frame: pd.DataFrame, path: Path, index: bool = False,
          float_format: str = FLOAT_FORMAT) -> Path:
-    frame.to_csv(path, index=index, float_format=float_format, lineterminator="\n")
+    """``frame.to_csv(path, index=index, float_format=float_format, lineterminator="\\n")``.
+
+    A frame of plain columns (float64, integers, strings; no value or name the csv module
+    would quote) is written by ``_plain_csv``, the same bytes several times faster (the
+    errors table of a 40k-game study has over a million rows); any other frame by pandas.
+    """
+    if index or not _is_plain(frame):
+        frame.to_csv(path, index=index, float_format=float_format, lineterminator="\n")
+        return path
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(frame.columns) + "\n")
+        for start in range(0, len(frame), CSV_CHUNK_ROWS):
+            part = frame.iloc[start:start + CSV_CHUNK_ROWS]
+            fields = [_csv_fields(part.iloc[:, j], float_format) for j in range(part.shape[1])]
+            fh.write("\n".join(map(",".join, zip(*fields))) + "\n")
     return path
+
+
+def _is_plain(frame: pd.DataFrame) -> bool:
+    """Rows, at least two columns (pandas quotes a lone empty field), string column names,
+    and only float64, integer and string columns whose values need no quoting."""
+    if frame.empty or frame.shape[1] < 2 or not isinstance(frame.columns, pd.Index) or \
+            isinstance(frame.columns, pd.MultiIndex):
+        return False
+    names = list(frame.columns)
+    if not all(isinstance(c, str) for c in names) or _needs_quotes(names):
+        return False
+    for j, dtype in enumerate(frame.dtypes):
+        if isinstance(dtype, np.dtype) and (dtype == np.float64 or dtype.kind in "iu"):
+            continue
+        column = frame.iloc[:, j]
+        if not (isinstance(dtype, pd.StringDtype) or dtype == object):
+            return False
+        distinct = pd.unique(column)
+        if pd.api.types.infer_dtype(distinct, skipna=True) not in ("string", "empty") or \
+                _needs_quotes([v for v in distinct if isinstance(v, str)]):
+            return False
+    return True
+
+
+def _needs_quotes(values) -> bool:
+    text = "\x00".join(values)
+    return any(c in text for c in _QUOTED)
+
+
+def _csv_fields(column: pd.Series, float_format: str) -> list[str]:
+    """The column's fields as ``to_csv`` writes them: floats ``float_format % value``, NaN
+    and missing strings empty, integers ``str``."""
+    dtype = column.dtype
+    if isinstance(dtype, np.dtype) and dtype == np.float64:
+        return [float_format % v if v == v else "" for v in column.tolist()]
+    if isinstance(dtype, np.dtype) and dtype.kind in "iu":
+        return [str(v) for v in column.tolist()]
+    return column.to_numpy(dtype=object, na_value="").tolist()
 
 
 def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
@@ -122,7 +182,10 @@ def plot_errors(result: EvaluationResult, path: Path) -> Path:
     plt = _pyplot()
     errors = result.table.errors.dropna(subset=["error"])
     means = errors.groupby("model", sort=False)["error"].mean().sort_values()
-    data = [errors.loc[errors["model"] == m, "error"].to_numpy() for m in means.index]
+    names, positions = row_groups(errors["model"])
+    values = errors["error"].to_numpy()
+    of_model = {name: values[at] for name, at in zip(names, positions)}
+    data = [of_model[m] for m in means.index]
     fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(data) + 1.5))
     ax.boxplot(data, orientation="horizontal", showmeans=True, flierprops={"markersize": 2})
     ax.set_yticks(np.arange(1, len(data) + 1), list(means.index), fontsize=7)
@@ -254,7 +317,8 @@ def _pct(value: float) -> str:
 def labels_section(labels: pd.DataFrame) -> list[str]:
     """"Labels": both methods' label distributions by kind and their agreement (DESIGN.md 9)."""
 
-    cmp = compare_labels(zip(labels["label"], labels["label_speed_rule"]))
+    cmp = compare_labels(Counter(zip(labels["label"].tolist(),
+                                     labels["label_speed_rule"].tolist())))
     lines = ["", "## Labels", "",
              f"Observed manoeuvres of {cmp['n']} labelled agents (`labels.csv`): the label used "
              f"(nearest lattice trajectories, unless `labels.method` says otherwise) beside the "

@@ -41,7 +41,8 @@ from ..models import BY_NAME, BehaviourModel
 from .config import FACTORS, EstimationConfig, EstimationError
 from .errors import ErrorTable
 from .mixture import Ql1Fit, fit_ql1, paired_positions
-from .precision import PrecisionFit, PreparedErrors, exp_loglik, fit_precision, prepare_errors
+from .precision import (PrecisionFit, PreparedErrors, design_cells, exp_loglik, fit_precision,
+                        prepare_errors)
 from .rq3 import RQ3_GROUPS, RQ3Result, rq3, rq3_group  # noqa: F401  (re-exported)
 
 
@@ -205,7 +206,9 @@ def fit_models(table: ErrorTable, cfg: EstimationConfig = EstimationConfig(),
     """``fit_model`` for every model of the table (or the given ones), by name; one job per
     model through ``mapper`` (module docstring; default: this process)."""
     names = list(models) if models is not None else list(table.models)
-    groups = dict(tuple(table.errors.groupby("model", sort=False)))
+    errors = table.errors
+    used = [c for c in errors.columns if c in ("model", "error", "error_l0") + FACTORS]
+    groups = dict(tuple(errors[used].groupby("model", sort=False)))  # what fit_model reads
     missing = [m for m in names if m not in groups]
     if missing:
         raise EstimationError(f"errors table has no rows for models {missing}")
@@ -220,9 +223,19 @@ def _fit_job(job: tuple[pd.DataFrame, str, EstimationConfig]) -> ModelFit:
 
 # --------------------------------------------------------------------------- held-out
 
+def game_universe(game_ids: Iterable[str]) -> np.ndarray:
+    """The distinct game ids, sorted (object array): what the splits permute.  A Series is
+    reduced with ``pd.unique`` first (iterating a million-row string column is slow)."""
+    if isinstance(game_ids, pd.Series):
+        distinct = np.asarray(pd.unique(game_ids), dtype=object).tolist()
+    else:
+        distinct = set(game_ids)
+    return np.array(sorted(distinct), dtype=object)
+
+
 def split_games(game_ids: Iterable[str], cfg: EstimationConfig) -> list[np.ndarray]:
     """The ``cfg.splits`` test sets (arrays of game ids); split k from default_rng([seed, k])."""
-    games = np.array(sorted(set(game_ids)), dtype=object)
+    games = game_universe(game_ids)
     if len(games) < 2:
         return []
     n_test = min(max(int(round(cfg.test_fraction * len(games))), 1), len(games) - 1)
@@ -244,10 +257,13 @@ def heldout(table: ErrorTable, fits: dict[str, ModelFit],
     """
     games = table.errors["game_id"]
     tests = split_games(games, cfg)
-    universe = pd.Index(np.array(sorted(set(games)), dtype=object))
-    in_test = np.array([np.isin(universe, test) for test in tests],
-                       dtype=bool).reshape(len(tests), len(universe))
-    jobs = [(mf, in_test[:, universe.get_indexer(games.loc[mf.prep.index])], cfg)
+    universe = pd.Index(game_universe(games))
+    in_test = np.zeros((len(tests), len(universe)), dtype=bool)
+    for k, test in enumerate(tests):
+        in_test[k, universe.get_indexer(test)] = True  # test ids are games of the universe
+    game_of_row = universe.get_indexer(games)  # per errors-table row
+    rows_of = table.errors.index
+    jobs = [(mf, in_test[:, game_of_row[rows_of.get_indexer(mf.prep.index)]], cfg)
             for mf in fits.values()]
     scores = []
     for k, score in enumerate((mapper or serial_map)(score_model, jobs)):
@@ -282,7 +298,7 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
         if not fit.ok:
             return math.nan, 0, 0, 0, False
         pos = np.flatnonzero(test)
-        lam, _, known = fit.predict_codes(mf.prep.codes[pos])
+        lam, known = fit.predict_rows(pos)
         lam, floor = _floored(lam[known], cfg)
         ll = exp_loglik(lam, mf.prep.y[pos][known])
         return float(ll.sum()), int(known.sum()), int((~known).sum()), floor, True
@@ -293,8 +309,8 @@ def _score_split(mf: ModelFit, test: np.ndarray, cfg: EstimationConfig
     if not ql1.ok:
         return math.nan, 0, 0, 0, False
     t0, t1 = p0[pair_test], p1[pair_test]
-    lam0, _, k0 = ql1.level0.predict_codes(mf.prep_l0.codes[t0])
-    lam1, _, k1 = ql1.level1.predict_codes(mf.prep.codes[t1])
+    lam0, k0 = ql1.level0.predict_rows(t0)
+    lam1, k1 = ql1.level1.predict_rows(t1)
     known = k0 & k1
     lam0, f0 = _floored(lam0[known], cfg)
     lam1, f1 = _floored(lam1[known], cfg)
@@ -357,10 +373,9 @@ def zero_cells(fit: PrecisionFit) -> int:
     dominate the ``pooled`` headline (a mean over rows); rare levels are merged against it."""
     if not fit.ok or fit.n == 0:
         return 0
-    x, _ = fit.coding.matrix(fit.prep.codes[fit.positions])
-    _, inverse = np.unique(x, axis=0, return_inverse=True)
-    nonzero = np.bincount(inverse.reshape(-1),
-                          weights=(~fit.prep.is_zero[fit.positions]).astype(float))
+    cells, inverse = design_cells(fit)
+    nonzero = np.bincount(inverse, weights=(~fit.prep.is_zero[fit.positions]).astype(float),
+                          minlength=len(cells))
     return int(np.sum(nonzero == 0))
 
 

@@ -51,6 +51,7 @@ import math
 import warnings
 import zlib
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -104,6 +105,17 @@ class PreparedErrors:
     def raw(self) -> np.ndarray:
         """The errors as observed (zeros before the zero policy put back to 0)."""
         return np.where(self.is_zero, 0.0, self.y)
+
+    @cached_property
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """(codes of each distinct factor combination, cell of each row): computed once, so
+        every fit on some of the rows (the held-out splits) aggregates its design cells by
+        counting the rows' cell numbers instead of sorting its design matrix."""
+        key = np.zeros(len(self.codes), dtype=np.int64)
+        for f, levels in enumerate(self.levels):
+            key = key * max(len(levels), 1) + self.codes[:, f]
+        _, first, cell = np.unique(key, return_index=True, return_inverse=True)
+        return self.codes[first], cell.reshape(-1)
 
     def encode(self, frame: pd.DataFrame) -> np.ndarray:
         """Codes of new rows (-1 for a level these rows never had; merged levels map to the
@@ -254,15 +266,29 @@ class Coding:
 
     def matrix(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(design matrix, known) for rows with ``codes``; ``known`` is False where a factor
-        has a level this coding has not seen (such rows get zero dummies)."""
+        has a level this coding has not seen (such rows get zero dummies).  Filled through a
+        per-factor lookup table of each level's column (the dummies as 0.0 / 1.0)."""
         n = len(codes)
         known = np.ones(n, dtype=bool)
+        x = np.zeros((n, 1 + sum(len(self.seen[f]) - 1 for f in self.kept)))
+        x[:, 0] = 1.0
+        rows = np.arange(n)
+        offset = 1
         for f, seen in enumerate(self.seen):
-            known &= np.isin(codes[:, f], seen)
-        blocks = [np.ones((n, 1))] + [
-            (codes[:, f][:, None] == np.asarray(self.seen[f][1:])[None, :]).astype(float)
-            for f in self.kept]
-        return np.hstack(blocks), known
+            # slot 0: code -1 (a level the preparation never saw) or any code out of range
+            at = codes[:, f] + 1
+            at[(at < 0) | (at > len(self.levels[f]))] = 0
+            column = np.full(len(self.levels[f]) + 1, -1, dtype=np.intp)
+            column[np.asarray(seen, dtype=np.intp) + 1] = 0
+            known &= column[at] >= 0
+            if f in self.kept:
+                column[np.asarray(seen[1:], dtype=np.intp) + 1] = offset + np.arange(
+                    len(seen) - 1)
+                offset += len(seen) - 1
+                col = column[at]
+                hit = col > 0
+                x[rows[hit], col[hit]] = 1.0
+        return x, known
 
 
 # ------------------------------------------------------------------------------- fit
@@ -285,14 +311,35 @@ class PrecisionFit:
     cov: np.ndarray
     positions: np.ndarray
     weights: np.ndarray
-    lam: np.ndarray
-    se: np.ndarray
-    loglik: float
     rank: int
     dropped_factors: dict[str, str]
     solver: str = ""
     fallback: str = ""
     notes: tuple[str, ...] = ()
+
+    @cached_property
+    def lam(self) -> np.ndarray:
+        """lambda-hat of each fitted row (NaN when the fit failed); computed on first use, like
+        ``se`` and ``loglik``: the held-out refits only need the estimates."""
+        if not self.ok:
+            return np.full(len(self.positions), math.nan)
+        x, _ = self._design(self.positions)
+        return x @ self.params
+
+    @cached_property
+    def se(self) -> np.ndarray:
+        """Standard error of each fitted row's lambda-hat, sqrt(x_i Cov x_i^T)."""
+        if not self.ok:
+            return np.full(len(self.positions), math.nan)
+        x, _ = self._design(self.positions)
+        return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
+
+    @cached_property
+    def loglik(self) -> float:
+        """sum_i w_i (log lambda_i - lambda_i eps_i) over the fitted rows."""
+        if not self.ok:
+            return math.nan
+        return float(np.sum(self.weights * (np.log(self.lam) - self.lam * self.y)))
 
     @property
     def model(self) -> str:
@@ -341,11 +388,31 @@ class PrecisionFit:
             nan = np.full(len(codes), math.nan)
             return nan, nan.copy(), np.zeros(len(codes), dtype=bool)
         x, known = self.coding.matrix(codes)
-        lam = x @ self.params
+        lam = self._lambda(x, known)
         se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, self.cov, x), 0.0))
-        lam[~known] = math.nan
         se[~known] = math.nan
         return lam, se, known
+
+    def predict_rows(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lambda, known) of the rows at ``positions`` of the fit's own preparation (e.g. a
+        split's test rows): ``predict_codes`` of their codes without the standard errors."""
+        if not self.ok:
+            return np.full(len(positions), math.nan), np.zeros(len(positions), dtype=bool)
+        x, known = self._design(positions)
+        return self._lambda(x, known), known
+
+    def _design(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``coding.matrix(prep.codes[positions])``, gathered from the design rows of the
+        preparation's cells (each row of the matrix depends on its codes only)."""
+        cell_codes, cell_of = self.prep.cells
+        x, known = self.coding.matrix(cell_codes)
+        at = cell_of[positions]
+        return x[at], known[at]
+
+    def _lambda(self, x: np.ndarray, known: np.ndarray) -> np.ndarray:
+        lam = x @ self.params
+        lam[~known] = math.nan
+        return lam
 
     def predict(self, frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(lambda, se, known) for new rows with the five factor columns."""
@@ -360,7 +427,7 @@ class PrecisionFit:
         """
         if not self.ok or self.n == 0:
             return math.nan, math.nan
-        x, _ = self.coding.matrix(self.prep.codes[self.positions])
+        x, _ = self._design(self.positions)
         xbar = np.average(x, axis=0, weights=self.weights)
         return float(xbar @ self.params), float(math.sqrt(max(xbar @ self.cov @ xbar, 0.0)))
 
@@ -384,37 +451,72 @@ def fit_precision(prep: PreparedErrors, positions: np.ndarray | None = None,
         raise EstimationError(f"GLM solver must be one of {GLM_SOLVERS}, got {solver!r}")
     pos = np.arange(len(prep.y)) if positions is None else np.asarray(positions, dtype=np.intp)
     w = np.ones(len(pos)) if weights is None else np.asarray(weights, dtype=float)
-    y, codes = prep.y[pos], prep.codes[pos]
+    y = prep.y[pos]
     if len(pos) == 0 or not w.sum() > 0:
-        nan = np.full(len(pos), math.nan)
         return PrecisionFit(prep, False, Coding(prep.factors, prep.levels),
-                            np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, nan,
-                            nan.copy(), math.nan, 0, {}, notes=prep.notes + ("no rows to fit",))
-    coding, dropped = Coding.from_codes(prep, codes)
+                            np.full(1, math.nan), np.full((1, 1), math.nan), pos, w, 0, {},
+                            notes=prep.notes + ("no rows to fit",))
+    row_cell, occupied = _occupied(prep, pos)
+    coding, dropped = Coding.from_codes(prep, prep.cells[0][occupied])
     if intercept_only:
         coding, dropped = coding.intercept_only(), {}
     notes = list(prep.notes)
     if dropped:
         notes.append("factors dropped: " + ", ".join(f"{f} ({why})" for f, why in dropped.items()))
-    x, _ = coding.matrix(codes)
     warm = _start_params(start, coding)
-    fitted = _glm_cells(y, x, w, cfg, warm, solver)
+    fitted = _fit_design(y, w, *_design_cells(coding, prep, row_cell, occupied), cfg, warm,
+                         solver)
     fallback = ""
     if isinstance(fitted, str):
         fallback = fitted
         notes.append(f"GLM failed ({fitted}); intercept-only fallback, lambda = 1/mean(eps)")
         coding = coding.intercept_only()
-        x = np.ones((len(y), 1))
         fitted = _intercept_only(y, w) + ("closed form", ())
     params, cov, rank, used, solver_notes = fitted
     notes += [f"{n}; {used} used" for n in solver_notes]
-    lam = x @ params
-    se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, cov, x), 0.0))
-    loglik = float(np.sum(w * (np.log(lam) - lam * y)))
     if prep.is_zero[pos].all():
         notes.append("all errors are zero: lambda reflects the zero policy only")
-    return PrecisionFit(prep, True, coding, params, cov, pos, w, lam, se, loglik, rank,
-                        dropped, used, fallback, tuple(notes))
+    return PrecisionFit(prep, True, coding, params, cov, pos, w, rank, dropped, used, fallback,
+                        tuple(notes))
+
+
+def _occupied(prep: PreparedErrors, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cell of each row at ``positions``, the cells these rows fill) (``PreparedErrors.cells``)."""
+    cell_codes, cell_of = prep.cells
+    row_cell = cell_of[positions]
+    return row_cell, np.flatnonzero(np.bincount(row_cell, minlength=len(cell_codes)))
+
+
+def _design_cells(coding: Coding, prep: PreparedErrors, row_cell: np.ndarray,
+                  occupied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct design rows, the design row of each row) for rows with cells ``row_cell``
+    filling the cells ``occupied``, without building the rows' design matrix: the distinct
+    rows are the occupied cells' design rows, sorted as ``np.unique(x, axis=0)`` sorts them,
+    so both are exactly ``np.unique(x, axis=0, return_inverse=True)`` of the rows' ``x``."""
+    cell_codes = prep.cells[0]
+    design, _ = coding.matrix(cell_codes[occupied])
+    cells, of_occupied = np.unique(design, axis=0, return_inverse=True)
+    of_cell = np.zeros(len(cell_codes), dtype=np.intp)
+    of_cell[occupied] = of_occupied.reshape(-1)
+    return cells, of_cell[row_cell]
+
+
+def design_cells(fit: PrecisionFit) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct design rows, design row of each fitted row) of a fit (``_design_cells``)."""
+    return _design_cells(fit.coding, fit.prep, *_occupied(fit.prep, fit.positions))
+
+
+def _fit_design(y: np.ndarray, w: np.ndarray, cells: np.ndarray, inverse: np.ndarray,
+                cfg: EstimationConfig, start_params: np.ndarray | None, solver: str):
+    """``_glm_cells`` of rows whose design rows are ``cells[inverse]``: the same cells,
+    weights and means as ``_cells`` (``bincount`` in row order), from ``_design_cells``."""
+    if cells.shape[1] == 1:
+        return _intercept_only(y, w) + ("closed form", ())
+    weight = np.bincount(inverse, weights=w, minlength=len(cells))
+    total = np.bincount(inverse, weights=w * y, minlength=len(cells))
+    keep = weight > 0
+    return _fit_cells(cells[keep], weight[keep], total[keep] / weight[keep], cfg, start_params,
+                      solver)
 
 
 def _start_params(start: PrecisionFit | None, coding: Coding) -> np.ndarray | None:
@@ -444,7 +546,12 @@ def _glm_cells(y: np.ndarray, x: np.ndarray, w: np.ndarray, cfg: EstimationConfi
     one fails (statsmodels' IRLS has no step control and can leave lambda > 0)."""
     if x.shape[1] == 1:
         return _intercept_only(y, w) + ("closed form", ())
-    cells, weight, mean = _cells(x, y, w)
+    return _fit_cells(*_cells(x, y, w), cfg, start_params, solver)
+
+
+def _fit_cells(cells: np.ndarray, weight: np.ndarray, mean: np.ndarray, cfg: EstimationConfig,
+               start_params: np.ndarray | None = None, solver: str = "statsmodels"):
+    """``_glm_cells`` on the aggregated cells (distinct design rows, weights, mean response)."""
     notes = []
     for name in (solver,) + tuple(s for s in GLM_SOLVERS if s != solver):
         fitted = (_newton(cells, weight, mean, start_params, cfg.glm_max_iter) if name == "newton"

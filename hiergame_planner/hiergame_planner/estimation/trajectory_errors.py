@@ -30,6 +30,7 @@ import pandas as pd
 
 from ..spec import T, V, X, Y, YAW
 from .config import EstimationError
+from .stats import row_groups
 from ..models import BY_NAME
 
 CONSTANT_VELOCITY = "constant-velocity"
@@ -132,8 +133,9 @@ def trajectory_rows(record, i: int) -> list[tuple]:
 def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
     """Per predictor (first-seen order): n, missing, mean and median of every metric."""
     out = []
-    for name in pd.unique(rows["predictor"]):
-        mine = rows[rows["predictor"] == name]
+    names, positions = row_groups(rows["predictor"])
+    for name, at in zip(names, positions):
+        mine = rows.iloc[at]
         valid = mine.dropna(subset=list(METRICS))
         row = {"predictor": name, "kind": mine["kind"].iloc[0], "n": len(valid),
                "missing": len(mine) - len(valid)}
@@ -148,6 +150,12 @@ def trajectory_summary(rows: pd.DataFrame) -> pd.DataFrame:
 def metamodel_summary(rows: pd.DataFrame) -> pd.DataFrame:
     """``trajectory_summary`` with the models' rows pooled per metamodel (baselines kept)."""
 
-    pooled = rows.assign(predictor=[BY_NAME[p].metamodel if k == "model" and p in BY_NAME
-                                    else p for p, k in zip(rows["predictor"], rows["kind"])])
-    return trajectory_summary(pooled)
+    predictor, names = pd.factorize(rows["predictor"])
+    kind, kinds = pd.factorize(rows["kind"])
+    pairs, pair_of = np.unique(predictor.astype(np.int64) * max(len(kinds), 1) + kind,
+                               return_inverse=True)  # each distinct (predictor, kind) once
+    pooled = np.empty(len(pairs), dtype=object)
+    pooled[:] = [BY_NAME[p].metamodel if k == "model" and p in BY_NAME else p
+                 for p, k in zip(names[pairs // max(len(kinds), 1)],
+                                 kinds[pairs % max(len(kinds), 1)])]
+    return trajectory_summary(rows.assign(predictor=pooled[pair_of.reshape(-1)].tolist()))
