@@ -258,9 +258,21 @@ class PipelineNode(Node):
             f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
         self.get_logger().error(f"rejected a message on {where}: {detail}")
 
+    #: the node's worker processes (:class:`.workers.OrderedPool`), if it has any
+    pool = None
+
     def idle(self) -> bool:
-        """Nothing queued for publication (the harness's quiescence test)."""
-        return all(p.waiting == 0 for p in self._gated)
+        """Nothing queued for publication and no worker task pending (the harness's
+        quiescence test)."""
+        return all(p.waiting == 0 for p in self._gated) and (
+            self.pool is None or not self.pool.pending)
+
+    def destroy_node(self) -> None:
+        """Stop the worker processes, if any, then the node."""
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+        super().destroy_node()
 
 
 def _plain(value: Any, like: Any) -> Any:

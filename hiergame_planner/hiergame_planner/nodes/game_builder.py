@@ -267,16 +267,6 @@ class GameBuilderNode(PipelineNode):
         self.games_pub.publish(game_msg)
         self.games_sent += 1
 
-    def idle(self) -> bool:
-        return super().idle() and (self.pool is None or not self.pool.pending)
-
-    def destroy_node(self) -> None:
-        """Stop the worker process, then the node."""
-        if self.pool is not None:
-            self.pool.close()
-            self.pool = None
-        super().destroy_node()
-
     def _check_end(self) -> None:
         """After the replay's end and all its frames: the end of the games stream."""
 

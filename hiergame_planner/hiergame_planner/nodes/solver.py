@@ -144,16 +144,6 @@ class SolverNode(PipelineNode):
         self.counts.append((self.decisions_sent, self.plans_sent))
         self._check_end()
 
-    def idle(self) -> bool:
-        return super().idle() and (self.pool is None or not self.pool.pending)
-
-    def destroy_node(self) -> None:
-        """Stop the worker processes, then the node."""
-        if self.pool is not None:
-            self.pool.close()
-            self.pool = None
-        super().destroy_node()
-
     def on_end(self, msg) -> None:
         if msg.node == "game_builder":
             self._end = int(msg.count)
