@@ -28,7 +28,9 @@ from hiergame_planner.estimation import (EstimationConfig, delta_lambda, fit_mod
                                          fit_precision, lambda_by_factor, lambda_table,
                                          prepare_errors, rq3)
 from hiergame_planner.estimation.errors import ErrorTable
-from hiergame_planner.estimation.evaluation import fit_rate, registry_order, running_lambdas
+from hiergame_planner.estimation.config import EstimationError
+from hiergame_planner.estimation.evaluation import (RunningLambdas, fit_rate, registry_order,
+                                                   running_lambdas)
 from hiergame_planner.estimation.precision import gamma_family, merge_rare_levels
 from hiergame_planner.estimation.rq3 import RQ3_COLUMNS, RQ3_GROUPS
 from hiergame_planner.models import MODELS
@@ -124,6 +126,64 @@ def test_running_lambdas_are_the_final_headline_without_the_factor_glms():
     y = fit_rate(both.iloc[:40][both.iloc[:40]["model"] == MODEL], MODEL).prep.y
     assert running_lambdas(both.iloc[:40]).set_index("model").loc[MODEL, "lambda"] == \
         pytest.approx(len(y) / y.sum(), rel=1e-12)
+
+
+def _running_rows(n: int = 300) -> pd.DataFrame:
+    """Interleaved rows of three models (an ordinary one, Ql1 and one the registry lists
+    first), with exact zeros, rows without a solution (NaN error, NaN level-0 error) and
+    rows with a NaN factor."""
+    rng = np.random.default_rng(9)
+    frame = factor_frame(n, rng)
+    frame["error"] = rng.exponential(0.5, n)
+    frame.loc[frame.index[::5], "error"] = 0.0
+    frame.loc[frame.index[3::11], "error"] = math.nan
+    frame["error_l0"] = rng.exponential(2.0, n)
+    frame.loc[frame.index[::4], "error_l0"] = 0.0
+    frame.loc[frame.index[2::9], "error_l0"] = math.nan
+    frame.loc[frame.index[1::13], "SPEED"] = None
+    names = ["Ql1:MX_S(1)", MODEL, "PNE-QE_S(1)"]
+    parts = pd.concat([table_of(frame, m) for m in names], ignore_index=True)
+    return parts.iloc[np.argsort(np.tile(np.arange(n), len(names)), kind="stable")
+                      ].reset_index(drop=True)
+
+
+@pytest.mark.parametrize("cfg", [EstimationConfig(), EstimationConfig(zero_policy="epsilon"),
+                                 EstimationConfig(zero_policy="drop"),
+                                 EstimationConfig(ql1_method="em"),
+                                 EstimationConfig(seed=3, zero_high=0.5)])
+def test_running_lambdas_extended_block_by_block_equal_the_refit(cfg):
+    """``RunningLambdas`` (the recorder's running summaries) fed blocks of rows equals
+    ``running_lambdas`` of every row so far, exactly (every float bit, NaN where no row is
+    usable), after each block, for every zero policy and the EM (which refits)."""
+    rows = _running_rows()
+    running = RunningLambdas(cfg)
+    assert running.table().equals(running_lambdas(rows.iloc[:0], cfg))
+    for start, stop in [(0, 1), (1, 2), (2, 40), (40, 41), (41, 500), (500, 900)]:
+        running.extend(rows.iloc[start:stop].reset_index(drop=True))
+        got, want = running.table(), running_lambdas(rows.iloc[:stop], cfg)
+        pd.testing.assert_frame_equal(got, want, check_exact=True)
+        assert [type(v) for v in got.iloc[0]] == [type(v) for v in want.iloc[0]]
+    assert running.rows == len(rows) and (got["n"] > 0).all()
+    assert got.loc[got["model"] == MODEL, "zeros"].item() > 0
+
+
+@pytest.mark.parametrize("value, what", [(math.inf, "infinite"), (-1.0, "negative"),
+                                         ("x", "non-numeric")])
+@pytest.mark.parametrize("column, at", [("error", [70, 95]), ("error_l0", [69, 96])])
+def test_running_lambdas_raise_what_running_lambdas_raises(value, what, column, at):
+    """A bad error (infinite, negative, non-numeric; Ql1's level-0 column too) in a later
+    block: the same ``EstimationError``, naming the same rows, as ``running_lambdas`` of all
+    the rows."""
+    rows = _running_rows(60).astype({column: object})
+    rows.loc[at, column] = value
+    running = RunningLambdas()
+    running.extend(rows.iloc[:50])
+    running.extend(rows.iloc[50:].reset_index(drop=True))
+    with pytest.raises(EstimationError) as want:
+        running_lambdas(rows)
+    with pytest.raises(EstimationError) as got:
+        running.table()
+    assert str(got.value) == str(want.value) and what in str(got.value)
 
 
 # ------------------------------------------------------------------ SE at the estimate

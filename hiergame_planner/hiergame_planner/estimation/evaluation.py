@@ -41,8 +41,9 @@ from ..models import BY_NAME, BehaviourModel
 from .config import FACTORS, EstimationConfig, EstimationError
 from .errors import ErrorTable
 from .mixture import Ql1Fit, fit_ql1, paired_positions
-from .precision import (PrecisionFit, PreparedErrors, design_cells, exp_loglik, fit_precision,
-                        prepare_errors)
+from .precision import (PrecisionFit, PreparedErrors, _intercept_only, design_cells, exp_loglik,
+                        fit_precision, prepare_errors, zero_policy)
+from .stats import row_groups
 from .rq3 import RQ3_GROUPS, RQ3Result, rq3, rq3_group  # noqa: F401  (re-exported)
 
 
@@ -189,6 +190,105 @@ def running_lambdas(errors: pd.DataFrame, cfg: EstimationConfig = EstimationConf
         out.append({"model": name, "lambda": lam, "se": se, "n": r.rate.n,
                     "zeros": r.prep.zeros})
     return pd.DataFrame(out, columns=["model", "lambda", "se", "n", "zeros"])
+
+
+#: The columns ``RunningLambdas`` reads: the model, both error columns, the state factors.
+_RUNNING_COLUMNS = ("error", "error_l0") + FACTORS
+
+
+class RunningLambdas:
+    """:func:`running_lambdas` of an errors table that grows block by block (the recorder's
+    running summaries, issue 11): ``extend`` with each game's rows, ``table`` at any time
+    equals ``running_lambdas`` of all the rows so far, bit for bit, without refitting from
+    a data frame of every row at every summary.
+
+    The ``mle`` headline is an intercept-only rate, lambda = n / sum y with SE = lambda /
+    sqrt(n) over a model's usable rows, so all it needs per row is the model, its errors and
+    whether a factor is NaN; those are kept as arrays, and ``table`` applies the zero policy
+    (:func:`~.precision.zero_policy`, the same draws) and the closed form
+    (``precision._intercept_only``, the same sums) to each model's rows.  Ql1's rate is the
+    level-1 rate over the rows usable in both columns (``fit_ql1``'s pairing); its mixture
+    weight is not reported, so it is not fitted.  With ``ql1_method="em"`` the level-1 rate
+    depends on the EM, so ``table`` then calls ``running_lambdas`` on the rows kept as
+    frames.
+    """
+
+    def __init__(self, cfg: EstimationConfig = EstimationConfig()):
+        self.cfg = cfg
+        self.rows = 0
+        self._parts: list[tuple] = []
+        self._present: set[str] = set()
+        self._frames: list[pd.DataFrame] | None = [] if cfg.ql1_method == "em" else None
+
+    def extend(self, rows: pd.DataFrame) -> None:
+        """Append errors rows (table order; each block's columns as ``ErrorTable.errors``)."""
+        if self._frames is not None:
+            self._frames.append(rows)
+        n, part = len(rows), [rows["model"].to_numpy(dtype=object)]
+        for column in ("error", "error_l0"):
+            if column in rows.columns:
+                eps = pd.to_numeric(rows[column], errors="coerce").to_numpy(dtype=float)
+                part += [eps, rows[column].notna().to_numpy() & np.isnan(eps)]
+            else:
+                part += [np.full(n, math.nan), np.zeros(n, dtype=bool)]
+        factors = [f for f in FACTORS if f in rows.columns]
+        nan_factor = rows[factors].isna().any(axis=1).to_numpy() if len(factors) == \
+            len(FACTORS) else np.ones(n, dtype=bool)
+        self._parts.append(tuple(part) + (nan_factor,))
+        self._present.update(c for c in _RUNNING_COLUMNS if c in rows.columns)
+        self.rows += n
+
+    def _columns(self) -> tuple:
+        """The kept arrays of every row so far (joined once per call, then kept joined)."""
+        if len(self._parts) > 1:
+            self._parts = [tuple(np.concatenate(c) for c in zip(*self._parts))]
+        return self._parts[0]
+
+    def table(self) -> pd.DataFrame:
+        """``running_lambdas`` of every row so far (the same columns, rows and bits)."""
+        if self._frames is not None:
+            rows = pd.concat(self._frames, ignore_index=True) if self._frames else \
+                pd.DataFrame(columns=["model"])
+            return running_lambdas(rows, self.cfg)
+        out = []
+        if self.rows:
+            models, *columns = self._columns()
+            names, positions = row_groups(pd.Series(models))
+            at = dict(zip(names, positions))
+            for name in registry_order(names):
+                out.append(self._rate(name, at[name], columns))
+        return pd.DataFrame(out, columns=["model", "lambda", "se", "n", "zeros"])
+
+    def _column(self, name: str, column: str, at: np.ndarray, columns: tuple
+                ) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(values, usable, counts) of one error column of one model (``prepare_errors``'
+        checks, messages and zero policy, without the factor levels)."""
+        missing = [c for c in (column,) + FACTORS if c not in self._present]
+        if missing:
+            raise EstimationError(f"errors table for model {name!r} lacks columns {missing}")
+        eps, bad, eps_l0, bad_l0, nan_factor = columns
+        eps, bad = (eps, bad) if column == "error" else (eps_l0, bad_l0)
+        y, usable, _, counts = zero_policy(eps[at], bad[at], nan_factor[at], pd.Index(at),
+                                           self.cfg, name, column)
+        return y, usable, counts
+
+    def _rate(self, name: str, at: np.ndarray, columns: tuple) -> dict:
+        """One model's row of the table: ``fit_rate(rows, name).headline()``, n and zeros."""
+        model = _model(name)
+        y, usable, counts = self._column(name, "error", at, columns)
+        if model.metamodel == "Ql1":
+            y0, usable0, _ = self._column(name, "error_l0", at, columns)
+            both = usable & usable0  # fit_ql1's pairing: usable in both columns
+            if both.any():
+                _intercept_only(y0[both], np.ones(int(both.sum())))  # (raises as fit_ql1 does)
+            usable = both
+        fitted = y[usable]
+        lam = se = math.nan
+        if len(fitted):
+            params, cov, _ = _intercept_only(fitted, np.ones(len(fitted)))
+            lam, se = float(params[0]), float(np.sqrt(np.maximum(cov[0, 0], 0.0)))
+        return {"model": name, "lambda": lam, "se": se, "n": len(fitted),
+                "zeros": counts["zeros"]}
 
 
 #: ``mapper(fn, items)``: ``fn(item)`` for every item, yielded in item order.

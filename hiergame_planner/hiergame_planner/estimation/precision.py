@@ -148,32 +148,8 @@ def prepare_errors(rows: pd.DataFrame, column: str, cfg: EstimationConfig,
         raise EstimationError(f"errors table for model {model!r} lacks columns {missing}")
     eps = pd.to_numeric(rows[column], errors="coerce").to_numpy(dtype=float)
     bad = rows[column].notna().to_numpy() & np.isnan(eps)
-    if bad.any():
-        raise EstimationError(f"model {model!r}: column {column!r} has non-numeric values at "
-                              f"rows {list(rows.index[bad][:5])}")
-    if np.isinf(eps).any():
-        raise EstimationError(f"model {model!r}: column {column!r} has infinite errors at rows "
-                              f"{list(rows.index[np.isinf(eps)][:5])}")
-    negative = eps < -cfg.negative_tolerance
-    if negative.any():
-        raise EstimationError(f"model {model!r}: negative errors in {column!r} at rows "
-                              f"{list(rows.index[negative][:5])} (eps_ib >= 0 by definition)")
-    no_solution = np.isnan(eps)
-    nan_factor = rows[list(factors)].isna().any(axis=1).to_numpy() & ~no_solution
-    usable = ~no_solution & ~nan_factor
-    zero = usable & (eps <= cfg.zero_tolerance)
-    y = np.maximum(eps, 0.0)
-    counts = {"no_solution": int(no_solution.sum()), "nan_factor": int(nan_factor.sum()),
-              "zeros": int(zero.sum()), "zero_dropped": 0}
-    if cfg.zero_policy == "replace_uniform":
-        rng = np.random.default_rng([cfg.seed, zlib.crc32(model.encode()),
-                                     zlib.crc32(column.encode())])
-        y[zero] = rng.uniform(cfg.zero_low, cfg.zero_high, int(zero.sum()))
-    elif cfg.zero_policy == "epsilon":
-        y[zero] = cfg.zero_low
-    else:
-        usable &= ~zero
-        counts["zero_dropped"] = int(zero.sum())
+    y, usable, zero, counts = zero_policy(eps, bad, rows[list(factors)].isna().any(axis=1)
+                                          .to_numpy(), rows.index, cfg, model, column)
     notes = []
     if counts["nan_factor"]:
         bad_factors = [f for f in factors if rows[f].isna().any()]
@@ -193,6 +169,44 @@ def prepare_errors(rows: pd.DataFrame, column: str, cfg: EstimationConfig,
     return PreparedErrors(model, column, rows.index[usable], y[usable], tuple(factors),
                           tuple(levels), codes, zero[usable], counts, tuple(notes),
                           tuple(merged))
+
+
+def zero_policy(eps: np.ndarray, bad: np.ndarray, nan_factor: np.ndarray, labels: pd.Index,
+                cfg: EstimationConfig, model: str, column: str
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
+    """The checks and the zero policy of ``prepare_errors`` on one error column as arrays:
+    ``eps`` the errors (NaN: no solution), ``bad`` the non-numeric entries, ``nan_factor``
+    the rows with a NaN factor, ``labels`` the rows' errors-table labels (for the messages).
+    Returns (values, usable rows, zero rows, counts), the values to fit being
+    ``values[usable]``; raises ``EstimationError`` as ``prepare_errors`` does.  Also what
+    :class:`~.evaluation.RunningLambdas` applies to the rows of a running pipeline."""
+    if bad.any():
+        raise EstimationError(f"model {model!r}: column {column!r} has non-numeric values at "
+                              f"rows {list(labels[bad][:5])}")
+    if np.isinf(eps).any():
+        raise EstimationError(f"model {model!r}: column {column!r} has infinite errors at rows "
+                              f"{list(labels[np.isinf(eps)][:5])}")
+    negative = eps < -cfg.negative_tolerance
+    if negative.any():
+        raise EstimationError(f"model {model!r}: negative errors in {column!r} at rows "
+                              f"{list(labels[negative][:5])} (eps_ib >= 0 by definition)")
+    no_solution = np.isnan(eps)
+    nan_factor = nan_factor & ~no_solution
+    usable = ~no_solution & ~nan_factor
+    zero = usable & (eps <= cfg.zero_tolerance)
+    y = np.maximum(eps, 0.0)
+    counts = {"no_solution": int(no_solution.sum()), "nan_factor": int(nan_factor.sum()),
+              "zeros": int(zero.sum()), "zero_dropped": 0}
+    if cfg.zero_policy == "replace_uniform":
+        rng = np.random.default_rng([cfg.seed, zlib.crc32(model.encode()),
+                                     zlib.crc32(column.encode())])
+        y[zero] = rng.uniform(cfg.zero_low, cfg.zero_high, int(zero.sum()))
+    elif cfg.zero_policy == "epsilon":
+        y[zero] = cfg.zero_low
+    else:
+        usable &= ~zero
+        counts["zero_dropped"] = int(zero.sum())
+    return y, usable, zero, counts
 
 
 def merge_rare_levels(values: pd.Series, min_rows: int

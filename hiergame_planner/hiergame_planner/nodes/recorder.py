@@ -58,7 +58,7 @@ from hiergame_planner.msgs.convert import (decisions_from_msg, evaluation_to_msg
 from hiergame_planner.msgs.records import EvaluationRecord, EvaluationSummaryRecord
 
 from ..estimation.config import EstimationError
-from ..estimation.evaluation import running_lambdas
+from ..estimation.evaluation import RunningLambdas
 from ..estimation.results import evaluate_table
 from ..estimation.stream import EvaluationStream, PendingGame
 from ..foxglove.game_view import game_view
@@ -106,6 +106,7 @@ class RecorderNode(PipelineNode):
             "deterministic pipelined run; module docstring)"))
         self.bag = BagWriter(self.out, WriterConfig(wall_clock_flush=wall))
         self.stream = EvaluationStream(self.config.estimation, self.config)
+        self.rates = RunningLambdas(self.config.estimation)  # the running summaries' fits
         self.dataset = ""
         self.finished = False
         self.closed = False
@@ -318,12 +319,13 @@ class RecorderNode(PipelineNode):
 
     def _publish_running(self) -> None:
         """Publish and record a running summary over the errors rows so far (module
-        docstring), stamped with the latest data time."""
-        cfg = self.config.estimation
+        docstring), stamped with the latest data time.  The rows labelled since the last
+        summary extend :class:`~..estimation.evaluation.RunningLambdas`, which equals
+        ``running_lambdas`` of every row so far."""
+        self.rates.extend(self.stream.table.rows(self.rates.rows, self.rows))
         record = EvaluationSummaryRecord.from_rows(
-            self.dataset, self._now, self.labelled, 0, cfg.seed,
-            running_lambdas(self.stream.table.rows(0, self.rows), cfg).to_dict("records"),
-            final=False)
+            self.dataset, self._now, self.labelled, 0, self.config.estimation.seed,
+            self.rates.table().to_dict("records"), final=False)
         msg = summary_to_msg(record)
         self.summary_pub.publish(msg)
         self._write(TOPIC_SUMMARY, msg)
