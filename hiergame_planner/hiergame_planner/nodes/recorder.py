@@ -253,11 +253,15 @@ class RecorderNode(PipelineNode):
         for topic, name, data in early:
             self._write_bytes(topic, name, data, self._latest)
 
-    def _write(self, topic: str, msg, time: float | None = None) -> None:
-        """Record (and serve live) a message this node publishes, at its stamp or ``time``."""
+    def _emit(self, publisher, topic: str, msg, time: float | None = None) -> None:
+        """Publish a message of this node and record (and serve live) it, at its stamp or
+        ``time``: serialised once, the same CDR bytes published and written (a MarkerArray's
+        conversion to C costs milliseconds)."""
+        data = serialize_message(msg)
+        publisher.publish(data)
         if not self.closed:
             t = time if time is not None else stamp_of(msg) or 0.0
-            data, t_ns = serialize_message(msg), int(round(t * 1e9))
+            t_ns = int(round(t * 1e9))
             self.bag.add_topic(topic, type_name_of(msg))
             self.bag.write(topic, data, t_ns)
             if self.live is not None:
@@ -308,9 +312,7 @@ class RecorderNode(PipelineNode):
                                    game.game_id, game.observed_trajectories[0],
                                    game.observed[0])
             for record in EvaluationRecord.from_errors_table(rows):
-                msg = evaluation_to_msg(record)
-                self.eval_pub.publish(msg)
-                self._write(TOPIC_EVALUATION, msg)
+                self._emit(self.eval_pub, TOPIC_EVALUATION, evaluation_to_msg(record))
                 self.evaluations += 1
             if len(rows):
                 self.labelled, self.rows = self.labelled + 1, self.rows + len(rows)
@@ -326,9 +328,7 @@ class RecorderNode(PipelineNode):
         record = EvaluationSummaryRecord.from_rows(
             self.dataset, self._now, self.labelled, 0, self.config.estimation.seed,
             self.rates.table().to_dict("records"), final=False)
-        msg = summary_to_msg(record)
-        self.summary_pub.publish(msg)
-        self._write(TOPIC_SUMMARY, msg)
+        self._emit(self.summary_pub, TOPIC_SUMMARY, summary_to_msg(record))
         self.running += 1
 
     def _publish_view(self, spec, decisions, time: float, game_id: str, observed=None,
@@ -338,9 +338,8 @@ class RecorderNode(PipelineNode):
         lifetime runs from then."""
         view = game_view(spec, decisions, time, game_id, observed, observed_manoeuvre)
         now = max(float(time), self._now)
-        msg = game_markers(view, make_header(now))
-        self.game_markers_pub.publish(msg)
-        self._write(TOPIC_GAME_MARKERS, msg, now)
+        self._emit(self.game_markers_pub, TOPIC_GAME_MARKERS,
+                   game_markers(view, make_header(now)), now)
 
     def complete(self) -> bool:
         """Every stream has ended and every message it announced has been seen."""
@@ -365,9 +364,7 @@ class RecorderNode(PipelineNode):
             self.result = evaluate_table(table, self.config.estimation)
             self.summary = EvaluationSummaryRecord.from_result(self.result, self.dataset,
                                                                self._now)
-            msg = summary_to_msg(self.summary)
-            self.summary_pub.publish(msg)
-            self._write(TOPIC_SUMMARY, msg)
+            self._emit(self.summary_pub, TOPIC_SUMMARY, summary_to_msg(self.summary))
         except EstimationError as exc:
             log.warning(f"no estimation: {exc}")
         self._flush_early()
