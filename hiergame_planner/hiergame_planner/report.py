@@ -147,6 +147,15 @@ def _pyplot():
     return plt
 
 
+def _tight(fig):
+    """``fig.tight_layout()``, then no layout engine: tight_layout leaves a placeholder engine
+    behind, and with any engine ``savefig`` draws the whole figure once more (rendering
+    disabled, for the layout) before drawing it; the layout is done, so the PNG is the same."""
+    fig.tight_layout()
+    fig.set_layout_engine(None)
+    return fig
+
+
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=DPI, metadata={"Software": None})
     _pyplot().close(fig)
@@ -173,8 +182,7 @@ def plot_lambda(result: EvaluationResult, path: Path) -> Path:
     ax.set_xlabel(f"precision parameter lambda ({HEADLINE_TEXT[result.cfg.headline]}, +- SE); "
                   "AIC/1000 in brackets")
     ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _save(_tight(fig), path)
 
 
 def plot_errors(result: EvaluationResult, path: Path) -> Path:
@@ -191,8 +199,7 @@ def plot_errors(result: EvaluationResult, path: Path) -> Path:
     ax.set_yticks(np.arange(1, len(data) + 1), list(means.index), fontsize=7)
     ax.set_xlabel("error Delta u = U(a*) - U(a_obs) (sorted by mean; triangle = mean)")
     ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _save(_tight(fig), path)
 
 
 def plot_heldout(result: EvaluationResult, path: Path) -> Path:
@@ -214,8 +221,7 @@ def plot_heldout(result: EvaluationResult, path: Path) -> Path:
         ax.set_xlabel(f"held-out sum log-likelihood over {held['split'].nunique()} splits "
                       f"(sorted by median)")
     ax.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _save(_tight(fig), path)
 
 
 def plot_confusions(result: EvaluationResult, path: Path) -> Path:
