@@ -307,6 +307,24 @@ def test_cell_fits_are_the_design_matrix_fits_bit_for_bit(simulated):
     assert zero_cells(fit_precision(prep)) >= 1
 
 
+def test_unique_rows_is_numpy_unique_by_rows():
+    """``unique_rows`` (what the fits aggregate cells with) equals ``np.unique(x, axis=0,
+    return_inverse=True)`` byte for byte: dummy matrices with repeated rows, one row, other
+    values, and a design whose rows are all distinct."""
+    from hiergame_planner.estimation.precision import unique_rows
+
+    rng = np.random.default_rng(8)
+    cases = [np.hstack([np.ones((60, 1)), rng.integers(0, 2, (60, 5)).astype(float)]),
+             np.ones((1, 3)), rng.choice([0.0, 0.5, 1.0, 7.0], (40, 3)),
+             np.eye(6)[rng.permutation(6)], rng.integers(0, 2, (200, 1)).astype(float)]
+    for x in cases:
+        cells, inverse = unique_rows(x)
+        want, want_inverse = np.unique(x, axis=0, return_inverse=True)
+        assert cells.shape == want.shape and cells.tobytes() == want.tobytes()
+        assert inverse.tolist() == want_inverse.reshape(-1).tolist()
+        assert cells[inverse].tobytes() == x.tobytes()
+
+
 def test_delta_lambda_is_the_stacked_design_fit():
     """RQ3's eps ~ 1 + MX from its two cells equals ``_glm_cells`` on the stacked design."""
     from hiergame_planner.estimation import precision

@@ -95,6 +95,8 @@ class PreparedErrors:
     counts: dict[str, int]
     notes: tuple[str, ...] = ()
     merged: tuple[tuple[str, str, str, int], ...] = ()
+    #: ``cell_design`` per coding (filled on use; not part of the value)
+    _designs: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def zeros(self) -> int:
@@ -116,6 +118,14 @@ class PreparedErrors:
             key = key * max(len(levels), 1) + self.codes[:, f]
         _, first, cell = np.unique(key, return_index=True, return_inverse=True)
         return self.codes[first], cell.reshape(-1)
+
+    def cell_design(self, coding: "Coding") -> tuple[np.ndarray, np.ndarray]:
+        """``coding.matrix`` of the cells' codes (``cells``), made once per coding: every fit
+        on these rows with that coding (the full fit and most held-out splits share one)
+        gathers its design rows from it.  Callers index it (a copy), never write to it."""
+        if coding not in self._designs:
+            self._designs[coding] = coding.matrix(self.cells[0])
+        return self._designs[coding]
 
     def encode(self, frame: pd.DataFrame) -> np.ndarray:
         """Codes of new rows (-1 for a level these rows never had; merged levels map to the
@@ -250,8 +260,8 @@ class Coding:
     def from_codes(cls, prep: PreparedErrors, codes: np.ndarray) -> tuple["Coding", dict]:
         """Coding of rows with ``codes``; returns it with ``{factor: reason}`` for dropped
         factors (single level)."""
-        seen = tuple(tuple(int(c) for c in np.unique(codes[:, f]))
-                     for f in range(len(prep.factors)))
+        seen = tuple(tuple(sorted(set(codes[:, f].tolist())))
+                     for f in range(len(prep.factors)))  # np.unique of each column
         dropped = {name: (f"single level {prep.levels[f][seen[f][0]]!r}" if seen[f]
                           else "no data")
                    for f, name in enumerate(prep.factors) if len(seen[f]) < 2}
@@ -418,9 +428,8 @@ class PrecisionFit:
     def _design(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``coding.matrix(prep.codes[positions])``, gathered from the design rows of the
         preparation's cells (each row of the matrix depends on its codes only)."""
-        cell_codes, cell_of = self.prep.cells
-        x, known = self.coding.matrix(cell_codes)
-        at = cell_of[positions]
+        x, known = self.prep.cell_design(self.coding)
+        at = self.prep.cells[1][positions]
         return x[at], known[at]
 
     def _lambda(self, x: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -508,11 +517,27 @@ def _design_cells(coding: Coding, prep: PreparedErrors, row_cell: np.ndarray,
     rows are the occupied cells' design rows, sorted as ``np.unique(x, axis=0)`` sorts them,
     so both are exactly ``np.unique(x, axis=0, return_inverse=True)`` of the rows' ``x``."""
     cell_codes = prep.cells[0]
-    design, _ = coding.matrix(cell_codes[occupied])
-    cells, of_occupied = np.unique(design, axis=0, return_inverse=True)
+    cells, of_occupied = unique_rows(prep.cell_design(coding)[0][occupied])
     of_cell = np.zeros(len(cell_codes), dtype=np.intp)
-    of_cell[occupied] = of_occupied.reshape(-1)
+    of_cell[occupied] = of_occupied
     return cells, of_cell[row_cell]
+
+
+def unique_rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(x, axis=0, return_inverse=True)`` of a 2-D float array without NaN or
+    negative zeros (design matrices): the distinct rows in lexicographic order and each row's
+    one, by a lexsort of the columns instead of a sort of the rows viewed as structured
+    values (same result: those compare field by field, i.e. lexicographically)."""
+    if len(x) == 0:
+        return x[:0].copy(), np.zeros(0, dtype=np.intp)
+    order = np.lexsort(x.T[::-1])
+    ranked = x[order]
+    new = np.empty(len(x), dtype=bool)
+    new[0] = True
+    np.any(ranked[1:] != ranked[:-1], axis=1, out=new[1:])
+    inverse = np.empty(len(x), dtype=np.intp)
+    inverse[order] = np.cumsum(new) - 1
+    return ranked[new], inverse
 
 
 def design_cells(fit: PrecisionFit) -> tuple[np.ndarray, np.ndarray]:
