@@ -31,7 +31,7 @@ from hiergame_planner.estimation.errors import ErrorTable
 from hiergame_planner.estimation.config import EstimationError
 from hiergame_planner.estimation.evaluation import (RunningLambdas, fit_rate, registry_order,
                                                    running_lambdas)
-from hiergame_planner.estimation.precision import gamma_family, merge_rare_levels
+from hiergame_planner.estimation.precision import gamma_family, level_codes, merge_rare_levels
 from hiergame_planner.estimation.rq3 import RQ3_COLUMNS, RQ3_GROUPS
 from hiergame_planner.models import MODELS
 
@@ -213,6 +213,18 @@ def test_merge_rare_levels_against_brute_force(values, min_rows):
     rare = {v for v, n in counts.items() if n < min_rows and v != target}
     assert merged == sorted((v, target, counts[v]) for v in rare)
     assert list(out) == [target if v in rare else v for v in values]
+
+
+@given(st.lists(st.sampled_from(["a", "b", "B", "c d", "10", "9", "=0", "<=2"]), max_size=60),
+       st.integers(min_value=1, max_value=12))
+def test_level_codes_are_merge_rare_levels_then_categorical(values, min_rows):
+    """What ``prepare_errors`` codes a factor with equals ``merge_rare_levels`` followed by
+    ``pd.Categorical``: the same levels, codes and merged levels."""
+    out, merged = merge_rare_levels(pd.Series(values, dtype=object), min_rows)
+    cat = pd.Categorical(out)
+    levels, codes, rare = level_codes(np.array(values, dtype=object), min_rows)
+    assert levels == tuple(str(c) for c in cat.categories)
+    assert codes.tolist() == cat.codes.tolist() and rare == merged
 
 
 def rare_zero_frame(n: int = 300) -> pd.DataFrame:

@@ -168,10 +168,9 @@ def prepare_errors(rows: pd.DataFrame, column: str, cfg: EstimationConfig,
         notes.append(f"{counts['no_solution']} rows without a model solution left out")
     levels, codes, merged = [], np.empty((int(usable.sum()), len(factors)), dtype=np.intp), []
     for f, name in enumerate(factors):
-        values, rare = merge_rare_levels(rows.loc[usable, name].astype(str), cfg.min_cell_rows)
-        cat = pd.Categorical(values)
-        levels.append(tuple(str(c) for c in cat.categories))
-        codes[:, f] = cat.codes
+        values = np.asarray(rows[name].astype(str), dtype=object)[usable]
+        kept, codes[:, f], rare = level_codes(values, cfg.min_cell_rows)
+        levels.append(kept)
         merged += [(name, level, into, n) for level, into, n in rare]
     if merged:
         notes.append("rare levels merged: " + ", ".join(
@@ -217,6 +216,25 @@ def zero_policy(eps: np.ndarray, bad: np.ndarray, nan_factor: np.ndarray, labels
         usable &= ~zero
         counts["zero_dropped"] = int(zero.sum())
     return y, usable, zero, counts
+
+
+def level_codes(values: np.ndarray, min_rows: int
+                ) -> tuple[tuple[str, ...], np.ndarray, list[tuple[str, str, int]]]:
+    """(levels, codes, merged) of one factor's values (strings): ``merge_rare_levels``
+    followed by ``pd.Categorical`` (the sorted levels left, each value's position among
+    them, the merged levels as ``merge_rare_levels`` lists them), from one ``np.unique`` of
+    the values and their counts instead of pandas' value counts, sorts and replace."""
+    if len(values) == 0:
+        return (), np.zeros(0, dtype=np.intp), []
+    distinct, inverse = np.unique(values, return_inverse=True)
+    counts = np.bincount(inverse.reshape(-1), minlength=len(distinct))
+    target = int(np.argmax(counts))  # the most rows; ties: the first in sorted order
+    rare = (counts < min_rows) & (np.arange(len(distinct)) != target)
+    code = np.cumsum(~rare) - 1  # position among the levels left
+    code[rare] = code[target]
+    merged = [(str(distinct[k]), str(distinct[target]), int(counts[k]))
+              for k in np.flatnonzero(rare)]
+    return tuple(str(v) for v in distinct[~rare]), code[inverse.reshape(-1)], merged
 
 
 def merge_rare_levels(values: pd.Series, min_rows: int
