@@ -17,7 +17,9 @@ publishes and records the ``EvaluationSummary`` (``final`` true), writes the rep
 ``summary_every_games`` labelled games (default ``nodes.summary_every_games``; 0 = none): per
 model the headline lambda over the rows so far with its SE, n and zeros
 (:func:`~hiergame_planner.estimation.evaluation.running_lambdas`, the ``fit_rate`` the final
-headline uses), everything else NaN or empty -- what the Foxglove layout plots over time.
+headline uses, kept up to date by
+:class:`~hiergame_planner.estimation.evaluation.RunningLambdas` from the rows labelled since
+the last summary), everything else NaN or empty -- what the Foxglove layout plots over time.
 
 It also publishes (and records) ``/hiergame/game_markers``: for the subject of each game its
 options coloured by the models' choices when the decisions arrive, and again with the observed
