@@ -19,39 +19,36 @@ from __future__ import annotations
 
 import math
 
-from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..foxglove.game_view import OBSERVED_RGB as _OBSERVED
+from ..msgs import rosidl as R
 
 _VEHICLE, _OTHER = (0.2, 0.45, 0.9), (1.0, 0.6, 0.1)
 _SUBJECT, _PLAYER = (0.9, 0.15, 0.15), (0.1, 0.75, 0.3)
 
 
-def _marker(kind: int, ns: str, k: int, header, rgb, lifetime: float = 0.0) -> Marker:
-    m = Marker(ns=ns, id=k, type=kind, action=Marker.ADD)
-    m.header = header
-    m.header.frame_id = "map"
-    m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 1.0)
-    m.pose.orientation.w = 1.0
+def _marker(kind: int, ns: str, k: int, header, rgb, lifetime: float = 0.0, **fields) -> Marker:
+    """One ADD marker in frame ``map`` (``header`` is shared, its frame id set), expiring after
+    ``lifetime`` s; ``fields``: the :func:`~hiergame_planner.msgs.rosidl.marker` geometry."""
+    header.frame_id = "map"
     sec = int(lifetime)
-    m.lifetime = Duration(sec=sec, nanosec=int(round((lifetime - sec) * 1e9)))
-    return m
+    return R.marker(header, ns, k, kind, rgb, (sec, int(round((lifetime - sec) * 1e9))),
+                    **fields)
 
 
 def map_markers(imap) -> MarkerArray:
     """Lanelet polygons and crosswalk outlines as two LINE_LIST markers."""
 
     def outline(k: int, name: str, polygons, rgb) -> Marker:
-        m = _marker(Marker.LINE_LIST, name, k, Header(), rgb)
-        m.scale.x = 0.15
+        points = []
         for ring in polygons:
             ring = list(ring) + [ring[0]]
             for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:]):
-                m.points += [Point(x=float(x0), y=float(y0)), Point(x=float(x1), y=float(y1))]
-        return m
+                points += [R.point(float(x0), float(y0), 0.0), R.point(float(x1), float(y1), 0.0)]
+        return _marker(Marker.LINE_LIST, name, k, Header(), rgb, scale=(0.15, 0.0, 0.0),
+                       points=points)
 
     return MarkerArray(markers=[
         outline(0, "lanelets", [l.polygon for l in imap.lanelets.values()], (0.6, 0.6, 0.6)),
@@ -61,17 +58,14 @@ def map_markers(imap) -> MarkerArray:
 def agent_markers(agents_msg, lifetime: float = 0.2) -> MarkerArray:
     """One box and one id label per agent of an ``AgentStateArray``."""
     out = []
+    header = agents_msg.header
     for k, a in enumerate(agents_msg.agents):
         vehicle = a.type in ("car", "truck", "bus", "motorcycle")
-        box = _marker(Marker.CUBE, "agents", k, agents_msg.header,
-                      _VEHICLE if vehicle else _OTHER, lifetime)
-        box.pose.position.x, box.pose.position.y, box.pose.position.z = a.x, a.y, 0.75
-        box.pose.orientation.z, box.pose.orientation.w = math.sin(a.yaw / 2), math.cos(a.yaw / 2)
-        box.scale.x, box.scale.y, box.scale.z = a.length, a.width, 1.5
-        label = _marker(Marker.TEXT_VIEW_FACING, "agent_ids", k, agents_msg.header,
-                        (1.0, 1.0, 1.0), lifetime)
-        label.pose.position.x, label.pose.position.y, label.pose.position.z = a.x, a.y, 2.5
-        label.scale.z, label.text = 1.2, a.id
+        box = _marker(Marker.CUBE, "agents", k, header, _VEHICLE if vehicle else _OTHER,
+                      lifetime, scale=(a.length, a.width, 1.5), position=(a.x, a.y, 0.75),
+                      orientation=(0.0, 0.0, math.sin(a.yaw / 2), math.cos(a.yaw / 2)))
+        label = _marker(Marker.TEXT_VIEW_FACING, "agent_ids", k, header, (1.0, 1.0, 1.0),
+                        lifetime, scale=(0.0, 0.0, 1.2), position=(a.x, a.y, 2.5), text=a.id)
         out += [box, label]
     return MarkerArray(markers=out)
 
@@ -85,12 +79,11 @@ def plan_markers(decisions_msg, model: str, lifetime: float = 1.0) -> MarkerArra
         for k, agent in enumerate(decision.agents):
             if not agent.has_chosen:
                 continue
-            m = _marker(Marker.LINE_STRIP, f"plans/{decisions_msg.game_id}", k,
-                        decisions_msg.header, _SUBJECT if k == 0 else _PLAYER, lifetime)
-            m.scale.x = 0.3
             traj = agent.chosen_trajectory
-            m.points = [Point(x=float(x), y=float(y), z=0.2) for x, y in zip(traj.x, traj.y)]
-            out.append(m)
+            out.append(_marker(Marker.LINE_STRIP, f"plans/{decisions_msg.game_id}", k,
+                               decisions_msg.header, _SUBJECT if k == 0 else _PLAYER, lifetime,
+                               scale=(0.3, 0.0, 0.0),
+                               points=[R.point(x, y, 0.2) for x, y in zip(traj.x, traj.y)]))
     return MarkerArray(markers=out)
 
 
@@ -101,25 +94,23 @@ def game_markers(view, header, lifetime: float = 1.0) -> MarkerArray:
     ns = f"{'labelled' if view.labelled else 'game'}/{view.subject_id}"
     out = []
     for option in view.options:
-        line = _marker(Marker.LINE_STRIP, ns, 2 * option.index, header, option.rgb, lifetime)
-        line.scale.x = 0.25 + 0.35 * option.share
-        line.points = [Point(x=float(x), y=float(y), z=0.3) for x, y in option.points]
-        x, y = option.points[-1]
-        text = _marker(Marker.TEXT_VIEW_FACING, ns, 2 * option.index + 1, header, option.rgb,
-                       lifetime)
-        text.pose.position.x, text.pose.position.y, text.pose.position.z = \
-            float(x), float(y), 1.0
-        text.scale.z, text.text = 0.9, option.label
-        out += [line, text]
+        out += _path_markers(ns, 2 * option.index, header, option.rgb, lifetime,
+                             0.25 + 0.35 * option.share, option.points, 0.3,
+                             (1.0, 0.9, option.label))
     if view.observed is not None and len(view.observed):
-        base = 2 * len(view.options)
-        track = _marker(Marker.LINE_STRIP, ns, base, header, _OBSERVED, lifetime)
-        track.scale.x = 0.35
-        track.points = [Point(x=float(x), y=float(y), z=0.35) for x, y in view.observed]
-        x, y = view.observed[-1]
-        text = _marker(Marker.TEXT_VIEW_FACING, ns, base + 1, header, _OBSERVED, lifetime)
-        text.pose.position.x, text.pose.position.y, text.pose.position.z = \
-            float(x), float(y), 1.6
-        text.scale.z, text.text = 1.0, f"observed: {view.observed_manoeuvre}"
-        out += [track, text]
+        out += _path_markers(ns, 2 * len(view.options), header, _OBSERVED, lifetime, 0.35,
+                             view.observed, 0.35,
+                             (1.6, 1.0, f"observed: {view.observed_manoeuvre}"))
     return MarkerArray(markers=out)
+
+
+def _path_markers(ns: str, k: int, header, rgb, lifetime: float, width: float, xy, z: float,
+                  label: tuple) -> list[Marker]:
+    """A LINE_STRIP (id ``k``) through the (n, 2) points ``xy`` at height ``z`` and a text
+    (id ``k + 1``) at its end; ``label``: (text height, text size, text)."""
+    x, y = xy[-1]
+    height, size, text = label
+    return [_marker(Marker.LINE_STRIP, ns, k, header, rgb, lifetime, scale=(width, 0.0, 0.0),
+                    points=R.points(xy, z)),
+            _marker(Marker.TEXT_VIEW_FACING, ns, k + 1, header, rgb, lifetime,
+                    scale=(0.0, 0.0, size), position=(float(x), float(y), height), text=text)]
