@@ -16,8 +16,9 @@ from hiergame_msgs import msg as M
 
 from hiergame_planner import models as registry
 from hiergame_planner import solution_concepts as sc
-from hiergame_planner.spec import GameSpec
+from hiergame_planner.spec import STATE_FIELDS, GameSpec
 
+from . import rosidl as R
 from .common import Where, doubles, header_time, make_header, msg_type, numbers
 from .games import manoeuvre_to_msg, trajectory_from_msg, trajectory_to_msg
 from .records import Decision
@@ -26,7 +27,7 @@ __all__ = ["decision_to_msg", "decision_from_msg", "decisions_to_msg", "decision
 
 
 def _profiles_to_msg(solution: sc.AgentSolution) -> list[M.SolutionProfile]:
-    return [M.SolutionProfile(profile=array("I", p), values=doubles(v))
+    return [R.solution_profile(array("I", p), doubles(v))
             for p, v in zip(solution.profiles, solution.evaluations)]
 
 
@@ -34,8 +35,9 @@ def decision_to_msg(decision: Decision, spec: GameSpec,
                     shared: dict | None = None) -> M.ModelDecision:
     """A :class:`Decision` as a ``ModelDecision``; ``spec`` (the model's sampling scheme's
     game) supplies the chosen trajectories and the manoeuvres of the solution sets.
-    ``shared``: a dict kept across the models of one game, so that a trajectory or manoeuvre
-    several models choose is converted once (the messages are only read, then published)."""
+    ``shared``: a dict kept across the models of one game, so that a trajectory several
+    models choose is converted once (the messages are only read, then published).
+    The messages are built slot by slot (:mod:`.rosidl`)."""
     if spec.n_agents != len(decision.agents):
         raise ValueError(f"decision of {decision.model.name} has {len(decision.agents)} agents, "
                          f"the game {spec.n_agents}")
@@ -50,30 +52,33 @@ def decision_to_msg(decision: Decision, spec: GameSpec,
     agents = []
     for i, (sol, agent) in enumerate(zip(decision.agents, spec.agents)):
         chosen = decision.chosen[i]
-        agents.append(M.AgentDecision(
-            agent_id=int(decision.agent_ids[i]), n_options=len(agent.manoeuvres),
-            solution=array("I", sol.manoeuvres),
-            solution_manoeuvres=[once((agent.manoeuvres[k],),
-                                      lambda k=k: manoeuvre_to_msg(agent.manoeuvres[k]))
-                                 for k in sol.manoeuvres],
-            profiles=_profiles_to_msg(sol),
-            mixed=doubles(decision.mixed(i)) if sol.exists else array("d"),
-            has_chosen=chosen is not None,
-            chosen_manoeuvre=chosen[0] if chosen else 0, chosen_sample=chosen[1] if chosen else 0,
-            chosen_trajectory=once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
-                agent.trajectories[chosen[0]][chosen[1]])) if chosen else M.Trajectory(),
-            has_level0=sol.level0 is not None,
-            alpha=float(sol.alpha) if sol.alpha is not None else math.nan,
-            level0_profiles=_profiles_to_msg(sol.level0) if sol.level0 is not None else []))
-    return M.ModelDecision(model=decision.model.name, game_id=decision.game_id,
-                           precision=float(decision.precision), note=decision.note,
-                           precision_l0=math.nan if decision.precision_l0 is None
-                           else float(decision.precision_l0), agents=agents)
+        agents.append(R.agent_decision(
+            int(decision.agent_ids[i]), len(agent.manoeuvres), array("I", sol.manoeuvres),
+            [manoeuvre_to_msg(agent.manoeuvres[k]) for k in sol.manoeuvres],
+            _profiles_to_msg(sol), doubles(decision.mixed(i)) if sol.exists else array("d"),
+            chosen is not None, chosen[0] if chosen else 0, chosen[1] if chosen else 0,
+            once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
+                agent.trajectories[chosen[0]][chosen[1]])) if chosen else _no_trajectory(),
+            sol.level0 is not None, float(sol.alpha) if sol.alpha is not None else math.nan,
+            _profiles_to_msg(sol.level0) if sol.level0 is not None else []))
+    return R.model_decision(decision.model.name, decision.game_id, float(decision.precision),
+                            math.nan if decision.precision_l0 is None
+                            else float(decision.precision_l0), decision.note, agents)
+
+
+def _no_trajectory() -> M.Trajectory:
+    """The empty ``Trajectory`` of a player without a choice (a new one each time)."""
+    return R.trajectory(array("d"), array("d"), array("d"), array("d"), array("d"))
 
 
 def decision_from_msg(msg: M.ModelDecision, where: Where | None = None) -> Decision:
     """The :class:`Decision` of a ``ModelDecision`` (solution sets checked against profiles)."""
-    w = where or Where(msg_type(msg))
+    return _decision_from_msg(msg, where or Where(msg_type(msg)), True)
+
+
+def _decision_from_msg(msg: M.ModelDecision, w: Where, check_trajectories: bool) -> Decision:
+    """:func:`decision_from_msg`; ``check_trajectories`` False when the chosen trajectories
+    are known to be valid (:func:`_valid_trajectories`)."""
     try:
         model = registry.get(msg.model)
     except KeyError as exc:
@@ -99,14 +104,15 @@ def decision_from_msg(msg: M.ModelDecision, where: Where | None = None) -> Decis
                           f"own choices {list(sol.manoeuvres)}")
         if len(agent.mixed) not in (0, sizes[i]):
             raise wa.fail("mixed", f"{len(agent.mixed)} probabilities for {sizes[i]} options")
-        numbers(agent.mixed, wa, "mixed")
+        if not np.isfinite(np.frombuffer(agent.mixed, dtype=np.float64)).all():
+            numbers(agent.mixed, wa, "mixed")  # raises, naming the value
         if agent.has_chosen != sol.exists:
             raise wa.fail("has_chosen", f"is {agent.has_chosen} but the agent has "
                           f"{len(sol.profiles)} solution profiles")
         if agent.has_chosen and agent.chosen_manoeuvre != sol.profiles[0][i]:
             raise wa.fail("chosen_manoeuvre", f"{agent.chosen_manoeuvre} is not the first "
                           f"profile's choice {sol.profiles[0][i]}")
-        if agent.has_chosen:
+        if agent.has_chosen and check_trajectories:
             trajectory_from_msg(agent.chosen_trajectory, wa.at("chosen_trajectory"))
         solutions.append(sol)
         chosen.append((int(agent.chosen_manoeuvre), int(agent.chosen_sample))
@@ -118,6 +124,23 @@ def decision_from_msg(msg: M.ModelDecision, where: Where | None = None) -> Decis
 
 def _solution_from_msg(i: int, profiles: Sequence[M.SolutionProfile], sizes: Sequence[int],
                        w: Where, name: str) -> sc.AgentSolution:
+    """Agent i's solution of its ``SolutionProfile`` messages, checked in bulk (one buffer
+    of every profile's values); when a check fails, :func:`_checked_solution` goes profile
+    by profile and names the field."""
+    rows = [tuple(p.profile) for p in profiles]
+    size = sizes[i]
+    values = np.frombuffer(b"".join(p.values for p in profiles), dtype=np.float64)
+    if any(len(p.values) != size for p in profiles) or any(
+            len(r) != len(sizes) or any(a >= n for a, n in zip(r, sizes)) for r in rows) \
+            or not np.isfinite(values).all():
+        return _checked_solution(i, profiles, sizes, w, name)
+    return sc.AgentSolution(i, tuple(rows), values.reshape(len(rows), size).copy())
+
+
+def _checked_solution(i: int, profiles: Sequence[M.SolutionProfile], sizes: Sequence[int],
+                      w: Where, name: str) -> sc.AgentSolution:
+    """:func:`_solution_from_msg` one profile and value at a time (the first malformed one
+    raises)."""
     rows, values = [], []
     for r, prof in enumerate(profiles):
         wp = w.at(f"{name}[{r}]")
@@ -159,10 +182,27 @@ def decisions_from_msg(msg: M.DecisionArray) -> list[Decision]:
     """The :class:`Decision` list of a ``DecisionArray`` (each must be of its game)."""
     w = Where(msg_type(msg))
     header_time(msg.header, w)
+    check = not _valid_trajectories(msg)
     out = []
     for k, d in enumerate(msg.decisions):
         wd = w.at(f"decisions[{k}]")
         if d.game_id != msg.game_id:
             raise wd.fail("game_id", f"{d.game_id!r} is not the array's game {msg.game_id!r}")
-        out.append(decision_from_msg(d, wd))
+        out.append(_decision_from_msg(d, wd, check))
     return out
+
+
+def _valid_trajectories(msg: M.DecisionArray) -> bool:
+    """Whether every chosen trajectory of a ``DecisionArray`` is valid (equally long finite
+    columns, speeds >= 0; as :func:`~.games.trajectory_from_msg` checks), in one array
+    operation over all of them.  When not, each decision checks its own and names the
+    field."""
+    trajectories = [a.chosen_trajectory for d in msg.decisions for a in d.agents
+                    if a.has_chosen]
+    columns = [[getattr(t, name) for name in STATE_FIELDS] for t in trajectories]
+    if any(len(c) != len(cols[0]) for cols in columns for c in cols):
+        return False
+    data = np.frombuffer(b"".join(c for cols in columns for c in cols), dtype=np.float64)
+    v = STATE_FIELDS.index("v")
+    speeds = np.frombuffer(b"".join(cols[v] for cols in columns), dtype=np.float64)
+    return bool(np.isfinite(data).all() and (speeds >= 0).all())

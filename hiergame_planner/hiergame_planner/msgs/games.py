@@ -25,6 +25,7 @@ from hiergame_planner.scene.tasks import Task
 from hiergame_planner.spec import (STATE_FIELDS, AgentSpec, CollisionType, GameSpec, Manoeuvre,
                                    ManoeuvreKind, Mode)
 
+from . import rosidl as R
 from .agents import task
 from .common import MessageError, Where, header_time, make_header, msg_type
 from .records import GameInfo
@@ -44,10 +45,15 @@ _MODES = {int(getattr(M.Manoeuvre, m.name)): m for m in Mode}
 _COLLISIONS = {int(getattr(M.CollisionPair, c.name)): c for c in CollisionType}
 
 
+_KIND_CODES = {k: c for c, k in _KINDS.items()}
+
+
+_MODE_CODES = {m: c for c, m in _MODES.items()}
+
+
 def manoeuvre_to_msg(manoeuvre: Manoeuvre) -> M.Manoeuvre:
     """A level-1 action as a ``Manoeuvre`` message (constants named like ``ManoeuvreKind``)."""
-    return M.Manoeuvre(kind=getattr(M.Manoeuvre, manoeuvre.kind.name),
-                       mode=getattr(M.Manoeuvre, manoeuvre.mode.name))
+    return R.manoeuvre(_KIND_CODES[manoeuvre.kind], _MODE_CODES[manoeuvre.mode])
 
 
 def manoeuvre_from_msg(msg: M.Manoeuvre, where: Where | None = None) -> Manoeuvre:
@@ -69,7 +75,7 @@ def trajectory_to_msg(states: np.ndarray) -> M.Trajectory:
         raise ValueError(f"a trajectory has shape (n_steps, 5), got {states.shape}")
     n = states.shape[0]
     flat = array("d", np.ascontiguousarray(states.T).tobytes())  # the 5 columns back to back
-    return M.Trajectory(**{name: flat[k * n:(k + 1) * n] for k, name in enumerate(STATE_FIELDS)})
+    return R.trajectory(**{name: flat[k * n:(k + 1) * n] for k, name in enumerate(STATE_FIELDS)})
 
 
 def trajectory_from_msg(msg: M.Trajectory, where: Where | None = None) -> np.ndarray:
