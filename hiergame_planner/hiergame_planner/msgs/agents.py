@@ -30,6 +30,10 @@ _COLOURS = {int(getattr(M.TrafficSignal, s.upper())): s for s in SIGNAL_STATES}
 _AGENT_TYPES = VEHICLE_TYPES + PEDESTRIAN_TYPES
 
 
+#: The task names a message may carry (listed once, not per message).
+TASKS = tuple(t.value for t in Task)
+
+
 def agent_state_to_msg(state: AgentState, intent: AgentIntent | None = None) -> M.AgentState:
     """One ``AgentState`` (and optionally its task and route) as a message."""
     intent = intent or AgentIntent()
@@ -74,7 +78,7 @@ def agent_intent_from_msg(msg: M.AgentState, where: Where | None = None) -> Agen
 def task(text: str, where: Where) -> Task | None:
     if not text:
         return None
-    return Task(where.text(text, "task", [t.value for t in Task]))
+    return Task(where.text(text, "task", TASKS))
 
 
 def frame_to_msg(frame: Frame, intents: Mapping[str, AgentIntent] | None = None

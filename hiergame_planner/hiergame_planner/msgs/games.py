@@ -26,7 +26,7 @@ from hiergame_planner.spec import (STATE_FIELDS, AgentSpec, CollisionType, GameS
                                    ManoeuvreKind, Mode)
 
 from . import rosidl as R
-from .agents import task
+from .agents import TASKS, task
 from .common import MessageError, Where, header_time, make_header, msg_type
 from .records import GameInfo
 
@@ -43,6 +43,14 @@ _MODES = {int(getattr(M.Manoeuvre, m.name)): m for m in Mode}
 
 
 _COLLISIONS = {int(getattr(M.CollisionPair, c.name)): c for c in CollisionType}
+
+
+#: The level names of each state factor, and the label predicates (listed once).
+_LEVELS = {enum: tuple(e.value for e in enum)
+           for enum in (Segment, NextChange, SpeedLevel, RelevVehicle)}
+
+
+_PREDICATES = tuple(p.value for p in Pred)
 
 
 _KIND_CODES = {k: c for c, k in _KINDS.items()}
@@ -178,7 +186,7 @@ def factors_from_msg(msg: M.StateFactors, where: Where | None = None) -> StateFa
     w = where or Where(msg_type(msg))
 
     def level(enum, name):
-        return enum(w.text(getattr(msg, name), name, [e.value for e in enum]))
+        return enum(w.text(getattr(msg, name), name, _LEVELS[enum]))
 
     return StateFactors(level(Segment, "segment"), level(NextChange, "next_change"),
                         level(SpeedLevel, "speed"), bool(msg.pedestrian),
@@ -275,9 +283,9 @@ def _context_fields(context: LabelContext | None, agent: AgentSpec) -> dict:
 def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: Where) -> LabelContext | None:
     if not msg.has_label_context:
         return None
-    task = w.text(msg.label_task, "label_task", [t.value for t in Task])
+    task = w.text(msg.label_task, "label_task", TASKS)
     for k, name in enumerate(msg.label_predicates):
-        w.text(name, f"label_predicates[{k}]", [p.value for p in Pred])
+        w.text(name, f"label_predicates[{k}]", _PREDICATES)
     return LabelContext(Task(task), bool(msg.has_lead), bool(msg.pedestrian_relevant),
                         bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres,
                         tuple(msg.label_predicates), msg.label_lead_id or None)
