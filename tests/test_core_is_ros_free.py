@@ -1,7 +1,8 @@
 """The core imports no ROS: only ``hiergame_planner.nodes`` (with the replay node),
 ``hiergame_planner.harness`` and the message conversions (``hiergame_planner.msgs.convert`` and the
-modules it re-exports; the thin adapters) may import rclpy or generated messages; the data layer
-``hiergame_data``, ``msgs.records`` and the CLI's modules may not.
+modules it re-exports, and ``msgs.rosidl``, their message builders; the thin adapters) may
+import rclpy or generated messages; the data layer ``hiergame_data``, ``msgs.records`` and the
+CLI's modules may not.
 (``tests/test_layers.py`` checks the whole package graph statically.)"""
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sys
 SCRIPT = r"""
 import importlib, pkgutil, sys
 import hiergame_data, hiergame_planner
-conversions = ("convert", "common", "agents", "games", "decisions", "evaluation")
+conversions = ("convert", "common", "agents", "games", "decisions", "evaluation", "rosidl")
 adapters = ("hiergame_planner.nodes", "hiergame_planner.harness") + tuple(
     f"hiergame_planner.msgs.{m}" for m in conversions)
 names = []
