@@ -104,7 +104,7 @@ def _decision_from_msg(msg: M.ModelDecision, w: Where, check_trajectories: bool)
                           f"own choices {list(sol.manoeuvres)}")
         if len(agent.mixed) not in (0, sizes[i]):
             raise wa.fail("mixed", f"{len(agent.mixed)} probabilities for {sizes[i]} options")
-        if not np.isfinite(np.frombuffer(agent.mixed, dtype=np.float64)).all():
+        if not all(map(math.isfinite, agent.mixed)):  # (a few values: faster than numpy)
             numbers(agent.mixed, wa, "mixed")  # raises, naming the value
         if agent.has_chosen != sol.exists:
             raise wa.fail("has_chosen", f"is {agent.has_chosen} but the agent has "
@@ -132,7 +132,7 @@ def _solution_from_msg(i: int, profiles: Sequence[M.SolutionProfile], sizes: Seq
     values = np.frombuffer(b"".join(p.values for p in profiles), dtype=np.float64)
     if any(len(p.values) != size for p in profiles) or any(
             len(r) != len(sizes) or any(a >= n for a, n in zip(r, sizes)) for r in rows) \
-            or not np.isfinite(values).all():
+            or not all(map(math.isfinite, values.tolist())):
         return _checked_solution(i, profiles, sizes, w, name)
     return sc.AgentSolution(i, tuple(rows), values.reshape(len(rows), size).copy())
 
