@@ -53,17 +53,24 @@ def decision_to_msg(decision: Decision, spec: GameSpec,
     for i, (sol, agent) in enumerate(zip(decision.agents, spec.agents)):
         chosen = decision.chosen[i]
         agents.append(R.agent_decision(
-            int(decision.agent_ids[i]), len(agent.manoeuvres), array("I", sol.manoeuvres),
-            [manoeuvre_to_msg(agent.manoeuvres[k]) for k in sol.manoeuvres],
-            _profiles_to_msg(sol), doubles(decision.mixed(i)) if sol.exists else array("d"),
-            chosen is not None, chosen[0] if chosen else 0, chosen[1] if chosen else 0,
-            once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
+            agent_id=int(decision.agent_ids[i]), n_options=len(agent.manoeuvres),
+            solution=array("I", sol.manoeuvres),
+            solution_manoeuvres=[manoeuvre_to_msg(agent.manoeuvres[k])
+                                 for k in sol.manoeuvres],
+            profiles=_profiles_to_msg(sol),
+            mixed=doubles(decision.mixed(i)) if sol.exists else array("d"),
+            has_chosen=chosen is not None, chosen_manoeuvre=chosen[0] if chosen else 0,
+            chosen_sample=chosen[1] if chosen else 0,
+            chosen_trajectory=once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
                 agent.trajectories[chosen[0]][chosen[1]])) if chosen else _no_trajectory(),
-            sol.level0 is not None, float(sol.alpha) if sol.alpha is not None else math.nan,
-            _profiles_to_msg(sol.level0) if sol.level0 is not None else []))
-    return R.model_decision(decision.model.name, decision.game_id, float(decision.precision),
-                            math.nan if decision.precision_l0 is None
-                            else float(decision.precision_l0), decision.note, agents)
+            has_level0=sol.level0 is not None,
+            alpha=float(sol.alpha) if sol.alpha is not None else math.nan,
+            level0_profiles=_profiles_to_msg(sol.level0) if sol.level0 is not None else []))
+    return R.model_decision(
+        model=decision.model.name, game_id=decision.game_id,
+        precision=float(decision.precision),
+        precision_l0=math.nan if decision.precision_l0 is None else float(decision.precision_l0),
+        note=decision.note, agents=agents)
 
 
 def _no_trajectory() -> M.Trajectory:

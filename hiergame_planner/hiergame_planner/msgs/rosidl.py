@@ -110,13 +110,13 @@ def _no_mesh() -> MeshFile:
     return m
 
 
-def marker(header: Header, ns: str, marker_id: int, kind: int, rgb, lifetime: tuple[int, int],
-           scale: tuple = (0.0, 0.0, 0.0), position: tuple = (0.0, 0.0, 0.0),
-           orientation: tuple = (0.0, 0.0, 0.0, 1.0), points: list | None = None,
-           text: str = "") -> Marker:
-    """A ``visualization_msgs/Marker`` of type ``kind`` with action ADD, colour ``rgb`` (alpha 1), lifetime
-    (sec, nanosec), and no texture, mesh or per-point colours.  ``header`` is used as given
-    (not copied), as the generated setter does."""
+def marker(header: Header, ns: str, marker_id: int, kind: int, rgb,
+           lifetime: tuple[int, int], scale: tuple = (0.0, 0.0, 0.0),
+           position: tuple = (0.0, 0.0, 0.0), orientation: tuple = (0.0, 0.0, 0.0, 1.0),
+           points: list | None = None, text: str = "") -> Marker:
+    """A ``visualization_msgs/Marker`` of type ``kind`` with action ADD, colour ``rgb``
+    (alpha 1), lifetime (sec, nanosec), and no texture, mesh or per-point colours.
+    ``header`` is used as given (not copied), as the generated setter does."""
     m = _new(Marker)
     m._check_fields, m._header, m._ns, m._id, m._type, m._action = (
         CHECK_FIELDS, header, ns, marker_id, kind, Marker.ADD)
