@@ -25,7 +25,8 @@ from hiergame_planner.scene.tasks import Task
 from hiergame_planner.spec import (STATE_FIELDS, AgentSpec, CollisionType, GameSpec, Manoeuvre,
                                    ManoeuvreKind, Mode)
 
-from .agents import task
+from . import rosidl as R
+from .agents import TASKS, task
 from .common import MessageError, Where, header_time, make_header, msg_type
 from .records import GameInfo
 
@@ -44,10 +45,23 @@ _MODES = {int(getattr(M.Manoeuvre, m.name)): m for m in Mode}
 _COLLISIONS = {int(getattr(M.CollisionPair, c.name)): c for c in CollisionType}
 
 
+#: The level names of each state factor, and the label predicates (listed once).
+_LEVELS = {enum: tuple(e.value for e in enum)
+           for enum in (Segment, NextChange, SpeedLevel, RelevVehicle)}
+
+
+_PREDICATES = tuple(p.value for p in Pred)
+
+
+_KIND_CODES = {k: c for c, k in _KINDS.items()}
+
+
+_MODE_CODES = {m: c for c, m in _MODES.items()}
+
+
 def manoeuvre_to_msg(manoeuvre: Manoeuvre) -> M.Manoeuvre:
     """A level-1 action as a ``Manoeuvre`` message (constants named like ``ManoeuvreKind``)."""
-    return M.Manoeuvre(kind=getattr(M.Manoeuvre, manoeuvre.kind.name),
-                       mode=getattr(M.Manoeuvre, manoeuvre.mode.name))
+    return R.manoeuvre(_KIND_CODES[manoeuvre.kind], _MODE_CODES[manoeuvre.mode])
 
 
 def manoeuvre_from_msg(msg: M.Manoeuvre, where: Where | None = None) -> Manoeuvre:
@@ -69,7 +83,7 @@ def trajectory_to_msg(states: np.ndarray) -> M.Trajectory:
         raise ValueError(f"a trajectory has shape (n_steps, 5), got {states.shape}")
     n = states.shape[0]
     flat = array("d", np.ascontiguousarray(states.T).tobytes())  # the 5 columns back to back
-    return M.Trajectory(**{name: flat[k * n:(k + 1) * n] for k, name in enumerate(STATE_FIELDS)})
+    return R.trajectory(**{name: flat[k * n:(k + 1) * n] for k, name in enumerate(STATE_FIELDS)})
 
 
 def trajectory_from_msg(msg: M.Trajectory, where: Where | None = None) -> np.ndarray:
@@ -172,7 +186,7 @@ def factors_from_msg(msg: M.StateFactors, where: Where | None = None) -> StateFa
     w = where or Where(msg_type(msg))
 
     def level(enum, name):
-        return enum(w.text(getattr(msg, name), name, [e.value for e in enum]))
+        return enum(w.text(getattr(msg, name), name, _LEVELS[enum]))
 
     return StateFactors(level(Segment, "segment"), level(NextChange, "next_change"),
                         level(SpeedLevel, "speed"), bool(msg.pedestrian),
@@ -269,9 +283,9 @@ def _context_fields(context: LabelContext | None, agent: AgentSpec) -> dict:
 def _context_from_msg(msg: M.AgentGame, agent: AgentSpec, w: Where) -> LabelContext | None:
     if not msg.has_label_context:
         return None
-    task = w.text(msg.label_task, "label_task", [t.value for t in Task])
+    task = w.text(msg.label_task, "label_task", TASKS)
     for k, name in enumerate(msg.label_predicates):
-        w.text(name, f"label_predicates[{k}]", [p.value for p in Pred])
+        w.text(name, f"label_predicates[{k}]", _PREDICATES)
     return LabelContext(Task(task), bool(msg.has_lead), bool(msg.pedestrian_relevant),
                         bool(msg.at_red), bool(msg.on_entry_lane), agent.manoeuvres,
                         tuple(msg.label_predicates), msg.label_lead_id or None)
