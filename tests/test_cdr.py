@@ -224,3 +224,29 @@ def test_truncated_bytes_are_an_error(samples):
                     cdr.canonical(raw[:cut], name)
     with pytest.raises(CdrError, match="little-endian"):
         cdr.canonical(b"\x00\x00\x00\x00" + raw[4:], name)
+
+
+def test_trimmed_cuts_what_the_serializer_leaves_past_the_message(samples):
+    """``serialize_message`` on Fast DDS returns a buffer sized by the type's size estimate:
+    an ``AgentDecision`` with short sequences comes with unused bytes after it, which the
+    canonical pass rejects.  ``trimmed`` gives the message's own bytes (issue 11: what a worker
+    process hands its node to publish), the rosbags encoding of its values; a message that
+    fills its buffer is only canonicalised."""
+    from hiergame_msgs.msg import AgentDecision
+
+    name = "hiergame_msgs/msg/AgentDecision"
+    msg = AgentDecision(has_level0=True, mixed=[1.0])
+    raw, cdr = serialize_message(msg), cdr_of(name)
+    exact = cdr.trimmed(raw, name)
+    assert len(raw) - len(exact) >= 4
+    with pytest.raises(CdrError, match="re-encode to"):
+        cdr.canonical(raw, name)
+    assert exact == cdr.reencoded(exact, name) == cdr.canonical(exact, name)
+    assert repr(deserialize_message(exact, AgentDecision)) == repr(msg)
+    cdr, messages = samples
+    for name, raw in messages:
+        exact = cdr.trimmed(raw, name)
+        assert exact == cdr.canonical(raw, name)[:len(exact)] and len(raw) - len(exact) < 4
+        assert exact == cdr.reencoded(exact, name), name
+    with pytest.raises(CdrError, match="do not decode"):
+        cdr.trimmed(raw[:5], name)

@@ -12,7 +12,8 @@ stepped over in one move, so the cost grows with the number of fields and sequen
 with the number of values.  The values are untouched; the bytes are then a function of the
 values only.  A message received over DDS ends with up to 3 bytes padding it to a multiple
 of 4 (announced in the encapsulation options); they are kept, zeroed, so the length never
-changes.
+changes.  :meth:`CanonicalCdr.trimmed` cuts bytes that run on past the message (a serializer's
+unused buffer) to the message's own length.
 
 :meth:`CanonicalCdr.reencoded` is the brute-force twin the tests compare against: decode with
 rosbags' pure-Python CDR decoder and encode again (which writes zero padding) -- the same
@@ -71,17 +72,31 @@ class CanonicalCdr:
 
     def canonical(self, data: bytes, msg_type: str) -> bytes:
         """``data`` (CDR of ``msg_type``) with every padding byte zeroed."""
+        body, end = self._walk(data, msg_type)
+        return self._finish(data, body, end + 4, msg_type)
+
+    def trimmed(self, data: bytes, msg_type: str) -> bytes:
+        """``data`` (CDR of ``msg_type``, then any number of unused bytes) cut to the
+        message's own length, padding zeroed: the bytes a publisher sends for the message.
+        ``rclpy.serialization.serialize_message`` on Fast DDS sizes its buffer by the type's
+        size estimate and returns all of it (issue 11: worker processes serialize what their
+        node then publishes as bytes); the unused bytes are not zeros."""
+        body, end = self._walk(data, msg_type)
+        return _HEADER + bytes(memoryview(body)[:end])
+
+    def _walk(self, data: bytes, msg_type: str) -> tuple[bytearray, int]:
+        """(the payload after the header with its padding zeroed, where the message ends
+        in it)."""
         walk = self._walker(msg_type)
         if len(data) < 4 or bytes(data[:2]) != _HEADER[:2]:
             raise CdrError(f"{msg_type}: {len(data)} bytes do not decode as its CDR "
                            f"(not a little-endian CDR encapsulation)")
         body = bytearray(memoryview(data)[4:])
         try:
-            end = walk(body, 0, len(body))
+            return body, walk(body, 0, len(body))
         except (_Truncated, struct.error):
             raise CdrError(f"{msg_type}: {len(data)} bytes do not decode as its CDR "
                            f"(they end inside the message)") from None
-        return self._finish(data, body, end + 4, msg_type)
 
     def reencoded(self, data: bytes, msg_type: str) -> bytes:
         """The same as :meth:`canonical` the slow way (decode and encode with rosbags); the
