@@ -196,7 +196,9 @@ class RecorderNode(PipelineNode):
                     self._early.append((topic, name, data))
                 else:
                     self._flush_early()
-                    self._write_bytes(topic, name, data, t if t is not None else self._now)
+                    # stampless here (with hold: latched): at the latest data time, as the
+                    # early ones are, whichever of the map and the first stamp came first
+                    self._write_bytes(topic, name, data, t if t is not None else self._latest)
             if self.hold and topic in _HELD:
                 key = (math.inf if topic == TOPIC_END else t, _HELD[topic], next(self._seq))
                 self._held.append((key, t, topic, handler, msg))
