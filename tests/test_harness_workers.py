@@ -1,9 +1,12 @@
 """The harness's bag does not depend on its number of worker processes (issue 11).
 
 Real rclpy nodes over DDS on a short window of the default scenario, run lock-step inline
-(``workers=0``) and pipelined with two solver worker processes (``workers=2``, the replay
-running ahead of the recorder): the bags are equal byte for byte -- the ``.mcap`` file and its
-``metadata.yaml`` -- and so are the recorded evaluations and results.
+(``workers=0``) and pipelined with the builder in a worker process and one or two solver
+worker processes (``workers=1``, ``2``; the replay running ahead of the recorder; the workers
+hand back CDR bytes, which the nodes publish as they are): the bags are equal byte for byte
+-- the ``.mcap`` file and its ``metadata.yaml`` -- and so are the recorded evaluations and
+results.  The ego's plans are in the bag: an ``AgentDecision`` is one of the messages that
+``serialize_message`` returns with unused bytes after it.
 """
 from __future__ import annotations
 
@@ -22,17 +25,22 @@ MODELS = ("Ql1:MX_S(1)", "QlkR:BR-R:MX_S(1+B)", "PNE-QE:MM_S(1+G)")
 
 def test_workers_do_not_change_the_bag(tmp_path):
     runs = {}
-    for workers in (0, 2):
+    for workers in (0, 1, 2):
         # the same bag name in both runs (it is written into metadata.yaml)
         runs[workers] = run_pipeline("default", tmp_path / str(workers) / "bag", 120.0, 127.0,
                                      models=MODELS, domain_id=DOMAIN, workers=workers,
                                      params={"report": False, "ego": 73,
                                              "ego_model": MODELS[1]})
-    inline, pooled = runs[0], runs[2]
+    inline = runs[0]
     counts = {name: t.count for name, t in bag_info(inline.bag).topics.items()}
     assert inline.games > 0 and counts["/hiergame/decisions"] == inline.games
     assert counts.get("/hiergame/plan", 0) > 0 and counts["/hiergame/evaluation"] > 0
-    assert inline.recorded == pooled.recorded and inline.published == pooled.published
-    for name in ("bag_0.mcap", "metadata.yaml"):
-        assert (inline.bag / name).read_bytes() == (pooled.bag / name).read_bytes(), name
-    assert inline.text.replace(str(inline.bag), "") == pooled.text.replace(str(pooled.bag), "")
+    for workers in (1, 2):
+        pooled = runs[workers]
+        assert not pooled.rejected, workers
+        assert inline.recorded == pooled.recorded and inline.published == pooled.published
+        for name in ("bag_0.mcap", "metadata.yaml"):
+            assert (inline.bag / name).read_bytes() == (pooled.bag / name).read_bytes(), \
+                (workers, name)
+        assert inline.text.replace(str(inline.bag), "") == \
+            pooled.text.replace(str(pooled.bag), ""), workers

@@ -111,7 +111,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
         for node in nodes:
             executor.add_node(node)
         _wait(executor, lambda: replay.ready() and builder.games_pub.matched
-              and solver.decisions_pub.matched and builder.builder is not None, timeout,
+              and solver.decisions_pub.matched and builder.ready, timeout,
               "discovery between the nodes")
 
         latencies = _step(executor, replay, builder, solver, recorder,

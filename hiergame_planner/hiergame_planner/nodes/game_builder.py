@@ -14,8 +14,8 @@ so that the plan waits only for it; the other games follow, reusing its agents.
 ``workers`` = 1 (issue 11: the second core) keeps the :class:`LiveGameBuilder` in one worker
 process (:class:`.workers.OrderedPool`; the builder's state is sequential, so one process):
 the node pairs frames and signals as inline, hands each frame to the worker and publishes the
-``HierGameSet`` messages it gets back, in frame order, so the stream is the same as inline
-while the node goes on receiving.
+``HierGameSet`` messages it gets back as CDR bytes (:func:`.workers.serialized`), as they are
+and in frame order, so the stream is the same as inline while the node goes on receiving.
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ from ..scene.lanelet_map import IntersectionMap
 from ..scene.live import LiveGameBuilder, SignalState, StreamError
 from .common import (TOPIC_AGENTS, TOPIC_DATASET, TOPIC_END, TOPIC_GAMES, TOPIC_SIGNALS,
                      PipelineNode, latched_qos, spin_node)
-from .workers import OrderedPool
+from .workers import OrderedPool, serialized
 
 
 class GameBuilderNode(PipelineNode):
@@ -62,8 +62,7 @@ class GameBuilderNode(PipelineNode):
         self.workers = self.declare_int(
             "workers", 0, "1 = build the games in a worker process (0 = inline); the published "
             "games do not depend on it", 0, 1)
-        self.builder = None  # the LiveGameBuilder, or with workers its pool
-        self.pool = None
+        self.builder = None  # the LiveGameBuilder (inline; with workers it is in ``pool``)
         self.frames: dict[float, tuple] = {}  # stamp -> (message, Frame, intents) waiting
         self.signals: dict[float, object] = {}  # stamp -> SignalState waiting
         self.has_signals = False
@@ -96,11 +95,11 @@ class GameBuilderNode(PipelineNode):
         """Load the map of the replayed dataset (once)."""
 
         self._heard()
-        if self.builder is not None:
+        if self.ready:
             return
         origin = (msg.origin_lat, msg.origin_lon)
-        if self.workers:  # the builder lives in the worker: ``builder`` is its pool
-            self.pool = self.builder = OrderedPool(
+        if self.workers:  # the builder lives in the worker
+            self.pool = OrderedPool(
                 self, 1, _init_worker, (msg.map_path, origin, msg.tag, self.config),
                 self._on_built)
         else:
@@ -109,10 +108,13 @@ class GameBuilderNode(PipelineNode):
         self.get_logger().info(f"building games of {msg.source} (tag {msg.tag})")
         self._drain()
 
+    @property
+    def ready(self) -> bool:
+        """The dataset info is in: the builder (inline, or its worker process) is started."""
+        return self.builder is not None or self.pool is not None
+
     def on_agents(self, msg) -> None:
         """Check the frame (a malformed one is rejected now, never waits) and queue it."""
-
-
         self._heard()
         try:
             frame = frame_from_msg(msg)
@@ -160,7 +162,7 @@ class GameBuilderNode(PipelineNode):
 
     def _on_quiet(self) -> None:
         """Timer: a frame still waiting for signals after the quiet timeout has none."""
-        if not (self.builder is not None and self.has_signals and self.frames
+        if not (self.ready and self.has_signals and self.frames
                 and min(self.frames) not in self.signals):
             self._armed = False
             return
@@ -173,7 +175,7 @@ class GameBuilderNode(PipelineNode):
 
     def _drain(self, timed_out: bool = False) -> None:
         """Build from every waiting frame whose inputs are complete, oldest first."""
-        while self.builder is not None and self.frames:
+        while self.ready and self.frames:
             t = min(self.frames)
             signals, age = self.signals.pop(t, None), None
             if self.has_signals and signals is None:
@@ -247,8 +249,9 @@ class GameBuilderNode(PipelineNode):
         else:
             self.pool.done()
 
-    def _on_built(self, future, _tag) -> None:
-        """With workers, in frame order: publish a frame's games (or reject the frame)."""
+    def _on_built(self, future, msg) -> None:
+        """With workers, in frame order: publish a frame's games, CDR bytes as they came
+        (or reject the frame, ``msg``)."""
         try:
             result = future.result()
             if result is not None:  # (None: a frame handled without building)
@@ -256,15 +259,16 @@ class GameBuilderNode(PipelineNode):
                 for game in games:
                     self._publish(game)
                 if error is not None:
-                    self.reject(TOPIC_AGENTS, _tag, _worker_error(error, _tag))
+                    self.reject(TOPIC_AGENTS, msg, _worker_error(error, msg))
         except Exception as exc:  # noqa: BLE001 -- the worker died: log, count, go on
-            self.reject(TOPIC_AGENTS, _tag, exc)
+            self.reject(TOPIC_AGENTS, msg, exc)
         finally:
             self.games_by_frame.append(self.games_sent)
             self._check_end()
 
-    def _publish(self, game_msg) -> None:
-        self.games_pub.publish(game_msg)
+    def _publish(self, game) -> None:
+        """Publish one ``HierGameSet`` (a message, or with workers its CDR bytes)."""
+        self.games_pub.publish(game)
         self.games_sent += 1
 
     def _check_end(self) -> None:
@@ -347,8 +351,9 @@ def _init_worker(map_path: str, origin, tag: str, config) -> None:
 
 
 def _build_frame(frame, intents, signals, age, ego: int):
-    """In the worker: :func:`build_frame` on its builder."""
-    return build_frame(_WORKER["builder"], frame, intents, signals, age, ego)
+    """In the worker: :func:`build_frame` on its builder, the games as CDR bytes."""
+    games, error = build_frame(_WORKER["builder"], frame, intents, signals, age, ego)
+    return [serialized(game) for game in games], error
 
 
 def _located(exc, msg) -> ValueError:

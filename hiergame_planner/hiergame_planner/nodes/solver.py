@@ -15,10 +15,10 @@ shows every player's chosen trajectory under ``ego_model`` (:mod:`.markers`).
 ``workers`` > 0 (issue 11: the second core) solves the games in that many worker processes
 (:class:`.workers.OrderedPool`): each ``HierGameSet`` goes to a worker as its CDR bytes, the
 worker does what the inline path does (check, convert, :func:`solve_models`, the decisions,
-plan and markers messages) and hands the messages back (pickled), and the node publishes them
-strictly in the order the games arrived.  (Not as CDR bytes: ``rclpy.serialization`` on Fast
-DDS sizes the buffer by the type's size estimate, so some messages carry trailing bytes.)  So the messages are the same, byte for byte and in order, for
-any number of workers; only while a game is being solved the node goes on receiving.
+plan and markers messages) and hands the messages back as CDR bytes cut to their length
+(:func:`.workers.serialized`), and the node publishes those bytes as they are, strictly in the
+order the games arrived.  So the messages are the same, byte for byte and in order, for any
+number of workers; only while a game is being solved the node goes on receiving.
 
 The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
 uses ``solver.ql1_alpha`` and ``solver.ql1_precision_l0`` / ``_l1`` (default: ``precision``),
@@ -46,7 +46,7 @@ from ..solver import Precisions, solve_models, study_precisions
 from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
                      PipelineNode, latched_qos, spin_node, stream_qos)
 from .markers import plan_markers
-from .workers import OrderedPool
+from .workers import OrderedPool, serialized
 
 DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
 
@@ -116,7 +116,7 @@ class SolverNode(PipelineNode):
         self.pool.submit(_solve_bytes, data)
 
     def _on_solved(self, future, _tag) -> None:
-        """A worker's result, in arrival order: publish its messages."""
+        """A worker's result, in arrival order: publish its messages (CDR bytes)."""
         try:
             kind, *result = future.result()
             if kind == "error":
@@ -130,7 +130,7 @@ class SolverNode(PipelineNode):
 
     def _publish(self, out, plan, markers, time: float) -> None:
         """Publish one game's decisions, the ego plan (before the markers: the ego path is
-        latency-bound) and the plan markers."""
+        latency-bound) and the plan markers (messages, or with workers their CDR bytes)."""
         self.last_time = max(self.last_time, time)
         self.decisions_pub.publish(out)
         self.decisions_sent += 1
@@ -199,16 +199,17 @@ def _init_worker(task: SolveTask) -> None:
 
 
 def _solve_bytes(data: bytes) -> tuple:
-    """In a worker: solve a ``HierGameSet`` given as CDR bytes; ("ok", decisions, plan,
-    markers, time), or ("error", is a ValueError, text) (the node logs and counts it as it
-    does inline)."""
+    """In a worker: solve a ``HierGameSet`` given as CDR bytes; ("ok", decisions, plan or
+    None, markers, time), the messages as CDR bytes, or ("error", is a ValueError, text) (the
+    node logs and counts it as it does inline)."""
     task = _WORKER["task"]
     try:
         out, plan, markers, time = task.solve(deserialize_message(data, M.HierGameSet),
                                               _WORKER["models"])
     except Exception as exc:  # noqa: BLE001 -- handed to the node, which rejects the game
         return "error", isinstance(exc, ValueError), str(exc)
-    return "ok", out, plan, markers, time
+    return ("ok", serialized(out), None if plan is None else serialized(plan),
+            serialized(markers), time)
 
 
 def check_size(msg, limits) -> None:
