@@ -72,7 +72,7 @@ class Stream:
         self.info.publish(info)
         spin_until(self.executor, lambda: self.agents.get_subscription_count() > 0
                    and self.signals.get_subscription_count() > 0
-                   and self.builder.games_pub.matched and self.builder.builder is not None)
+                   and self.builder.games_pub.matched and self.builder.ready)
 
     def wait(self, frames: int) -> None:
         """Spin until the builder has handled ``frames`` and its games have arrived here."""
@@ -300,7 +300,7 @@ def test_builder_and_recorder_agree_on_a_negative_stamp(ros, tmp_path, capfd):
     stream = Stream(context, executor, add, builder)
     stream.info.publish(info)
     spin_until(executor, lambda: stream.agents.get_subscription_count() >= 2
-               and builder.builder is not None)
+               and builder.ready)
     early = copy.deepcopy(messages[0][0])
     early.header.stamp.sec = -1
     stream.agents.publish(early)

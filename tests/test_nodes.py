@@ -108,7 +108,7 @@ def test_game_builder_rejects_bad_frames_and_goes_on(ros):
     msg = dataset_info_to_msg("default", "x", str(rec.map_path), rec.map_origin, 120.0, 121.0, 11)
     info.publish(msg)
     spin_until(executor, lambda: agents.get_subscription_count() > 0
-               and builder.builder is not None)
+               and builder.ready)
     frames = list(rec.frames())
     good = [frame_to_msg(f) for f in frames[:3]]
     bad = frame_to_msg(frames[3])
