@@ -1,10 +1,8 @@
 """The launch-free harness: the four nodes in one process, stepped deterministically.
 
 ``run_pipeline(dataset, out, ...)`` (and ``hiergame run``) creates the replay, game-builder,
-solver and recorder nodes in one rclpy context with rclpy's events executor (it does not
-rebuild a wait set over every entity of the four nodes at each wake-up, which cost ~4 ms of
-CPU per wake, a quarter of a core while waiting on workers), waits for DDS discovery between
-them (matched subscriptions, never a fixed sleep), and then steps sim time
+solver and recorder nodes in one rclpy context with a single-threaded executor, waits for DDS
+discovery between them (matched subscriptions, never a fixed sleep), and then steps sim time
 itself: it publishes one frame, spins until every node has processed everything that frame
 caused (the downstream counters catch up and nothing waits in a publisher queue), and goes on.
 So the run is deterministic -- the same input gives the same messages in the same order -- and
@@ -35,7 +33,7 @@ from typing import Any, Mapping, Sequence
 
 import rclpy
 from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 from hiergame_planner.nodes.replay import FRAME_PERIOD, ReplayNode
 
@@ -93,7 +91,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
     rclpy.init(context=context, **init_args)
     shared = {"config": config, **(params or {})}
     started = time.perf_counter()
-    nodes, executor = [], None
+    nodes = []
     try:
         def make(cls, extra):
             node = cls(context=context, parameter_overrides=overrides({**shared, **extra}))
@@ -109,7 +107,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                                    "workers": workers})
         recorder = make(RecorderNode, {"out": str(out), "exit_when_done": True,
                                        "wall_clock_flush": False, "hold": True})
-        executor = EventsExecutor(context=context)
+        executor = SingleThreadedExecutor(context=context)
         for node in nodes:
             executor.add_node(node)
         _wait(executor, lambda: replay.ready() and builder.games_pub.matched
@@ -134,8 +132,6 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                        "/hiergame/evaluation": recorder.evaluations},
             recorded=dict(recorder.received), text=recorder.describe(), latencies=latencies)
     finally:
-        if executor is not None:
-            executor.shutdown()
         for node in nodes:
             if isinstance(node, RecorderNode):
                 node.close()

@@ -2,9 +2,8 @@
 
 A node with parameter ``workers`` > 0 hands its heavy work (building a frame's games, solving
 a game) to an :class:`OrderedPool` and goes on receiving; the pool gives the results back
-strictly in submission order, on the node's executor thread (woken by a task of its
-executor, ``create_task``: the events executor has no guard conditions), so the node publishes
-exactly the messages, in exactly the order, it would have published inline
+strictly in submission order, on the node's executor thread (a guard condition wakes it), so
+the node publishes exactly the messages, in exactly the order, it would have published inline
 -- only later.  Tasks carry CDR bytes or plain picklable records, never rclpy objects, and
 the results are CDR bytes too (:func:`serialized`), which the node publishes as they are: a
 generated message object is slow to pickle and unpickle, and the node would serialise it again
@@ -64,25 +63,20 @@ class OrderedPool:
             initializer=initializer, initargs=initargs)
         self._pending: deque = deque()
         self._on_result = on_result
-        self._node = node
+        self._wake = node.create_guard_condition(self.drain)
 
     def submit(self, fn: Callable, *args, tag: Any = None) -> None:
         """Run ``fn(*args)`` in a worker; its result comes back in submission order."""
         future = self._executor.submit(fn, *args)
         self._pending.append((future, tag))
-        future.add_done_callback(self._wake)
+        future.add_done_callback(lambda _: self._wake.trigger())
 
     def done(self, value: Any = None, tag: Any = None) -> None:
         """A task already finished here (``value``), kept in order with the submitted ones."""
         future: cf.Future = cf.Future()
         future.set_result(value)
         self._pending.append((future, tag))
-        self._wake()
-
-    def _wake(self, _future=None) -> None:
-        """Have the node's executor :meth:`drain` on its thread (``create_task`` is thread
-        safe; the events executor has no guard conditions)."""
-        self._node.executor.create_task(self.drain)
+        self._wake.trigger()
 
     @property
     def pending(self) -> int:
