@@ -48,6 +48,10 @@ __all__ = ["PipelineRun", "run_pipeline", "HarnessError", "WINDOW"]
 #: With workers: frames the replay may be ahead of the last fully recorded frame (3 planning
 #: steps: a step's games are solved while the next ones are built).
 WINDOW = 30
+#: Seconds ``_step`` waits for a callback at most: each wake-up rebuilds the executor's wait
+#: set over every entity of the four nodes (~4 ms of CPU); a 10 ms timeout, waiting on the
+#: workers, was 40 % of the wake-ups (idle executor: 35 % of a core vs 28 % with 1 s).
+_IDLE_WAKE = 1.0
 
 
 class HarnessError(RuntimeError):
@@ -157,8 +161,8 @@ def _step(executor, replay, builder, solver, recorder, window: int, timeout: flo
             done += 1
         elif time.monotonic() > deadline:
             raise HarnessError(f"no progress for {timeout:.0f} s waiting for frame {done + 1}")
-        else:
-            executor.spin_once(timeout_sec=0.01)
+        else:  # what the loop waits for changes in a callback, which ends spin_once
+            executor.spin_once(timeout_sec=_IDLE_WAKE)
             continue
         deadline = time.monotonic() + timeout
     return latencies
