@@ -16,10 +16,12 @@ ahead of the last frame whose decisions are all recorded, so that solving overla
 and recording.  The recorder runs with ``hold``: it handles each frame's messages only when
 the harness releases the frame, once everything the frame caused has arrived, in a canonical
 order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
-the results are byte for byte the same for any ``workers``; only the wall time changes.  It is
-not the default because on 2 cores it is slower: the messages cross to the workers and back
-as pickled Python objects, which costs more CPU than the overlap saves (default scenario
-120-150 s: 38.6 s lock-step, 53.1 s with ``workers`` = 1; README, Performance).  With the
+the results are byte for byte the same for any ``workers``; only the wall time changes.  The
+workers hand back CDR bytes, published as they are (:func:`.nodes.workers.serialized`).  It
+is not the default because on 2 cores it is still slower: each worker process imports the
+stack (the builder's loads the map too), a few seconds of CPU each, and the overlap does not
+make up for it (default scenario 120-150 s, loaded shared machine: 54.7 s wall / 38.4 s CPU
+lock-step, 91.1 / 64.0 s with ``workers`` = 1, 96.4 / 64.3 s with 2; README, Performance).  With the
 Foxglove live view on (``foxglove_port``) the run is always lock-step: pipelined with a client
 that stopped reading, a run was seen to take minutes instead of seconds (not yet understood).
 """
