@@ -16,10 +16,12 @@ ahead of the last frame whose decisions are all recorded, so that solving overla
 and recording.  The recorder runs with ``hold``: it handles each frame's messages only when
 the harness releases the frame, once everything the frame caused has arrived, in a canonical
 order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
-the results are byte for byte the same for any ``workers``; only the wall time changes.  It is
-not the default because on 2 cores it is slower: the messages cross to the workers and back
-as pickled Python objects, which costs more CPU than the overlap saves (default scenario
-120-150 s: 38.6 s lock-step, 53.1 s with ``workers`` = 1; README, Performance).  With the
+the results are byte for byte the same for any ``workers``; only the wall time changes.  The
+workers hand back CDR bytes, published as they are (:func:`.nodes.workers.serialized`).  It
+is not the default because on 2 cores it is still slower: each worker process imports the
+stack (the builder's loads the map too), a few seconds of CPU each, and the overlap does not
+make up for it (default scenario 120-150 s, loaded shared machine: 54.7 s wall / 38.4 s CPU
+lock-step, 91.1 / 64.0 s with ``workers`` = 1, 96.4 / 64.3 s with 2; README, Performance).  With the
 Foxglove live view on (``foxglove_port``) the run is always lock-step: pipelined with a client
 that stopped reading, a run was seen to take minutes instead of seconds (not yet understood).
 """
@@ -48,6 +50,10 @@ __all__ = ["PipelineRun", "run_pipeline", "HarnessError", "WINDOW"]
 #: With workers: frames the replay may be ahead of the last fully recorded frame (3 planning
 #: steps: a step's games are solved while the next ones are built).
 WINDOW = 30
+#: Seconds ``_step`` waits for a callback at most: each wake-up rebuilds the executor's wait
+#: set over every entity of the four nodes (~4 ms of CPU); a 10 ms timeout, waiting on the
+#: workers, was 40 % of the wake-ups (idle executor: 35 % of a core vs 28 % with 1 s).
+_IDLE_WAKE = 1.0
 
 
 class HarnessError(RuntimeError):
@@ -111,7 +117,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
         for node in nodes:
             executor.add_node(node)
         _wait(executor, lambda: replay.ready() and builder.games_pub.matched
-              and solver.decisions_pub.matched and builder.builder is not None, timeout,
+              and solver.decisions_pub.matched and builder.ready, timeout,
               "discovery between the nodes")
 
         latencies = _step(executor, replay, builder, solver, recorder,
@@ -157,8 +163,8 @@ def _step(executor, replay, builder, solver, recorder, window: int, timeout: flo
             done += 1
         elif time.monotonic() > deadline:
             raise HarnessError(f"no progress for {timeout:.0f} s waiting for frame {done + 1}")
-        else:
-            executor.spin_once(timeout_sec=0.01)
+        else:  # what the loop waits for changes in a callback, which ends spin_once
+            executor.spin_once(timeout_sec=_IDLE_WAKE)
             continue
         deadline = time.monotonic() + timeout
     return latencies
