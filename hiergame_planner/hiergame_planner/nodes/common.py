@@ -30,7 +30,11 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+
+from hiergame_msgs_py.cdr import CanonicalCdr
+from hiergame_msgs_py.definitions import full_text
+from hiergame_msgs_py.mcap_io import type_name_of
 
 from ..config import Config
 
@@ -328,3 +332,17 @@ def spin_node(node_class: type, argv=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+#: This process's CDR walkers, one per message type serialized (:func:`serialized`).
+_CDR = CanonicalCdr()
+
+
+def serialized(msg) -> bytes:
+    """``msg`` as the CDR bytes its publisher sends, for a node to publish as they are.
+    ``serialize_message`` on Fast DDS returns a buffer sized by the type's size estimate, so
+    it is cut to the message's own length (:meth:`CanonicalCdr.trimmed`, padding zeroed);
+    the inline publisher sends exactly that length, and the recorder accepts no more."""
+    name = type_name_of(msg)
+    _CDR.add(name, full_text(name))  # once per type (the schema text is cached)
+    return _CDR.trimmed(serialize_message(msg), name)

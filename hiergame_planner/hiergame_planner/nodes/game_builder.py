@@ -14,7 +14,7 @@ so that the plan waits only for it; the other games follow, reusing its agents.
 ``workers`` = 1 (issue 11: the second core) keeps the :class:`LiveGameBuilder` in one worker
 process (:class:`.workers.OrderedPool`; the builder's state is sequential, so one process):
 the node pairs frames and signals as inline, hands each frame to the worker and publishes the
-``HierGameSet`` messages it gets back as CDR bytes (:func:`.workers.serialized`), as they are
+``HierGameSet`` messages it gets back as CDR bytes (:func:`.common.serialized`), as they are
 and in frame order, so the stream is the same as inline while the node goes on receiving.
 """
 from __future__ import annotations
@@ -33,8 +33,8 @@ from hiergame_planner.msgs.records import GameInfo
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.live import LiveGameBuilder, SignalState, StreamError
 from .common import (TOPIC_AGENTS, TOPIC_DATASET, TOPIC_END, TOPIC_GAMES, TOPIC_SIGNALS,
-                     PipelineNode, latched_qos, spin_node)
-from .workers import OrderedPool, serialized
+                     PipelineNode, latched_qos, serialized, spin_node)
+from .workers import OrderedPool
 
 
 class GameBuilderNode(PipelineNode):

@@ -50,7 +50,6 @@ from pathlib import Path
 from typing import Mapping
 
 from hiergame_msgs import msg as M
-from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
@@ -68,8 +67,8 @@ from ..report import write_report
 from .common import (TOPIC_AGENTS, TOPIC_AGENT_MARKERS, TOPIC_CLOCK, TOPIC_DATASET,
                      TOPIC_DECISIONS, TOPIC_END, TOPIC_EVALUATION, TOPIC_GAME_MARKERS,
                      TOPIC_GAMES, TOPIC_MARKERS, TOPIC_PLAN, TOPIC_PLAN_MARKERS, TOPIC_SIGNALS,
-                     TOPIC_SUMMARY, PipelineNode, latched_qos, spin_node, stamp_of, stamp_reader,
-                     stream_qos)
+                     TOPIC_SUMMARY, PipelineNode, latched_qos, serialized, spin_node, stamp_of,
+                     stamp_reader, stream_qos)
 from .markers import game_markers
 
 #: The node whose end of stream says how many messages of a topic to expect.
@@ -260,8 +259,9 @@ class RecorderNode(PipelineNode):
     def _emit(self, publisher, topic: str, msg, time: float | None = None) -> None:
         """Publish a message of this node and record (and serve live) it, at its stamp or
         ``time``: serialised once, the same CDR bytes published and written (a MarkerArray's
-        conversion to C costs milliseconds)."""
-        data = serialize_message(msg)
+        conversion to C costs milliseconds), cut to the message's own length
+        (:func:`.common.serialized`)."""
+        data = serialized(msg)
         publisher.publish(data)
         if not self.closed:
             t = time if time is not None else stamp_of(msg) or 0.0

@@ -16,7 +16,7 @@ shows every player's chosen trajectory under ``ego_model`` (:mod:`.markers`).
 (:class:`.workers.OrderedPool`): each ``HierGameSet`` goes to a worker as its CDR bytes, the
 worker does what the inline path does (check, convert, :func:`solve_models`, the decisions,
 plan and markers messages) and hands the messages back as CDR bytes cut to their length
-(:func:`.workers.serialized`), and the node publishes those bytes as they are, strictly in the
+(:func:`.common.serialized`), and the node publishes those bytes as they are, strictly in the
 order the games arrived.  So the messages are the same, byte for byte and in order, for any
 number of workers; only while a game is being solved the node goes on receiving.
 
@@ -44,9 +44,9 @@ from hiergame_planner.msgs.records import Decision
 from .. import models as registry
 from ..solver import Precisions, solve_models, study_precisions
 from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
-                     PipelineNode, latched_qos, spin_node, stream_qos)
+                     PipelineNode, latched_qos, serialized, spin_node, stream_qos)
 from .markers import plan_markers
-from .workers import OrderedPool, serialized
+from .workers import OrderedPool
 
 DEFAULT_EGO_MODEL = "QlkR:BR-R:MM_S(1+B)"
 

@@ -5,7 +5,7 @@ a game) to an :class:`OrderedPool` and goes on receiving; the pool gives the res
 strictly in submission order, on the node's executor thread (a guard condition wakes it), so
 the node publishes exactly the messages, in exactly the order, it would have published inline
 -- only later.  Tasks carry CDR bytes or plain picklable records, never rclpy objects, and
-the results are CDR bytes too (:func:`serialized`), which the node publishes as they are: a
+the results are CDR bytes too (:func:`.common.serialized`), which the node publishes as they are: a
 generated message object is slow to pickle and unpickle, and the node would serialise it again
 to publish it.  The workers are started with the ``forkserver`` method (never ``fork`` after
 ``rclpy.init``: DDS threads do not survive a fork) and never initialise rclpy themselves.
@@ -19,30 +19,10 @@ import types
 from collections import deque
 from typing import Any, Callable
 
-from rclpy.serialization import serialize_message
-
-from hiergame_msgs_py.cdr import CanonicalCdr
-from hiergame_msgs_py.definitions import full_text
-from hiergame_msgs_py.mcap_io import type_name_of
-
-__all__ = ["OrderedPool", "START_METHOD", "serialized"]
+__all__ = ["OrderedPool", "START_METHOD"]
 
 #: How worker processes are started (a fresh server process forks them; see the module doc).
 START_METHOD = "forkserver"
-
-#: This process's CDR walkers, one per message type serialized (:func:`serialized`).
-_CDR = CanonicalCdr()
-
-
-def serialized(msg) -> bytes:
-    """``msg`` as the CDR bytes its publisher sends, for a node to publish as they are.
-    ``serialize_message`` on Fast DDS returns a buffer sized by the type's size estimate, so
-    it is cut to the message's own length (:meth:`CanonicalCdr.trimmed`, padding zeroed);
-    the inline publisher sends exactly that length, and the recorder accepts no more."""
-    name = type_name_of(msg)
-    _CDR.add(name, full_text(name))  # once per type (the schema text is cached)
-    return _CDR.trimmed(serialize_message(msg), name)
-
 
 def _read_only(items: dict) -> types.MappingProxyType:
     return types.MappingProxyType(items)
