@@ -12,8 +12,10 @@ from typing import Sequence
 import numpy as np
 from matplotlib.path import Path as MplPath
 
-#: Points per block when projecting onto a polyline set (bounds memory to ~block x segments).
-_BLOCK_ELEMENTS = 1_000_000
+#: (segment, point) pairs per block when projecting onto a polyline set: each temporary of a
+#: block (16k doubles, 128 KB) stays in the L2 cache; the 1M of before cost 1.6x the CPU time
+#: on a matching track of 380 points x 140 segments (the results do not depend on it).
+_BLOCK_ELEMENTS = 1 << 14
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
@@ -108,24 +110,54 @@ class Projection:
 
 
 class PolylineSet:
-    """Many polylines flattened into one segment array for vectorised point projection."""
+    """Many polylines flattened into one segment array for vectorised point projection.
+
+    The segment arrays are column vectors: :meth:`_project_block` works on (segment, point)
+    matrices, so that the per-polyline reductions run along contiguous rows.  :meth:`subset`
+    takes some of the polylines without recomputing their geometry (map matching projects each
+    track onto its candidate lanelets, a different subset of the map's centerlines each time).
+    """
 
     def __init__(self, polylines: Sequence[np.ndarray]):
         lines = [dedupe(p) for p in polylines]
         if any(len(p) < 2 for p in lines):
             raise ValueError("every polyline needs two distinct points")
-        self.n = len(lines)
-        self._start = np.concatenate([p[:-1] for p in lines])
-        self._vec = np.concatenate([np.diff(p, axis=0) for p in lines])
-        self._len = np.linalg.norm(self._vec, axis=1)
-        self._heading = np.arctan2(self._vec[:, 1], self._vec[:, 0])
-        counts = np.array([len(p) - 1 for p in lines])
+        vec = np.concatenate([np.diff(p, axis=0) for p in lines])
+        self._set_segments(np.concatenate([p[:-1] for p in lines]), vec,
+                           np.array([len(p) - 1 for p in lines]),
+                           np.concatenate([cumulative_length(p)[:-1] for p in lines]),
+                           np.linalg.norm(vec, axis=1))
+
+    def _set_segments(self, start: np.ndarray, vec: np.ndarray, counts: np.ndarray,
+                      s0: np.ndarray, length: np.ndarray) -> None:
+        """Segment starts, vectors and lengths, arc length at each start, and the number of
+        segments of every polyline (in order)."""
+        self.n = len(counts)
+        self._start, self._vec, self._counts, self._s0, self._len = start, vec, counts, s0, length
+        self._heading = np.arctan2(vec[:, 1], vec[:, 0])
         self._bounds = np.r_[0, np.cumsum(counts)[:-1]]
-        self._s0 = np.concatenate([cumulative_length(p)[:-1] for p in lines])
-        # components, contiguous, for the arithmetic of :meth:`_project_block`
-        self._sx, self._sy = self._start[:, 0].copy(), self._start[:, 1].copy()
-        self._vx, self._vy = self._vec[:, 0].copy(), self._vec[:, 1].copy()
-        self._len2 = self._len ** 2
+        # (segment, 1) components for the arithmetic of :meth:`_project_block`
+        self._sx, self._sy = start[:, :1].copy(), start[:, 1:].copy()
+        self._vx, self._vy = vec[:, :1].copy(), vec[:, 1:].copy()
+        self._len2 = (length ** 2)[:, None]
+        #: the descending rank of each segment, to find the first nearest one of a polyline
+        self._rank = (len(length) - np.arange(len(length)))[:, None]
+        #: the polyline of each segment
+        self._owner = np.repeat(np.arange(self.n), counts)
+
+    def subset(self, indices) -> "PolylineSet":
+        """The set of the polylines at ``indices`` (in that order): equal, array for array, to
+        a new set built from them, without redoing their geometry."""
+        idx = np.asarray(indices, dtype=np.intp).reshape(-1)
+        if not len(idx):
+            raise ValueError("a polyline set needs at least one polyline")
+        counts = self._counts[idx]
+        first = np.cumsum(counts) - counts
+        segs = np.repeat(self._bounds[idx] - first, counts) + np.arange(int(counts.sum()))
+        out = PolylineSet.__new__(PolylineSet)
+        out._set_segments(self._start[segs], self._vec[segs], counts, self._s0[segs],
+                          self._len[segs])
+        return out
 
     def project(self, points: np.ndarray) -> Projection:
         """Project ``points`` (N, 2) onto every polyline (see :class:`Projection`)."""
@@ -136,30 +168,38 @@ class PolylineSet:
         if not parts:
             empty = np.zeros((0, self.n))
             return Projection(empty, empty, empty, empty)
-        return Projection(*(np.concatenate([p[k] for p in parts]) for k in range(4)))
+        return Projection(*(np.concatenate([p[k].T for p in parts]) for k in range(4)))
 
     def _project_block(self, pts: np.ndarray) -> tuple[np.ndarray, ...]:
-        # per (point, segment), in components: the foot of the perpendicular clipped to the
+        """dist, offset, s, heading (each polyline x point) of a block of points."""
+        # per (segment, point), in components: the foot of the perpendicular clipped to the
         # segment and the squared distance to it
-        qx, qy = pts[:, :1], pts[:, 1:]
-        rx, ry = qx - self._sx[None], qy - self._sy[None]
-        t = np.clip((rx * self._vx + ry * self._vy) / self._len2, 0.0, 1.0)
-        ex, ey = qx - (self._sx + t * self._vx), qy - (self._sy + t * self._vy)
-        d2 = ex ** 2 + ey ** 2
-        n_seg = d2.shape[1]
+        qx, qy = pts[:, 0], pts[:, 1]
+        rx, ry = qx - self._sx, qy - self._sy
+        t = rx * self._vx
+        t += ry * self._vy
+        t /= self._len2
+        np.clip(t, 0.0, 1.0, out=t)
+        ex, ey = t * self._vx, t * self._vy
+        ex += self._sx
+        ey += self._sy
+        np.subtract(qx, ex, out=ex)
+        np.subtract(qy, ey, out=ey)
+        d2 = np.multiply(ex, ex, out=ex)
+        d2 += ey * ey
+        n_seg = len(d2)
         if self.n == 1:  # one polyline: the first nearest segment
-            best = d2.min(axis=1, keepdims=True)
-            seg = np.argmin(d2, axis=1)[:, None]
+            best = d2.min(axis=0, keepdims=True)
+            seg = np.argmin(d2, axis=0)[None]
             if np.isnan(best).any():  # pragma: no cover - as the general case (it fails)
                 seg = np.full_like(seg, n_seg)
         else:
-            best = np.minimum.reduceat(d2, self._bounds, axis=1)
-            is_best = d2 <= np.repeat(best, np.diff(np.r_[self._bounds, n_seg]), axis=1)
-            rank = np.where(is_best, n_seg - np.arange(n_seg), 0)
-            seg = n_seg - np.maximum.reduceat(rank, self._bounds, axis=1)
-        rows = np.arange(len(pts))[:, None]
-        tt = t[rows, seg]
-        cross = (self._vx[seg] * ry[rows, seg] - self._vy[seg] * rx[rows, seg])
+            best = np.minimum.reduceat(d2, self._bounds, axis=0)
+            rank = np.multiply(d2 <= best[self._owner], self._rank)
+            seg = n_seg - np.maximum.reduceat(rank, self._bounds, axis=0)
+        cols = np.arange(len(pts))[None]
+        tt = t[seg, cols]
+        cross = (self._vx[seg, 0] * ry[seg, cols] - self._vy[seg, 0] * rx[seg, cols])
         sign = np.where(cross >= 0, 1.0, -1.0)
         dist = np.sqrt(best)
         return dist, sign * dist, self._s0[seg] + tt * self._len[seg], self._heading[seg]
@@ -178,12 +218,30 @@ class PolygonSet:
         pts = np.asarray(points, dtype=float).reshape(-1, 1, 2)
         return np.all((pts >= self.lo[None] - margin) & (pts <= self.hi[None] + margin), axis=2)
 
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Boolean matrix (N points, M polygons): point strictly inside the polygon."""
+    def near_any(self, points: np.ndarray, margin: float) -> np.ndarray:
+        """Boolean vector (M,): some point within ``margin`` of the polygon's bounding box;
+        ``near(points, margin).any(axis=0)``, with the test made only for the boxes that
+        overlap the points' own bounding box (the others cannot hold a point)."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        out = np.zeros((len(pts), len(self._paths)), dtype=bool)
-        for j, path in enumerate(self._paths):
+        out = np.zeros(len(self.lo), dtype=bool)
+        if not len(pts):
+            return out
+        lo, hi = self.lo - margin, self.hi + margin
+        cand = np.nonzero(np.all((lo <= pts.max(axis=0)) & (hi >= pts.min(axis=0)), axis=1))[0]
+        x, y = pts[:, :1], pts[:, 1:]
+        inside = ((x >= lo[cand, 0]) & (x <= hi[cand, 0]) & (y >= lo[cand, 1])
+                  & (y <= hi[cand, 1]))
+        out[cand] = inside.any(axis=0)
+        return out
+
+    def contains(self, points: np.ndarray, columns=None) -> np.ndarray:
+        """Boolean matrix (N points, M polygons): point strictly inside the polygon; with
+        ``columns``, only for the polygons at those indices (columns in that order)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        cols = range(len(self._paths)) if columns is None else np.ravel(columns).tolist()
+        out = np.zeros((len(pts), len(cols)), dtype=bool)
+        for k, j in enumerate(cols):
             near = np.all((pts >= self.lo[j]) & (pts <= self.hi[j]), axis=1)
             if near.any():
-                out[near, j] = path.contains_points(pts[near])
+                out[near, k] = self._paths[j].contains_points(pts[near])
         return out

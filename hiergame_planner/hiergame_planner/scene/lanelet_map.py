@@ -208,9 +208,10 @@ class IntersectionMap:
         return lanelet_id
 
     # ---------------------------------------------------------------------------- lookups
-    def contains(self, x, y) -> np.ndarray:
-        """Boolean matrix (N points, M lanelets in ``ids`` order): point inside the polygon."""
-        return self._polygons.contains(np.column_stack([np.ravel(x), np.ravel(y)]))
+    def contains(self, x, y, columns=None) -> np.ndarray:
+        """Boolean matrix (N points, M lanelets in ``ids`` order): point inside the polygon;
+        with ``columns``, only the lanelets at those column indices (in that order)."""
+        return self._polygons.contains(np.column_stack([np.ravel(x), np.ravel(y)]), columns)
 
     def lanelets_at(self, x: float, y: float) -> tuple[int, ...]:
         """Ids of the lanelets whose polygon contains the point (x, y)."""
@@ -222,13 +223,12 @@ class IntersectionMap:
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
         if columns is None:
             return self._centerlines.project(pts)
-        lines = [self.lanelets[int(self.ids[c])].centerline for c in np.ravel(columns)]
-        return geo.PolylineSet(lines).project(pts)
+        return self._centerlines.subset(columns).project(pts)
 
     def near(self, x, y, radius: float) -> np.ndarray:
         """Column indices of lanelets whose bounding box comes within ``radius`` of a point."""
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
-        return np.nonzero(self._polygons.near(pts, radius).any(axis=0))[0]
+        return np.nonzero(self._polygons.near_any(pts, radius))[0]
 
     # -------------------------------------------------------------------------- conflicts
     def _topology_of(self, a: int, b: int) -> PairTopology:

@@ -219,18 +219,29 @@ def _outside_distance(imap: IntersectionMap, x: np.ndarray, y: np.ndarray, ids: 
 
 
 def _viterbi(emission: np.ndarray, logt: np.ndarray) -> tuple[np.ndarray, float]:
-    """Most likely state sequence (indices) and its log-score; uniform initial distribution."""
+    """Most likely state sequence (indices) and its log-score; uniform initial distribution.
+
+    delta_t(j) = max_i (delta_{t-1}(i) + logt(i, j)) + emission(t, j), the first maximising i
+    kept as back-pointer.  The recursion over t is inherently sequential, so each step is a
+    few whole-array operations written into preallocated arrays, with the transition matrix
+    transposed so that the maximum over i runs along contiguous rows.
+    """
     n, m = emission.shape
-    back = np.zeros((n, m), dtype=np.int64)
+    back = np.zeros((n, m), dtype=np.intp)
+    into = np.ascontiguousarray(logt.T)  # into[j, i] = logt[i, j]
+    scores, best = np.empty((m, m)), np.empty(m)
     delta = emission[0].copy()
+    add, maximum = np.add, np.maximum.reduce
     for t in range(1, n):
-        scores = delta[:, None] + logt
-        back[t] = np.argmax(scores, axis=0)
-        delta = scores[back[t], np.arange(m)] + emission[t]
+        add(into, delta, out=scores)
+        scores.argmax(axis=1, out=back[t])
+        maximum(scores, axis=1, out=best)
+        add(best, emission[t], out=delta)
     path = np.empty(n, dtype=np.int64)
     path[-1] = int(np.argmax(delta))
+    back_rows = back.tolist()
     for t in range(n - 1, 0, -1):
-        path[t - 1] = back[t, path[t]]
+        path[t - 1] = back_rows[t][path[t]]
     return path, float(delta[path[-1]])
 
 
@@ -299,7 +310,7 @@ def match_track(imap: IntersectionMap, x, y, yaw, config: MatchConfig | None = N
     boxed = imap.near(x, y, cfg.candidate_radius_m)  # cheap bounding-box prefilter
     if len(boxed):
         proj = imap.project(x, y, boxed)
-        inside_boxed = imap.contains(x, y)[:, boxed]
+        inside_boxed = imap.contains(x, y, boxed)
         keep = ((proj.dist <= cfg.candidate_radius_m) | inside_boxed).any(axis=0)
     if not len(boxed) or not keep.any():
         raise MatchError(_far_from_map(imap, x, y, cfg, track_id, source))
