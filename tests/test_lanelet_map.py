@@ -378,3 +378,76 @@ def test_ep0_summary_and_cli(ep0, capsys):
     assert printed["summary"] == json.loads(json.dumps(summary))
     assert cli_main(["map-info", "--map", str(EP0_MAP.with_name("missing.osm"))]) == 2
     assert "missing.osm: map file not found" in capsys.readouterr().err
+
+
+# --------------------------------------------------------- vectorised geometry == reference
+
+def _reference_projection(polylines, points):
+    """Point by point and polyline by polyline: the first nearest segment, its foot, arc
+    length and direction (the reference for ``PolylineSet.project``)."""
+    n, m = len(points), len(polylines)
+    out = [np.zeros((n, m)) for _ in range(4)]
+    for j, line in enumerate(polylines):
+        line = geo.dedupe(line)
+        s0 = geo.cumulative_length(line)
+        for i, (qx, qy) in enumerate(points):
+            best = None
+            for k in range(len(line) - 1):
+                sx, sy = line[k]
+                vx, vy = line[k + 1] - line[k]
+                rx, ry = qx - sx, qy - sy
+                length = math.sqrt(vx * vx + vy * vy)
+                t = min(max((rx * vx + ry * vy) / length ** 2, 0.0), 1.0)
+                ex, ey = qx - (sx + t * vx), qy - (sy + t * vy)
+                d2 = ex * ex + ey * ey
+                if best is None or d2 < best[0]:
+                    best = (d2, k, t, vx * ry - vy * rx, length, math.atan2(vy, vx))
+            d2, k, t, cross, length, heading = best
+            out[0][i, j] = math.sqrt(d2)
+            out[1][i, j] = math.sqrt(d2) * (1.0 if cross >= 0 else -1.0)
+            out[2][i, j] = s0[k] + t * length
+            out[3][i, j] = heading
+    return out
+
+
+def test_polyline_projection_equals_the_reference_with_ties(monkeypatch):
+    """Every field equal to the point-by-point reference (to the last bit), including points
+    equidistant from two segments (the first one wins: a vertex, the bisector of a corner),
+    in any block size, and for a subset of a set as for a new set of those polylines."""
+    rng = np.random.default_rng(3)
+    lines = [np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]]),             # a right angle
+             np.array([[-3.0, 1.0], [-3.0, 1.0], [2.0, 2.5]]),           # a duplicate vertex
+             np.cumsum(rng.normal(0.0, 1.0, (12, 2)), axis=0)]
+    points = np.vstack([[[4.0, 0.0], [6.0, -2.0], [2.0, 2.0], [-3.0, 1.0]],
+                        rng.uniform(-6.0, 8.0, (40, 2))])
+    full = geo.PolylineSet(lines)
+    for block in (1_000_000, 7, 1):
+        monkeypatch.setattr(geo, "_BLOCK_ELEMENTS", block)
+        got = full.project(points)
+        for field, ref in zip(("dist", "offset", "s", "heading"),
+                              _reference_projection(lines, points)):
+            assert np.array_equal(getattr(got, field), ref), (block, field)
+    assert full.project(points).s[1, 0] == 4.0  # bisector of the corner: first segment's end
+    for idx in ([2, 0], [1], [0, 2, 1]):
+        sub, new = full.subset(idx).project(points), geo.PolylineSet([lines[i] for i in idx])
+        for field in ("dist", "offset", "s", "heading"):
+            assert np.array_equal(getattr(sub, field), getattr(new.project(points), field))
+    with pytest.raises(ValueError):
+        full.subset([])
+
+
+def test_near_and_contains_of_chosen_columns_equal_the_full_lookups(ep0):
+    """``near`` (bounding-box prefilter) and ``contains`` of some columns give what the full
+    point x lanelet matrices give."""
+    rng = np.random.default_rng(5)
+    lo, hi = ep0._polygons.lo.min(axis=0), ep0._polygons.hi.max(axis=0)
+    for n, spread in ((1, 1.0), (50, 0.05), (300, 1.0)):
+        centre = rng.uniform(lo, hi)
+        pts = centre + rng.normal(0.0, spread * np.linalg.norm(hi - lo) / 4, (n, 2))
+        for margin in (0.0, 6.0):
+            full = ep0._polygons.near(pts, margin).any(axis=0)
+            assert np.array_equal(ep0.near(pts[:, 0], pts[:, 1], margin), np.nonzero(full)[0])
+        columns = rng.permutation(len(ep0.ids))[:17]
+        assert np.array_equal(ep0.contains(pts[:, 0], pts[:, 1], columns),
+                              ep0.contains(pts[:, 0], pts[:, 1])[:, columns])
+    assert ep0.near([], [], 6.0).tolist() == []

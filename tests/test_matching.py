@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +228,57 @@ def test_map_info_cli_reports_track_fit(ep0_recording, capsys):
     assert "== track fit" in text and "-- conflicts (49)" in text
     assert cli_main(["map-info", "--dataset", "interaction:/nonexistent/dir"]) == 2
     assert "/nonexistent/dir" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------- vectorised == textbook
+
+def _textbook_viterbi(emission: np.ndarray, logt: np.ndarray) -> tuple[np.ndarray, float]:
+    """The Viterbi recursion written out state by state (the first maximising predecessor
+    kept), as the reference for the vectorised ``matching._viterbi``."""
+    n, m = emission.shape
+    delta = [float(v) for v in emission[0]]
+    back = [[0] * m]
+    for t in range(1, n):
+        row, new = [], []
+        for j in range(m):
+            best_i = max(range(m), key=lambda i: (delta[i] + logt[i, j], -i))
+            row.append(best_i)
+            new.append(float(delta[best_i] + logt[best_i, j] + emission[t, j]))
+        back.append(row)
+        delta = new
+    path = [max(range(m), key=lambda j: (delta[j], -j))]
+    for t in range(n - 1, 0, -1):
+        path.append(back[t][path[-1]])
+    return np.array(path[::-1]), delta[path[0]]
+
+
+def test_viterbi_equals_the_textbook_recursion_on_ep0_tracks(ep0_recording):
+    """Path and log-score bit for bit, on the emissions and transitions of real tracks."""
+    from hiergame_planner.scene import matching
+    recording, imap = ep0_recording
+    cfg = MatchConfig()
+    for track in recording.vehicles()[:8]:
+        x, y, yaw = track.x, track.y, track.yaw
+        boxed = imap.near(x, y, cfg.candidate_radius_m)
+        proj, inside = imap.project(x, y, boxed), imap.contains(x, y, boxed)
+        emission = (-0.5 * (proj.dist / cfg.sigma_offset_m) ** 2
+                    + cfg.heading_kappa * (np.cos(yaw[:, None] - proj.heading) - 1.0)
+                    - cfg.outside_penalty * ~inside)
+        logt = matching._transition_matrix(imap, imap.ids[boxed].tolist(), cfg)
+        path, score = matching._viterbi(emission, logt)
+        ref_path, ref_score = _textbook_viterbi(emission, logt)
+        assert np.array_equal(path, ref_path) and score == ref_score, track.agent_id
+
+
+def test_viterbi_breaks_ties_towards_the_first_state():
+    """Equal scores everywhere: the first state wins at every step (as np.argmax)."""
+    from hiergame_planner.scene import matching
+    emission = np.zeros((5, 3))
+    logt = np.zeros((3, 3))
+    logt[2, 0] = -np.inf
+    path, score = matching._viterbi(emission, logt)
+    assert path.tolist() == [0, 0, 0, 0, 0] and score == 0.0
+    assert np.array_equal(path, _textbook_viterbi(emission, logt)[0])
+    emission[:, 2] = [0.0, 1.0, 1.0, 1.0, 1.0]
+    path, score = matching._viterbi(emission, logt)
+    assert path.tolist() == [0, 2, 2, 2, 2] and score == 4.0
