@@ -17,7 +17,7 @@ and recording.  The recorder runs with ``hold``: it handles each frame's message
 the harness releases the frame, once everything the frame caused has arrived, in a canonical
 order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
 the results are byte for byte the same for any ``workers``; only the wall time changes.  The
-workers hand back CDR bytes, published as they are (:func:`.nodes.workers.serialized`).  It
+workers hand back CDR bytes, published as they are (:func:`.nodes.common.serialized`).  It
 is not the default because on 2 cores it is still slower: each worker process imports the
 stack (the builder's loads the map too), a few seconds of CPU each, and the overlap does not
 make up for it (default scenario 120-150 s, loaded shared machine: 54.7 s wall / 38.4 s CPU
