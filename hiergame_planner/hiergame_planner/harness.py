@@ -18,10 +18,11 @@ the harness releases the frame, once everything the frame caused has arrived, in
 order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
 the results are byte for byte the same for any ``workers``; only the wall time changes.  The
 workers hand back CDR bytes, published as they are (:func:`.nodes.common.serialized`).  It
-is not the default because on 2 cores it is still slower: each worker process imports the
-stack (the builder's loads the map too), a few seconds of CPU each, and the overlap does not
-make up for it (default scenario 120-150 s, loaded shared machine: 54.7 s wall / 38.4 s CPU
-lock-step, 91.1 / 64.0 s with ``workers`` = 1, 96.4 / 64.3 s with 2; README, Performance).  With the
+is not the default: on 2 cores it gains on EP0 (quiet machine: 87.8 s lock-step, 77.8 s with
+``workers`` = 1, 71.4 s with 2, which peaks above 1 GB), but the frame-to-decisions latency
+becomes a queue's (p99 about 5 s: the replay runs ahead), and on the default scenario's larger
+games it was slower (120-150 s, loaded machine: 54.7 s lock-step, 91.1 s with 1), as each
+worker imports the stack and the builder's loads the map (README, Performance).  With the
 Foxglove live view on (``foxglove_port``) the run is always lock-step: pipelined with a client
 that stopped reading, a run was seen to take minutes instead of seconds (not yet understood).
 """

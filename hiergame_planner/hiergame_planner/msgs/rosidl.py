@@ -44,17 +44,16 @@ _new = object.__new__
 _CompressedImage = type(Marker().texture)
 
 
+def _sec_nanosec(cls, sec: int, nanosec: int):
+    """A ``builtin_interfaces`` ``Time`` or ``Duration`` (the same two slots)."""
+    m = _new(cls)
+    m._check_fields, m._sec, m._nanosec = CHECK_FIELDS, sec, nanosec
+    return m
+
+
 def stamp(sec: int, nanosec: int) -> Time:
     """``builtin_interfaces/Time``."""
-    m = _new(Time)
-    m._check_fields, m._sec, m._nanosec = CHECK_FIELDS, sec, nanosec
-    return m
-
-
-def _duration(sec: int, nanosec: int) -> Duration:
-    m = _new(Duration)
-    m._check_fields, m._sec, m._nanosec = CHECK_FIELDS, sec, nanosec
-    return m
+    return _sec_nanosec(Time, sec, nanosec)
 
 
 def header(stamp: Time, frame_id: str) -> Header:
@@ -64,23 +63,22 @@ def header(stamp: Time, frame_id: str) -> Header:
     return m
 
 
-def point(x: float, y: float, z: float) -> Point:
-    """``geometry_msgs/Point``."""
-    m = _new(Point)
+def _xyz(cls, x: float, y: float, z: float):
+    """A ``geometry_msgs`` ``Point`` or ``Vector3`` (the same three slots)."""
+    m = _new(cls)
     m._check_fields, m._x, m._y, m._z = CHECK_FIELDS, x, y, z
     return m
+
+
+def point(x: float, y: float, z: float) -> Point:
+    """``geometry_msgs/Point``."""
+    return _xyz(Point, x, y, z)
 
 
 def points(xy, z: float) -> list[Point]:
     """One ``Point`` at height ``z`` per row of an (n, 2) array, in one pass over its floats
     (``tolist`` gives the same Python floats as ``float()`` of each element)."""
     return [point(x, y, z) for x, y in np.asarray(xy, dtype=np.float64).tolist()]
-
-
-def _vector3(x: float, y: float, z: float) -> Vector3:
-    m = _new(Vector3)
-    m._check_fields, m._x, m._y, m._z = CHECK_FIELDS, x, y, z
-    return m
 
 
 def _pose(position: Point, x: float, y: float, z: float, w: float) -> Pose:
@@ -121,8 +119,8 @@ def marker(header: Header, ns: str, marker_id: int, kind: int, rgb,
     m._check_fields, m._header, m._ns, m._id, m._type, m._action = (
         CHECK_FIELDS, header, ns, marker_id, kind, Marker.ADD)
     m._pose = _pose(point(*position), *orientation)
-    m._scale, m._color = _vector3(*scale), _colour(*rgb, 1.0)
-    m._lifetime, m._frame_locked = _duration(*lifetime), False
+    m._scale, m._color = _xyz(Vector3, *scale), _colour(*rgb, 1.0)
+    m._lifetime, m._frame_locked = _sec_nanosec(Duration, *lifetime), False
     m._points, m._colors = [] if points is None else points, []
     m._texture_resource, m._texture, m._uv_coordinates = "", _no_texture(), []
     m._text, m._mesh_resource, m._mesh_file = text, "", _no_mesh()
