@@ -11,6 +11,7 @@ from lanelet2 import io as llio
 from lanelet2 import projection as llproj
 
 from hiergame_planner.scene import IntersectionMap, Task, Turn
+from hiergame_planner.scene.builder import GameBuilder
 from hiergame_planner.scene import geometry as geo
 from hiergame_planner.scene.matching import (LEGAL_RELATIONS, MatchConfig, MatchError,
                                              audit_route, map_fit_report, match_track)
@@ -143,6 +144,14 @@ def test_ep0_tracks_fit_the_map(ep0_recording):
     assert report["heading_agreement"] >= 0.95
     assert report["tasks"] == {"left-turn": 16, "right-turn": 18, "straight": 15}
     assert report == map_fit_report(imap, vehicles)  # deterministic
+    # a game builder's matches (same config) give the same report without matching again
+    builder = GameBuilder(recording, imap)
+    matches = {vid: scene.match for vid, scene in builder.scenes.items()}
+    assert set(matches) == set(vehicles)
+    assert map_fit_report(imap, vehicles, builder.cfg.match, matches) == report
+    first = matches[next(iter(matches))]  # and they are what it reads
+    same = map_fit_report(imap, vehicles, builder.cfg.match, dict.fromkeys(matches, first))
+    assert same["tasks"][first.task.value] == 49
 
 
 def test_ep0_strict_inside_fraction_is_the_best_any_legal_route_gives(ep0_recording):

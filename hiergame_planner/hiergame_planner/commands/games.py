@@ -140,7 +140,8 @@ def _summarise_recording(recording, core: Config, window, workers: int, out_file
         if out_file is not None:
             out_file.write(game_line(game))
     seconds = time.perf_counter() - started
-    fit = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()})
+    fit = map_fit_report(imap, {t.agent_id: t for t in recording.vehicles()}, window.match,
+                         {vid: scene.match for vid, scene in builder.scenes.items()})
     out = acc.result(fit, seconds)
     out["work"] = dict(builder.stats)
     out["dataset"] = recording.source

@@ -369,7 +369,8 @@ def _as_items(tracks) -> list[tuple[str, object]]:
 
 
 def map_fit_report(imap: IntersectionMap, tracks: Mapping[str, object] | Iterable[object],
-                   config: MatchConfig | None = None) -> dict:
+                   config: MatchConfig | None = None,
+                   matches: Mapping[str, MatchResult] | None = None) -> dict:
     """How well vehicle tracks fit the map: inside fractions, heading agreement, legality, tasks.
 
     ``tracks`` maps ids to objects with ``x``, ``y``, ``yaw`` arrays and optionally ``width``
@@ -377,6 +378,8 @@ def map_fit_report(imap: IntersectionMap, tracks: Mapping[str, object] | Iterabl
     ``agent_id``).  ``fraction_inside`` is strict (centre in the matched polygon);
     ``fraction_footprint_overlap`` counts a point when the centre is within half the vehicle
     width of it.  ``illegal_route_transitions`` audits every route with :func:`audit_route`.
+    ``matches``: the tracks' :func:`match_track` results under ``config`` where the caller
+    already has them (a game builder matched every track), so they are not matched twice.
     """
     cfg = config or MatchConfig()
     items = _as_items(tracks)
@@ -386,8 +389,10 @@ def map_fit_report(imap: IntersectionMap, tracks: Mapping[str, object] | Iterabl
     tasks = {t.value: 0 for t in Task}
     per_track = []
     for track_id, track in items:
-        result = match_track(imap, track.x, track.y, track.yaw, cfg, track_id=track_id,
-                             source=getattr(track, "source_file", ""))
+        result = (matches or {}).get(track_id)
+        if result is None:
+            result = match_track(imap, track.x, track.y, track.yaw, cfg, track_id=track_id,
+                                 source=getattr(track, "source_file", ""))
         half_width = float(getattr(track, "width", 2 * cfg.default_half_width_m)) / 2
         inside.append(result.inside)
         overlap.append(result.outside_distance <= half_width)
