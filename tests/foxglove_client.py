@@ -25,6 +25,13 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 free right now (for the live view's server)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 @dataclass
 class Received:
     topic: str

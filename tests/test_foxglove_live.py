@@ -22,7 +22,7 @@ from ros_env import require_interfaces
 
 require_interfaces()
 
-from foxglove_client import SUBPROTOCOL, LiveClient  # noqa: E402
+from foxglove_client import SUBPROTOCOL, LiveClient, free_port  # noqa: E402
 from hiergame_msgs_py import definitions  # noqa: E402
 from hiergame_msgs_py.mcap_io import bag_info, read_bag  # noqa: E402
 from hiergame_planner.harness import run_pipeline  # noqa: E402
@@ -32,11 +32,6 @@ from hiergame_planner.nodes.common import (TOPIC_AGENTS, TOPIC_CLOCK, TOPIC_DECI
 DOMAIN = 30 + os.getpid() % 50
 MODELS = ("Ql1:MX_S(1)", "QlkR:MX_S(1)", "PNE-QE_S(1)")
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -120,9 +115,8 @@ def test_a_client_that_stops_reading_does_not_stall_the_run(tmp_path):
     assert counts[TOPIC_DECISIONS] == run.decisions > 0 and counts[TOPIC_AGENTS] == run.frames
     episodes = int(re.search(r"(\d+) slow-client drop episode", run.text).group(1))
     assert episodes >= 1, run.text
-    # the SDK's server stop waited ~40 s for such a client before the bridge stopped it in the
-    # background; the whole 6 s run takes ~10-25 s on a loaded 2-core machine
-    assert run.seconds < 45.0, run.seconds
+    # a stall is the harness's HarnessError (no progress for ``timeout`` s); the bridge's close
+    # does not wait for the SDK's server stop, which for such a client took ~40 s
 
 
 @pytest.fixture

@@ -22,9 +22,10 @@ is not the default: on 2 cores it gains on EP0 (quiet machine: 87.8 s lock-step,
 ``workers`` = 1, 71.4 s with 2, which peaks above 1 GB), but the frame-to-decisions latency
 becomes a queue's (p99 about 5 s: the replay runs ahead), and on the default scenario's larger
 games it was slower (120-150 s, loaded machine: 54.7 s lock-step, 91.1 s with 1), as each
-worker imports the stack and the builder's loads the map (README, Performance).  With the
-Foxglove live view on (``foxglove_port``) the run is always lock-step: pipelined with a client
-that stopped reading, a run was seen to take minutes instead of seconds (not yet understood).
+worker imports the stack and the builder's loads the map (README, Performance).  The Foxglove
+live view (``foxglove_port``) works with either mode: the recorder hands the bridge the bytes
+it records, and a client that stops reading only loses its own oldest queued messages
+(tests/test_foxglove_live.py runs that case lock-step and pipelined).
 """
 from __future__ import annotations
 
@@ -91,8 +92,7 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
                  params: Mapping[str, Any] | None = None, domain_id: int | None = None,
                  timeout: float = 120.0, workers: int = 0) -> PipelineRun:
     """Run replay -> game builder -> solver -> recorder on one window; see the module doc."""
-    live = bool((params or {}).get("foxglove_port"))
-    workers = 0 if live else int(workers)
+    workers = int(workers)
     context = Context()
     init_args = {"domain_id": int(domain_id)} if domain_id is not None else {}
     rclpy.init(context=context, **init_args)
