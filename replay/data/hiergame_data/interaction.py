@@ -49,6 +49,17 @@ Strict mode raises at the first violation.  Lenient mode skips the offending row
 ``Recording.skipped[reason]`` and lists it in ``Recording.skipped_rows``; a track keeps its
 valid rows, and its kinematics are computed per gap-free run.  Nothing is dropped silently.
 
+Fast path (issues 11, 12): the rules above are implemented row by row (``_parse_row``,
+``_track_rule``, ``_plausibility``), about 40 us a row.  Before that, ``_read_fast`` tries to
+prove the whole file clean with a few vectorised passes: :func:`hiergame_data.fastcsv.clean_columns`
+(no quote, no ``\r``, an exact header, every line matching field patterns at least as strict as
+the row parsers'), then the value rules as array operations over the rows grouped by track.
+It is conservative: if any check fails, or a plausibility value lies within
+:data:`FAST_MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``), the file is read row
+by row, which stays the single source of truth for every error and every lenient skip.  So the
+fast path changes the time of a read (the default scenario: ~6 s -> ~1.2 s CPU), never its
+result: the same tracks, bit for bit (fields parsed by the same ``int``/``float``).
+
 Agent state (see :mod:`hiergame_data.kinematics` for the filters): ``v = hypot(vx, vy)``, ``a`` smoothed
 dv/dt; vehicles ``yaw = psi_rad`` wrapped to ``[-pi, pi)`` and their recorded ``length/width``.
 INTERACTION's ``pedestrian/bicycle`` is split by speed: a track whose median speed exceeds
@@ -74,6 +85,7 @@ import numpy as np
 from .csvformat import CsvTable, parse_float, parse_int, parse_token
 from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
 from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
+from .fastcsv import DECIMAL, INTEGER, TIMESTAMP, choice, clean_columns
 from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
 from .signals import SignalTimeline, read_signals
 
@@ -256,12 +268,20 @@ class _Kind:
     id_what: str
     types: tuple[str, ...]
     has_pose: bool
+    #: the fast path's id pattern (:mod:`hiergame_data.fastcsv`): ``id_re`` without anchors
+    id_fast: str
+
+    def fast_patterns(self) -> dict[str, str]:
+        """Column -> field regex of the fast path, each a subset of what the row parsers accept."""
+        fixed = {"track_id": self.id_fast, "frame_id": INTEGER, "timestamp_ms": TIMESTAMP,
+                 "agent_type": choice(self.types)}
+        return {c: fixed.get(c, DECIMAL) for c in self.columns}
 
 
 _VEHICLE = _Kind(VEHICLE_COLUMNS, _VEHICLE_ID_RE, "a vehicle id (decimal integer)",
-                 VEHICLE_TYPES, True)
+                 VEHICLE_TYPES, True, "[0-9]+")
 _PEDESTRIAN = _Kind(PEDESTRIAN_COLUMNS, _PEDESTRIAN_ID_RE, "a pedestrian id ('P' + integer)",
-                    PEDESTRIAN_FILE_TYPES, False)
+                    PEDESTRIAN_FILE_TYPES, False, "P[0-9]+")
 
 
 def _parse_row(table: CsvTable, line: int, row: dict[str, str], kind: _Kind) -> dict:
@@ -343,11 +363,123 @@ def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
     return None
 
 
+#: Relative margin of the fast path's plausibility checks: a value within it of a limit is
+#: "not certain" and the file goes to the slow path.  The two paths compute the same IEEE
+#: operations on the same operands except ``hypot`` (``math.hypot`` there, ``numpy.hypot``
+#: here), each within 1 ulp of the exact value, so a speed, a displacement-implied speed or
+#: the mismatch of two such speeds (all bounded by ``max_speed`` once checked) differs between
+#: the paths by at most ~1e-15 relative to ``max_speed``: 1e-9 is a million times that.
+FAST_MARGIN = 1e-9
+#: Switch for tests and benchmarks: ``False`` reads every file row by row.
+USE_FAST_PATH = True
+
+
+def _fast_arrays(columns: dict[str, list[str]], kind: _Kind,
+                 order: np.ndarray) -> dict[str, np.ndarray]:
+    """The parsed columns in track order (``int``/``float`` as the row parsers use them);
+    ``agent_type`` as the index into ``kind.types``."""
+    out: dict[str, np.ndarray] = {}
+    count = len(order)
+    for name, texts in columns.items():
+        if name == "track_id":
+            continue
+        if name == "agent_type":
+            index = {t: i for i, t in enumerate(kind.types)}
+            values = np.fromiter(map(index.__getitem__, texts), np.int64, count)
+        elif name in ("frame_id", "timestamp_ms"):
+            values = np.fromiter(map(int, texts), np.int64, count)
+        else:
+            values = np.fromiter(map(float, texts), np.float64, count)
+        out[name] = values[order]
+    return out
+
+
+def _fast_rows_ok(c: dict[str, np.ndarray], kind: _Kind) -> bool:
+    """The row rules ``_parse_row`` checks beyond the field syntax: 10 Hz stamps, footprint."""
+    if not np.array_equal(c["timestamp_ms"], FRAME_PERIOD_MS * c["frame_id"]):
+        return False
+    return not kind.has_pose or bool((c["length"] > 0.0).all() and (c["width"] > 0.0).all())
+
+
+def _fast_tracks_ok(c: dict[str, np.ndarray], same: np.ndarray, strict: bool) -> bool:
+    """``_track_rule`` for every row against its predecessor in the track (``same``: row i+1
+    continues the track of row i): frames strictly increasing (so no duplicate), consecutive
+    in strict mode, attributes constant."""
+    steps = np.diff(c["frame_id"])[same]
+    if not ((steps == 1).all() if strict else (steps >= 1).all()):
+        return False
+    return all(bool((c[name][1:] == c[name][:-1])[same].all())
+               for name in ("agent_type", "length", "width") if name in c)
+
+
+def _fast_plausible(c: dict[str, np.ndarray], same: np.ndarray, max_speed: float,
+                    max_mismatch: float) -> bool:
+    """``_plausibility`` for every row, certain by :data:`FAST_MARGIN`."""
+    speed_limit = max_speed * (1.0 - FAST_MARGIN)
+    v = np.hypot(c["vx"], c["vy"])
+    if not (v <= speed_limit).all():
+        return False
+    dt = np.diff(c["frame_id"])[same] * FRAME_PERIOD
+    implied = np.hypot(np.diff(c["x"])[same], np.diff(c["y"])[same]) / dt
+    if not (implied <= speed_limit).all():
+        return False
+    recorded = 0.5 * (v[1:][same] + v[:-1][same])
+    limit = max_mismatch - FAST_MARGIN * (max_mismatch + 2.0 * max_speed)
+    return bool((np.abs(implied - recorded) <= limit).all())
+
+
+def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.ndarray],
+                     same: np.ndarray) -> dict[str, _RawTrack]:
+    """The tracks ``_read_rows`` builds from a clean file (first-appearance order, arrays in
+    file order; line numbers are not kept: only errors use them and a clean file has none)."""
+    starts = np.flatnonzero(np.concatenate(([True], ~same)))
+    ends = np.append(starts[1:], len(same) + 1)
+    zeros = np.zeros(len(same) + 1)
+    tracks: dict[str, _RawTrack] = {}
+    for agent_id, s, e in zip(ids, starts.tolist(), ends.tolist()):
+        pose = kind.has_pose
+        track = _RawTrack(agent_id, kind.types[c["agent_type"][s]],
+                          float(c["length"][s]) if pose else 0.0,
+                          float(c["width"][s]) if pose else 0.0, 0)
+        track.file = str(path)
+        track.frames = c["frame_id"][s:e]
+        track.x, track.y = c["x"][s:e], c["y"][s:e]
+        track.vx, track.vy = c["vx"][s:e], c["vy"][s:e]
+        track.psi = (c["psi_rad"] if pose else zeros)[s:e]
+        tracks[agent_id] = track
+    return tracks
+
+
+def _read_fast(path: Path, kind: _Kind, strict: bool, max_speed: float,
+               max_mismatch: float) -> dict[str, _RawTrack] | None:
+    """What ``_read_rows`` returns for ``path`` if the file is certainly clean (no row would be
+    reported), else ``None`` (module docstring, "Fast path")."""
+    columns = clean_columns(path, kind.fast_patterns())
+    if columns is None or not columns["track_id"]:
+        return None
+    ids = columns["track_id"]
+    first = {agent_id: i for i, agent_id in enumerate(dict.fromkeys(ids))}
+    codes = np.fromiter(map(first.__getitem__, ids), np.int64, len(ids))
+    order = np.argsort(codes, kind="stable")
+    c = _fast_arrays(columns, kind, order)
+    sorted_codes = codes[order]
+    same = sorted_codes[1:] == sorted_codes[:-1]
+    if not (_fast_rows_ok(c, kind) and _fast_tracks_ok(c, same, strict)
+            and _fast_plausible(c, same, float(max_speed), float(max_mismatch))):
+        return None
+    return _fast_raw_tracks(path, kind, list(first), c, same)
+
+
 def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
                config: ReaderConfig | None = None) -> dict[str, _RawTrack]:
-    """All valid rows of one track file, grouped by track (file order within each track)."""
+    """All valid rows of one track file, grouped by track (file order within each track):
+    by :func:`_read_fast` if the file is certainly clean, else row by row."""
     config = ReaderConfig() if config is None else config
     max_speed = config.max_vehicle_speed if kind.has_pose else config.max_pedestrian_speed
+    if USE_FAST_PATH:
+        fast = _read_fast(path, kind, log is None, max_speed, config.max_speed_mismatch)
+        if fast is not None:
+            return fast
     tracks: dict[str, _RawTrack] = {}
     with CsvTable(path, kind.columns, InteractionFormatError, log) as table:
         for line, row in table.rows():
