@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hiergame_data import interaction
+from hiergame_data import fastcsv, interaction
 from hiergame_data.catalog import open_dataset, recording_files
 from hiergame_data.errors import DatasetError
 from hiergame_data.interaction import (PEDESTRIAN_COLUMNS, VEHICLE_COLUMNS, ReaderConfig,
@@ -237,10 +237,10 @@ def test_fast_path_refuses_what_it_cannot_be_sure_of(small_dir, old, new, refuse
 
 def test_fast_path_refuses_a_speed_within_its_margin(small_dir):
     path = small_dir / "vehicle_tracks_000.csv"
-    limit = 12.0 * (1.0 + 0.5 * interaction.FAST_MARGIN)  # track 1 drives at 12 m/s
+    limit = 12.0 * (1.0 + 0.5 * fastcsv.MARGIN)  # track 1 drives at 12 m/s
     read = interaction._read_fast
     assert read(path, interaction._VEHICLE, True, limit, 5.0) is None
-    assert read(path, interaction._VEHICLE, True, 12.0 * (1 + 2 * interaction.FAST_MARGIN),
+    assert read(path, interaction._VEHICLE, True, 12.0 * (1 + 2 * fastcsv.MARGIN),
                 5.0) is not None
 
 

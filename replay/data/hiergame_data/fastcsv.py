@@ -16,6 +16,10 @@ from the header's column order, whose field patterns contain neither ``,`` nor w
 ``csv.reader`` splits it into exactly those fields and ``str.strip`` leaves them unchanged.
 Empty lines are skipped by both paths; a line of only whitespace goes to the slow path.  Each
 field pattern below is a subset of what the slow path accepts for that column.
+
+The second half holds the per-track value rules as array operations over the rows grouped by
+track (:func:`group_rows`; each row is checked against its predecessor in the track, which is
+what a row-by-row reader that accepts every row compares it with).
 """
 from __future__ import annotations
 
@@ -25,7 +29,10 @@ import re
 from pathlib import Path
 from typing import Iterable, Mapping
 
-__all__ = ["INTEGER", "TIMESTAMP", "DECIMAL", "choice", "decode_clean", "clean_columns"]
+import numpy as np
+
+__all__ = ["INTEGER", "TIMESTAMP", "DECIMAL", "MARGIN", "choice", "decode_clean", "clean_columns",
+           "group_rows", "increasing", "constant", "plausible"]
 
 #: Non-negative integer without sign, spaces or ``_``; at most 15 digits, so ``100 * value``
 #: fits in int64 and converts to float64 exactly (a subset of ``csvformat._INT_RE``).
@@ -81,3 +88,55 @@ def clean_columns(path: Path, patterns: Mapping[str, str]) -> dict[str, list[str
     cells = body.rstrip("\n").replace("\n", ",").split(",") if body.strip("\n") else []
     width = len(header)
     return {name: cells[i::width] for i, name in enumerate(header)}
+
+
+#: Relative margin of :func:`plausible`: a value within it of a limit is "not certain" and the
+#: file goes to the slow path.  Both paths compute the same IEEE operations on the same
+#: operands except ``hypot`` (``math.hypot`` there, ``numpy.hypot`` here), each within 1 ulp of
+#: the exact value, so a speed, a displacement-implied speed or the mismatch of two such speeds
+#: (all bounded by ``max_speed`` once checked) differs between the paths by at most ~1e-15
+#: relative to ``max_speed``: 1e-9 is a million times that.
+MARGIN = 1e-9
+
+
+def group_rows(ids: list[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(the ids in order of first appearance, the row order that groups the rows by id in
+    that order and keeps file order within each, ``same``: whether grouped row i+1 belongs to
+    the id of grouped row i)."""
+    first = {agent_id: i for i, agent_id in enumerate(dict.fromkeys(ids))}
+    codes = np.fromiter(map(first.__getitem__, ids), np.int64, len(ids))
+    order = np.argsort(codes, kind="stable")
+    grouped = codes[order]
+    return list(first), order, grouped[1:] == grouped[:-1]
+
+
+def increasing(frames: np.ndarray, same: np.ndarray, consecutive: bool) -> bool:
+    """Grouped frame ids strictly increasing within each id (so none repeats); with
+    ``consecutive``, by exactly one."""
+    steps = np.diff(frames)[same]
+    return bool((steps == 1).all() if consecutive else (steps >= 1).all())
+
+
+def constant(values: np.ndarray, same: np.ndarray) -> bool:
+    """Grouped ``values`` equal within each id (``==``: transitive, as no NaN reaches here)."""
+    return bool((values[1:] == values[:-1])[same].all())
+
+
+def plausible(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, frames: np.ndarray,
+              frame_period: float, same: np.ndarray, max_speed: float,
+              max_mismatch: float) -> bool:
+    """Certainly (by :data:`MARGIN`) every recorded speed ``hypot(vx, vy)``, every implied
+    speed ``|p_i - p_prev| / dt`` within an id at most ``max_speed``, and the implied speed
+    within ``max_mismatch`` of the two rows' mean recorded speed (grouped rows;
+    ``dt = (frame_i - frame_prev) * frame_period``, computed as the row-by-row reader does)."""
+    speed_limit = max_speed * (1.0 - MARGIN)
+    v = np.hypot(vx, vy)
+    if not (v <= speed_limit).all():
+        return False
+    dt = np.diff(frames)[same] * frame_period
+    implied = np.hypot(np.diff(x)[same], np.diff(y)[same]) / dt
+    if not (implied <= speed_limit).all():
+        return False
+    recorded = 0.5 * (v[1:][same] + v[:-1][same])
+    limit = max_mismatch - MARGIN * (max_mismatch + 2.0 * max_speed)
+    return bool((np.abs(implied - recorded) <= limit).all())

@@ -55,7 +55,7 @@ prove the whole file clean with a few vectorised passes: :func:`hiergame_data.fa
 (no quote, no ``\r``, an exact header, every line matching field patterns at least as strict as
 the row parsers'), then the value rules as array operations over the rows grouped by track.
 It is conservative: if any check fails, or a plausibility value lies within
-:data:`FAST_MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``), the file is read row
+:data:`hiergame_data.fastcsv.MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``), the file is read row
 by row, which stays the single source of truth for every error and every lenient skip.  So the
 fast path changes the time of a read (the default scenario: ~6 s -> ~1.2 s CPU), never its
 result: the same tracks, bit for bit (fields parsed by the same ``int``/``float``).
@@ -85,7 +85,8 @@ import numpy as np
 from .csvformat import CsvTable, parse_float, parse_int, parse_token
 from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
 from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
-from .fastcsv import DECIMAL, INTEGER, TIMESTAMP, choice, clean_columns
+from .fastcsv import (DECIMAL, INTEGER, TIMESTAMP, choice, clean_columns, constant, group_rows,
+                      increasing, plausible)
 from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
 from .signals import SignalTimeline, read_signals
 
@@ -363,13 +364,6 @@ def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
     return None
 
 
-#: Relative margin of the fast path's plausibility checks: a value within it of a limit is
-#: "not certain" and the file goes to the slow path.  The two paths compute the same IEEE
-#: operations on the same operands except ``hypot`` (``math.hypot`` there, ``numpy.hypot``
-#: here), each within 1 ulp of the exact value, so a speed, a displacement-implied speed or
-#: the mismatch of two such speeds (all bounded by ``max_speed`` once checked) differs between
-#: the paths by at most ~1e-15 relative to ``max_speed``: 1e-9 is a million times that.
-FAST_MARGIN = 1e-9
 #: Switch for tests and benchmarks: ``False`` reads every file row by row.
 USE_FAST_PATH = True
 
@@ -394,40 +388,6 @@ def _fast_arrays(columns: dict[str, list[str]], kind: _Kind,
     return out
 
 
-def _fast_rows_ok(c: dict[str, np.ndarray], kind: _Kind) -> bool:
-    """The row rules ``_parse_row`` checks beyond the field syntax: 10 Hz stamps, footprint."""
-    if not np.array_equal(c["timestamp_ms"], FRAME_PERIOD_MS * c["frame_id"]):
-        return False
-    return not kind.has_pose or bool((c["length"] > 0.0).all() and (c["width"] > 0.0).all())
-
-
-def _fast_tracks_ok(c: dict[str, np.ndarray], same: np.ndarray, strict: bool) -> bool:
-    """``_track_rule`` for every row against its predecessor in the track (``same``: row i+1
-    continues the track of row i): frames strictly increasing (so no duplicate), consecutive
-    in strict mode, attributes constant."""
-    steps = np.diff(c["frame_id"])[same]
-    if not ((steps == 1).all() if strict else (steps >= 1).all()):
-        return False
-    return all(bool((c[name][1:] == c[name][:-1])[same].all())
-               for name in ("agent_type", "length", "width") if name in c)
-
-
-def _fast_plausible(c: dict[str, np.ndarray], same: np.ndarray, max_speed: float,
-                    max_mismatch: float) -> bool:
-    """``_plausibility`` for every row, certain by :data:`FAST_MARGIN`."""
-    speed_limit = max_speed * (1.0 - FAST_MARGIN)
-    v = np.hypot(c["vx"], c["vy"])
-    if not (v <= speed_limit).all():
-        return False
-    dt = np.diff(c["frame_id"])[same] * FRAME_PERIOD
-    implied = np.hypot(np.diff(c["x"])[same], np.diff(c["y"])[same]) / dt
-    if not (implied <= speed_limit).all():
-        return False
-    recorded = 0.5 * (v[1:][same] + v[:-1][same])
-    limit = max_mismatch - FAST_MARGIN * (max_mismatch + 2.0 * max_speed)
-    return bool((np.abs(implied - recorded) <= limit).all())
-
-
 def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.ndarray],
                      same: np.ndarray) -> dict[str, _RawTrack]:
     """The tracks ``_read_rows`` builds from a clean file (first-appearance order, arrays in
@@ -436,8 +396,8 @@ def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.nd
     ends = np.append(starts[1:], len(same) + 1)
     zeros = np.zeros(len(same) + 1)
     tracks: dict[str, _RawTrack] = {}
+    pose = kind.has_pose
     for agent_id, s, e in zip(ids, starts.tolist(), ends.tolist()):
-        pose = kind.has_pose
         track = _RawTrack(agent_id, kind.types[c["agent_type"][s]],
                           float(c["length"][s]) if pose else 0.0,
                           float(c["width"][s]) if pose else 0.0, 0)
@@ -453,21 +413,24 @@ def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.nd
 def _read_fast(path: Path, kind: _Kind, strict: bool, max_speed: float,
                max_mismatch: float) -> dict[str, _RawTrack] | None:
     """What ``_read_rows`` returns for ``path`` if the file is certainly clean (no row would be
-    reported), else ``None`` (module docstring, "Fast path")."""
+    reported), else ``None`` (module docstring, "Fast path").  The array rules, each row
+    against its predecessor in the track: those of ``_parse_row`` beyond the field syntax
+    (10 Hz stamps, footprint > 0), of ``_track_rule`` (frames increasing, so no duplicate,
+    consecutive in strict mode; attributes constant) and of ``_plausibility``."""
     columns = clean_columns(path, kind.fast_patterns())
     if columns is None or not columns["track_id"]:
         return None
-    ids = columns["track_id"]
-    first = {agent_id: i for i, agent_id in enumerate(dict.fromkeys(ids))}
-    codes = np.fromiter(map(first.__getitem__, ids), np.int64, len(ids))
-    order = np.argsort(codes, kind="stable")
+    ids, order, same = group_rows(columns["track_id"])
     c = _fast_arrays(columns, kind, order)
-    sorted_codes = codes[order]
-    same = sorted_codes[1:] == sorted_codes[:-1]
-    if not (_fast_rows_ok(c, kind) and _fast_tracks_ok(c, same, strict)
-            and _fast_plausible(c, same, float(max_speed), float(max_mismatch))):
+    frames = c["frame_id"]
+    if not (np.array_equal(c["timestamp_ms"], FRAME_PERIOD_MS * frames)
+            and all(bool((c[n] > 0.0).all()) for n in ("length", "width") if kind.has_pose)
+            and increasing(frames, same, consecutive=strict)
+            and all(constant(c[n], same) for n in ("agent_type", "length", "width") if n in c)
+            and plausible(c["x"], c["y"], c["vx"], c["vy"], frames, FRAME_PERIOD, same,
+                          float(max_speed), float(max_mismatch))):
         return None
-    return _fast_raw_tracks(path, kind, list(first), c, same)
+    return _fast_raw_tracks(path, kind, ids, c, same)
 
 
 def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
