@@ -3,8 +3,9 @@
 The row-by-row reader (:class:`hiergame_data.csvformat.CsvTable` and its field parsers) is the
 single source of truth for every rule, error message and lenient skip, and costs about 40 us a
 row.  This module only answers, for a whole file, "is every line certainly well-formed?": if
-so, :func:`clean_columns` returns the raw text of each column, otherwise ``None`` and the caller
-reads the file row by row, which then reports exactly what it always reported.  It is
+so, :func:`clean_lines` returns its lines (:func:`column_chunks` splits them into columns),
+otherwise ``None`` and the caller reads the file row by row, which then reports exactly what
+it always reported.  It is
 *conservative*: anything it is not sure about sends the file to the slow path, so it can change
 the time of a read, never its outcome.
 
@@ -27,12 +28,12 @@ import codecs
 import functools
 import re
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["INTEGER", "TIMESTAMP", "DECIMAL", "MARGIN", "choice", "decode_clean", "clean_columns",
-           "group_rows", "increasing", "constant", "plausible"]
+__all__ = ["INTEGER", "TIMESTAMP", "DECIMAL", "MARGIN", "choice", "decode_clean", "clean_lines",
+           "column_chunks", "group_rows", "increasing", "constant", "plausible"]
 
 #: Non-negative integer without sign, spaces or ``_``; at most 15 digits, so ``100 * value``
 #: fits in int64 and converts to float64 exactly (a subset of ``csvformat._INT_RE``).
@@ -70,10 +71,10 @@ def _body_regex(fields: tuple[str, ...]) -> re.Pattern[str]:
     return re.compile(rf"(?:(?>{line})?\n)*+(?>{line})?")
 
 
-def clean_columns(path: Path, patterns: Mapping[str, str]) -> dict[str, list[str]] | None:
-    """Column name -> the raw text of its fields, in file order, if ``path`` is certainly clean
-    for ``patterns`` (column name -> field regex; the header must hold exactly these names,
-    any order); ``None`` if anything is uncertain (the caller then reads row by row)."""
+def clean_lines(path: Path, patterns: Mapping[str, str]) -> tuple[list[str], list[str]] | None:
+    """(header, the non-empty data lines) if ``path`` is certainly clean for ``patterns``
+    (column name -> field regex; the header must hold exactly these names, any order);
+    ``None`` if anything is uncertain (the caller then reads row by row)."""
     text = decode_clean(path)
     if text is None:
         return None
@@ -83,11 +84,17 @@ def clean_columns(path: Path, patterns: Mapping[str, str]) -> dict[str, list[str
         return None
     if _body_regex(tuple(patterns[name] for name in header)).fullmatch(body) is None:
         return None
-    if "\n\n" in body or body.startswith("\n"):
-        body = "\n".join(line for line in body.split("\n") if line)
-    cells = body.rstrip("\n").replace("\n", ",").split(",") if body.strip("\n") else []
+    return header, [line for line in body.split("\n") if line]
+
+
+def column_chunks(header: list[str], lines: list[str],
+                  size: int = 1 << 14) -> Iterator[dict[str, list[str]]]:
+    """Column name -> the raw fields of ``lines`` (clean, see :func:`clean_lines`), ``size``
+    lines at a time, so that only one chunk's field strings are alive at once."""
     width = len(header)
-    return {name: cells[i::width] for i, name in enumerate(header)}
+    for start in range(0, len(lines), size):
+        cells = ",".join(lines[start:start + size]).split(",")
+        yield {name: cells[i::width] for i, name in enumerate(header)}
 
 
 #: Relative margin of :func:`plausible`: a value within it of a limit is "not certain" and the

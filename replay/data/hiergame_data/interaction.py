@@ -51,14 +51,15 @@ valid rows, and its kinematics are computed per gap-free run.  Nothing is droppe
 
 Fast path (issues 11, 12): the rules above are implemented row by row (``_parse_row``,
 ``_track_rule``, ``_plausibility``), about 40 us a row.  Before that, ``_read_fast`` tries to
-prove the whole file clean with a few vectorised passes: :func:`hiergame_data.fastcsv.clean_columns`
-(no quote, no ``\r``, an exact header, every line matching field patterns at least as strict as
-the row parsers'), then the value rules as array operations over the rows grouped by track.
+prove the whole file clean with a few vectorised passes (:mod:`hiergame_data.fastcsv`): no
+quote, no ``\r``, an exact header, every line matching field patterns at least as strict as
+the row parsers'; then the value rules as array operations over the rows grouped by track.
 It is conservative: if any check fails, or a plausibility value lies within
-:data:`hiergame_data.fastcsv.MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``), the file is read row
-by row, which stays the single source of truth for every error and every lenient skip.  So the
-fast path changes the time of a read (the default scenario: ~6 s -> ~1.2 s CPU), never its
-result: the same tracks, bit for bit (fields parsed by the same ``int``/``float``).
+:data:`~hiergame_data.fastcsv.MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``),
+the file is read row by row, which stays the single source of truth for every error and every
+lenient skip.  So the fast path changes the time of a read (the default scenario: ~6 s -> ~1.2 s
+CPU), never its result: the same tracks, bit for bit (fields parsed by the same ``int`` and
+``float``).
 
 Agent state (see :mod:`hiergame_data.kinematics` for the filters): ``v = hypot(vx, vy)``, ``a`` smoothed
 dv/dt; vehicles ``yaw = psi_rad`` wrapped to ``[-pi, pi)`` and their recorded ``length/width``.
@@ -85,8 +86,8 @@ import numpy as np
 from .csvformat import CsvTable, parse_float, parse_int, parse_token
 from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
 from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
-from .fastcsv import (DECIMAL, INTEGER, TIMESTAMP, choice, clean_columns, constant, group_rows,
-                      increasing, plausible)
+from .fastcsv import (DECIMAL, INTEGER, TIMESTAMP, choice, clean_lines, column_chunks, constant,
+                      group_rows, increasing, plausible)
 from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
 from .signals import SignalTimeline, read_signals
 
@@ -368,24 +369,28 @@ def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
 USE_FAST_PATH = True
 
 
-def _fast_arrays(columns: dict[str, list[str]], kind: _Kind,
-                 order: np.ndarray) -> dict[str, np.ndarray]:
-    """The parsed columns in track order (``int``/``float`` as the row parsers use them);
-    ``agent_type`` as the index into ``kind.types``."""
-    out: dict[str, np.ndarray] = {}
-    count = len(order)
-    for name, texts in columns.items():
-        if name == "track_id":
-            continue
-        if name == "agent_type":
-            index = {t: i for i, t in enumerate(kind.types)}
-            values = np.fromiter(map(index.__getitem__, texts), np.int64, count)
-        elif name in ("frame_id", "timestamp_ms"):
-            values = np.fromiter(map(int, texts), np.int64, count)
-        else:
-            values = np.fromiter(map(float, texts), np.float64, count)
-        out[name] = values[order]
-    return out
+def _fast_parse(name: str, texts: list[str], kind: _Kind) -> list[str] | np.ndarray:
+    """One column's clean fields as the row parsers read them (``int``/``float``); ids stay
+    text, ``agent_type`` becomes the index into ``kind.types``."""
+    if name == "track_id":
+        return texts
+    if name == "agent_type":
+        index = {t: i for i, t in enumerate(kind.types)}
+        return np.fromiter(map(index.__getitem__, texts), np.int64, len(texts))
+    if name in ("frame_id", "timestamp_ms"):
+        return np.fromiter(map(int, texts), np.int64, len(texts))
+    return np.fromiter(map(float, texts), np.float64, len(texts))
+
+
+def _fast_columns(header: list[str], lines: list[str],
+                  kind: _Kind) -> tuple[list[str], dict[str, np.ndarray]]:
+    """(the track ids, the other columns parsed), in file order, chunk by chunk."""
+    parts: dict[str, list] = {name: [] for name in header}
+    for chunk in column_chunks(header, lines):
+        for name, texts in chunk.items():
+            parts[name].append(_fast_parse(name, texts, kind))
+    ids = [agent_id for part in parts.pop("track_id") for agent_id in part]
+    return ids, {name: np.concatenate(part) for name, part in parts.items()}
 
 
 def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.ndarray],
@@ -417,11 +422,12 @@ def _read_fast(path: Path, kind: _Kind, strict: bool, max_speed: float,
     against its predecessor in the track: those of ``_parse_row`` beyond the field syntax
     (10 Hz stamps, footprint > 0), of ``_track_rule`` (frames increasing, so no duplicate,
     consecutive in strict mode; attributes constant) and of ``_plausibility``."""
-    columns = clean_columns(path, kind.fast_patterns())
-    if columns is None or not columns["track_id"]:
+    clean = clean_lines(path, kind.fast_patterns())
+    if clean is None or not clean[1]:
         return None
-    ids, order, same = group_rows(columns["track_id"])
-    c = _fast_arrays(columns, kind, order)
+    ids, columns = _fast_columns(*clean, kind)
+    ids, order, same = group_rows(ids)
+    c = {name: values[order] for name, values in columns.items()}
     frames = c["frame_id"]
     if not (np.array_equal(c["timestamp_ms"], FRAME_PERIOD_MS * frames)
             and all(bool((c[n] > 0.0).all()) for n in ("length", "width") if kind.has_pose)
