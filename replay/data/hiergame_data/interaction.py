@@ -49,6 +49,18 @@ Strict mode raises at the first violation.  Lenient mode skips the offending row
 ``Recording.skipped[reason]`` and lists it in ``Recording.skipped_rows``; a track keeps its
 valid rows, and its kinematics are computed per gap-free run.  Nothing is dropped silently.
 
+Fast path (issues 11, 12): the rules above are implemented row by row (``_parse_row``,
+``_track_rule``, ``_plausibility``), about 40 us a row.  Before that, ``_read_fast`` tries to
+prove the whole file clean with a few vectorised passes (:mod:`hiergame_data.fastcsv`): no
+quote, no ``\r``, an exact header, every line matching field patterns at least as strict as
+the row parsers'; then the value rules as array operations over the rows grouped by track.
+It is conservative: if any check fails, or a plausibility value lies within
+:data:`~hiergame_data.fastcsv.MARGIN` of its limit (``numpy.hypot`` against ``math.hypot``),
+the file is read row by row, which stays the single source of truth for every error and every
+lenient skip.  So the fast path changes the time of a read (the default scenario: ~6 s -> ~1.2 s
+CPU), never its result: the same tracks, bit for bit (fields parsed by the same ``int`` and
+``float``).
+
 Agent state (see :mod:`hiergame_data.kinematics` for the filters): ``v = hypot(vx, vy)``, ``a`` smoothed
 dv/dt; vehicles ``yaw = psi_rad`` wrapped to ``[-pi, pi)`` and their recorded ``length/width``.
 INTERACTION's ``pedestrian/bicycle`` is split by speed: a track whose median speed exceeds
@@ -74,6 +86,8 @@ import numpy as np
 from .csvformat import CsvTable, parse_float, parse_int, parse_token
 from .dataset import FRAME_PERIOD, FRAME_RATE, VEHICLE_TYPES, Recording, Track
 from .errors import DatasetLayoutError, InteractionFormatError, SkipLog, report
+from .fastcsv import (DECIMAL, INTEGER, TIMESTAMP, choice, clean_lines, column_chunks, constant,
+                      group_rows, increasing, plausible)
 from .kinematics import KinematicsFilter, acceleration, heading_from_velocity, speed, wrap_angle
 from .signals import SignalTimeline, read_signals
 
@@ -256,12 +270,20 @@ class _Kind:
     id_what: str
     types: tuple[str, ...]
     has_pose: bool
+    #: the fast path's id pattern (:mod:`hiergame_data.fastcsv`): ``id_re`` without anchors
+    id_fast: str
+
+    def fast_patterns(self) -> dict[str, str]:
+        """Column -> field regex of the fast path, each a subset of what the row parsers accept."""
+        fixed = {"track_id": self.id_fast, "frame_id": INTEGER, "timestamp_ms": TIMESTAMP,
+                 "agent_type": choice(self.types)}
+        return {c: fixed.get(c, DECIMAL) for c in self.columns}
 
 
 _VEHICLE = _Kind(VEHICLE_COLUMNS, _VEHICLE_ID_RE, "a vehicle id (decimal integer)",
-                 VEHICLE_TYPES, True)
+                 VEHICLE_TYPES, True, "[0-9]+")
 _PEDESTRIAN = _Kind(PEDESTRIAN_COLUMNS, _PEDESTRIAN_ID_RE, "a pedestrian id ('P' + integer)",
-                    PEDESTRIAN_FILE_TYPES, False)
+                    PEDESTRIAN_FILE_TYPES, False, "P[0-9]+")
 
 
 def _parse_row(table: CsvTable, line: int, row: dict[str, str], kind: _Kind) -> dict:
@@ -343,11 +365,90 @@ def _plausibility(table: CsvTable, line: int, track: _RawTrack, values: dict,
     return None
 
 
+#: Switch for tests and benchmarks: ``False`` reads every file row by row.
+USE_FAST_PATH = True
+
+
+def _fast_parse(name: str, texts: list[str], kind: _Kind) -> list[str] | np.ndarray:
+    """One column's clean fields as the row parsers read them (``int``/``float``); ids stay
+    text, ``agent_type`` becomes the index into ``kind.types``."""
+    if name == "track_id":
+        return texts
+    if name == "agent_type":
+        index = {t: i for i, t in enumerate(kind.types)}
+        return np.fromiter(map(index.__getitem__, texts), np.int64, len(texts))
+    if name in ("frame_id", "timestamp_ms"):
+        return np.fromiter(map(int, texts), np.int64, len(texts))
+    return np.fromiter(map(float, texts), np.float64, len(texts))
+
+
+def _fast_columns(header: list[str], lines: list[str],
+                  kind: _Kind) -> tuple[list[str], dict[str, np.ndarray]]:
+    """(the track ids, the other columns parsed), in file order, chunk by chunk."""
+    parts: dict[str, list] = {name: [] for name in header}
+    for chunk in column_chunks(header, lines):
+        for name, texts in chunk.items():
+            parts[name].append(_fast_parse(name, texts, kind))
+    ids = [agent_id for part in parts.pop("track_id") for agent_id in part]
+    return ids, {name: np.concatenate(part) for name, part in parts.items()}
+
+
+def _fast_raw_tracks(path: Path, kind: _Kind, ids: list[str], c: dict[str, np.ndarray],
+                     same: np.ndarray) -> dict[str, _RawTrack]:
+    """The tracks ``_read_rows`` builds from a clean file (first-appearance order, arrays in
+    file order; line numbers are not kept: only errors use them and a clean file has none)."""
+    starts = np.flatnonzero(np.concatenate(([True], ~same)))
+    ends = np.append(starts[1:], len(same) + 1)
+    zeros = np.zeros(len(same) + 1)
+    tracks: dict[str, _RawTrack] = {}
+    pose = kind.has_pose
+    for agent_id, s, e in zip(ids, starts.tolist(), ends.tolist()):
+        track = _RawTrack(agent_id, kind.types[c["agent_type"][s]],
+                          float(c["length"][s]) if pose else 0.0,
+                          float(c["width"][s]) if pose else 0.0, 0)
+        track.file = str(path)
+        track.frames = c["frame_id"][s:e]
+        track.x, track.y = c["x"][s:e], c["y"][s:e]
+        track.vx, track.vy = c["vx"][s:e], c["vy"][s:e]
+        track.psi = (c["psi_rad"] if pose else zeros)[s:e]
+        tracks[agent_id] = track
+    return tracks
+
+
+def _read_fast(path: Path, kind: _Kind, strict: bool, max_speed: float,
+               max_mismatch: float) -> dict[str, _RawTrack] | None:
+    """What ``_read_rows`` returns for ``path`` if the file is certainly clean (no row would be
+    reported), else ``None`` (module docstring, "Fast path").  The array rules, each row
+    against its predecessor in the track: those of ``_parse_row`` beyond the field syntax
+    (10 Hz stamps, footprint > 0), of ``_track_rule`` (frames increasing, so no duplicate,
+    consecutive in strict mode; attributes constant) and of ``_plausibility``."""
+    clean = clean_lines(path, kind.fast_patterns())
+    if clean is None or not clean[1]:
+        return None
+    ids, columns = _fast_columns(*clean, kind)
+    ids, order, same = group_rows(ids)
+    c = {name: values[order] for name, values in columns.items()}
+    frames = c["frame_id"]
+    if not (np.array_equal(c["timestamp_ms"], FRAME_PERIOD_MS * frames)
+            and all(bool((c[n] > 0.0).all()) for n in ("length", "width") if kind.has_pose)
+            and increasing(frames, same, consecutive=strict)
+            and all(constant(c[n], same) for n in ("agent_type", "length", "width") if n in c)
+            and plausible(c["x"], c["y"], c["vx"], c["vy"], frames, FRAME_PERIOD, same,
+                          float(max_speed), float(max_mismatch))):
+        return None
+    return _fast_raw_tracks(path, kind, ids, c, same)
+
+
 def _read_rows(path: Path, kind: _Kind, log: SkipLog | None,
                config: ReaderConfig | None = None) -> dict[str, _RawTrack]:
-    """All valid rows of one track file, grouped by track (file order within each track)."""
+    """All valid rows of one track file, grouped by track (file order within each track):
+    by :func:`_read_fast` if the file is certainly clean, else row by row."""
     config = ReaderConfig() if config is None else config
     max_speed = config.max_vehicle_speed if kind.has_pose else config.max_pedestrian_speed
+    if USE_FAST_PATH:
+        fast = _read_fast(path, kind, log is None, max_speed, config.max_speed_mismatch)
+        if fast is not None:
+            return fast
     tracks: dict[str, _RawTrack] = {}
     with CsvTable(path, kind.columns, InteractionFormatError, log) as table:
         for line, row in table.rows():
