@@ -140,11 +140,13 @@ def write_tables(result: EvaluationResult, out: Path) -> list[Path]:
 
 # ---------------------------------------------------------------------------- figures
 
-def _pyplot():
-    import matplotlib  # lazy: start-up
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # lazy: start-up
-    return plt
+def _figure(**kwargs):
+    """A ``matplotlib.figure.Figure``, without pyplot: no figure manager, no backend switch
+    and no pyplot import (about 1-3 s of a run's close); ``savefig`` renders PNGs with the
+    Agg canvas, the same bytes as a pyplot figure on the Agg backend."""
+    from matplotlib.figure import Figure  # lazy: start-up
+
+    return Figure(**kwargs)
 
 
 def _tight(fig):
@@ -158,16 +160,15 @@ def _tight(fig):
 
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=DPI, metadata={"Software": None})
-    _pyplot().close(fig)
     return path
 
 
 def plot_lambda(result: EvaluationResult, path: Path) -> Path:
     """Headline lambda per model with its standard error; AIC/1000 (the paper's unit) in
     brackets (``fig:lambda_chart``a)."""
-    plt = _pyplot()
     lam = result.lambdas.sort_values("lambda", na_position="first")
-    fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(lam) + 1.5))
+    fig = _figure(figsize=(8.5, 0.28 * len(lam) + 1.5))
+    ax = fig.subplots()
     y = np.arange(len(lam))
     ax.errorbar(lam["lambda"], y, xerr=lam["se"], fmt="o", ms=4, capsize=3, color="#2166ac")
     for k, (_, row) in enumerate(lam.iterrows()):
@@ -187,14 +188,14 @@ def plot_lambda(result: EvaluationResult, path: Path) -> Path:
 
 def plot_errors(result: EvaluationResult, path: Path) -> Path:
     """Boxplots of the errors Delta u per model, sorted by mean (``fig:delta_u_distr``)."""
-    plt = _pyplot()
     errors = result.table.errors.dropna(subset=["error"])
     means = errors.groupby("model", sort=False)["error"].mean().sort_values()
     names, positions = row_groups(errors["model"])
     values = errors["error"].to_numpy()
     of_model = {name: values[at] for name, at in zip(names, positions)}
     data = [of_model[m] for m in means.index]
-    fig, ax = plt.subplots(figsize=(8.5, 0.28 * len(data) + 1.5))
+    fig = _figure(figsize=(8.5, 0.28 * len(data) + 1.5))
+    ax = fig.subplots()
     ax.boxplot(data, orientation="horizontal", showmeans=True, flierprops={"markersize": 2})
     ax.set_yticks(np.arange(1, len(data) + 1), list(means.index), fontsize=7)
     ax.set_xlabel("error Delta u = U(a*) - U(a_obs) (sorted by mean; triangle = mean)")
@@ -204,9 +205,9 @@ def plot_errors(result: EvaluationResult, path: Path) -> Path:
 
 def plot_heldout(result: EvaluationResult, path: Path) -> Path:
     """Boxplots of the held-out sum log-likelihood over the splits (``fig:lambda_chart``b)."""
-    plt = _pyplot()
     held = result.heldout[result.heldout["ok"]] if len(result.heldout) else result.heldout
-    fig, ax = plt.subplots(figsize=(8.5, 0.28 * max(len(result.lambdas), 1) + 1.5))
+    fig = _figure(figsize=(8.5, 0.28 * max(len(result.lambdas), 1) + 1.5))
+    ax = fig.subplots()
     if held.empty:
         ax.text(0.5, 0.5, "no held-out splits (fewer than two games)", ha="center",
                 transform=ax.transAxes)
@@ -227,14 +228,13 @@ def plot_heldout(result: EvaluationResult, path: Path) -> Path:
 def plot_confusions(result: EvaluationResult, path: Path) -> Path:
     """Every predictor's confusion matrix (colours: row-normalised, numbers: tie-broken
     counts); the title gives the expected accuracy."""
-    plt = _pyplot()
     names = result.predictors
     cols = min(4, len(names))
     rows = math.ceil(len(names) / cols)
     labels = list(next(iter(result.confusions.values())).index)
     size = 0.45 * len(labels) + 2.2
-    fig, axes = plt.subplots(rows, cols, figsize=(cols * size, rows * (size + 1.2)),
-                             squeeze=False, layout="constrained")
+    fig = _figure(figsize=(cols * size, rows * (size + 1.2)), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[len(names):]:
         ax.axis("off")
     acc = result.accuracy.set_index("predictor")["expected_accuracy"]
