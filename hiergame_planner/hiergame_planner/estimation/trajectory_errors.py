@@ -114,14 +114,18 @@ def trajectory_rows(record, i: int) -> list[tuple]:
     observed = record.observed_trajectories[i]
     head = (record.game_id, float(record.time), i, record.agent_ids[i])
     rows = []
+    done: dict[tuple, tuple[float, ...]] = {}  # (scheme, manoeuvre, sample) -> its errors
     for name, sol in record.solutions.items():
-        spec = record.specs.get(sol.model.sampling, record.s1_spec)
         chosen = _chosen(sol, i)
         if chosen is None:
             values = (math.nan,) * len(METRICS)
-        else:
-            m, k = chosen
-            values = displacement_errors(spec.agents[i].trajectories[m][k], observed)
+        else:  # models that choose the same trajectory share its errors (computed once)
+            key = (sol.model.sampling,) + tuple(chosen)
+            if key not in done:
+                spec = record.specs[key[0]] if key[0] in record.specs else record.s1_spec
+                m, k = chosen
+                done[key] = displacement_errors(spec.agents[i].trajectories[m][k], observed)
+            values = done[key]
         rows.append(head + (name, "model") + values)
     rows.append(head + (CONSTANT_VELOCITY, "baseline") +
                 displacement_errors(constant_velocity(observed), observed))
