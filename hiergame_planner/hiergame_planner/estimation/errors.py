@@ -325,6 +325,10 @@ class ErrorTableBuilder:
         """Number of errors rows so far."""
         return len(self._rows)
 
+    def row_tuples(self, start: int = 0, stop: int | None = None) -> list[tuple]:
+        """:meth:`rows` as the plain tuples they are kept as (``ERROR_COLUMNS`` order)."""
+        return self._rows[start:stop]
+
     def rows(self, start: int = 0, stop: int | None = None) -> pd.DataFrame:
         """The errors rows from the ``start``-th on (what the games added since then), up to
         ``stop`` (exclusive; the end by default)."""

@@ -15,8 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
-import pandas as pd
-
 from hiergame_data.dataset import Frame
 
 from ..config import Config, default
@@ -88,9 +86,10 @@ class EvaluationStream:
             raise EstimationError(f"decisions for game {game_id!r} arrived twice")
         game.solutions = dict(solutions)
 
-    def ready(self, final: bool = False) -> list[tuple[GameRecord, pd.DataFrame]]:
+    def ready(self, final: bool = False) -> list[tuple[GameRecord, list[tuple]]]:
         """Label and tabulate every game at the head of the queue that can be: each with the
-        errors rows it added.  ``final``: the stream has ended, the data is all there is."""
+        errors rows it added (plain tuples, ``errors.ERROR_COLUMNS``: a data frame per game
+        costs milliseconds).  ``final``: the stream has ended, the data is all there is."""
         out = []
         now = -float("inf") if self.tracks.last_frame is None \
             else self.tracks.last_frame / FRAME_RATE
@@ -103,7 +102,7 @@ class EvaluationStream:
             before = len(self.table)
             record = self._record(game)
             self.table.add(record)
-            out.append((record, self.table.rows(before)))
+            out.append((record, self.table.row_tuples(before)))
         return out
 
     def _record(self, game: PendingGame) -> GameRecord:

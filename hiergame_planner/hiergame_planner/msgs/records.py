@@ -202,6 +202,11 @@ class ModelErrorRecord:
         return hash(self.model)
 
 
+#: The errors-table columns an ``EvaluationRecord`` is made of (``from_error_rows``).
+_RECORD_COLUMNS = ("game_id", "agent_id", "time", "observed", "model", "error",
+                   "error_l0") + FACTORS
+
+
 @dataclass(frozen=True)
 class EvaluationRecord:
     """One labelled (game, agent): observed manoeuvre a^o, X_i and every model's delta-u."""
@@ -220,15 +225,25 @@ class EvaluationRecord:
         Uses its columns game_id, time, agent_id, observed, model, error, error_l0 and the five
         factor columns; rows keep their order within each record.
         """
-        factor_names = FACTORS
-        columns = ("game_id", "agent_id", "time", "observed", "model", "error", "error_l0")
+        return EvaluationRecord.from_error_rows(
+            table[list(_RECORD_COLUMNS)].itertuples(index=False, name=None), _RECORD_COLUMNS)
+
+    @staticmethod
+    def from_error_rows(rows: Iterable[tuple], columns: Sequence[str]
+                        ) -> list["EvaluationRecord"]:
+        """:meth:`from_errors_table` of rows given as plain tuples with the named ``columns``
+        (e.g. ``estimation.errors.ERROR_COLUMNS``, as ``ErrorTableBuilder`` keeps them): the
+        same records without a DataFrame (the recorder, once per labelled game)."""
+        at = [list(columns).index(c) for c in _RECORD_COLUMNS]
+        fixed = len(_RECORD_COLUMNS) - len(FACTORS)
         groups: dict[tuple, list] = {}  # (game, agent) in order of first appearance
-        for row in table[list(columns + factor_names)].itertuples(index=False, name=None):
+        for row in rows:
+            row = tuple(row[k] for k in at)
             groups.setdefault((row[0], row[1]), []).append(row)
         records = []
         for (game_id, agent_id), rows in groups.items():
             first = rows[0]
-            levels = {k: str(v) for k, v in zip(factor_names, first[len(columns):])}
+            levels = {k: str(v) for k, v in zip(FACTORS, first[fixed:])}
             errors = tuple(ModelErrorRecord(str(r[4]), float(r[5]), float(r[6])) for r in rows)
             records.append(EvaluationRecord(str(game_id), float(first[2]), int(agent_id),
                                             Manoeuvre.parse(str(first[3])),

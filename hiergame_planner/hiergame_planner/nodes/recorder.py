@@ -59,6 +59,7 @@ from hiergame_planner.msgs.convert import (decisions_from_msg, evaluation_to_msg
 from hiergame_planner.msgs.records import EvaluationRecord, EvaluationSummaryRecord
 
 from ..estimation.config import EstimationError
+from ..estimation.errors import ERROR_COLUMNS
 from ..estimation.evaluation import RunningLambdas
 from ..estimation.results import evaluate_table
 from ..estimation.stream import EvaluationStream, PendingGame
@@ -315,7 +316,7 @@ class RecorderNode(PipelineNode):
                 self._publish_view(next(iter(game.specs.values())), game.solutions, game.time,
                                    game.game_id, game.observed_trajectories[0],
                                    game.observed[0])
-            for record in EvaluationRecord.from_errors_table(rows):
+            for record in EvaluationRecord.from_error_rows(rows, ERROR_COLUMNS):
                 self._emit(self.eval_pub, TOPIC_EVALUATION, evaluation_to_msg(record))
                 self.evaluations += 1
             if len(rows):
