@@ -158,6 +158,21 @@ def _tight(fig):
     return fig
 
 
+def _constrained(fig):
+    """The figure's constrained layout, done once at the saving resolution (``DPI``, the
+    renderer ``savefig`` would lay it out with), then no layout engine: with an engine
+    ``savefig`` draws the whole figure twice (the first time rendering disabled, for the
+    layout); the layout is the same, so the PNG is the same."""
+    engine, dpi = fig.get_layout_engine(), fig.dpi
+    fig.dpi = DPI
+    try:
+        engine.execute(fig)
+    finally:
+        fig.dpi = dpi
+    fig.set_layout_engine(None)
+    return fig
+
+
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=DPI, metadata={"Software": None})
     return path
@@ -255,7 +270,7 @@ def plot_confusions(result: EvaluationResult, path: Path) -> Path:
                      fontsize=8)
         ax.set_xlabel("predicted", fontsize=7)
         ax.set_ylabel("observed", fontsize=7)
-    return _save(fig, path)
+    return _save(_constrained(fig), path)
 
 
 # ----------------------------------------------------------------------------- report
