@@ -358,6 +358,21 @@ def test_evaluations_from_an_errors_table_round_trip():
     assert factors_from_levels(FACTORS.as_dict()) == FACTORS
 
 
+def test_evaluations_from_plain_rows_equal_those_of_the_table():
+    """The recorder's path (``ErrorTableBuilder`` rows as tuples) makes the same records as
+    the data frame path, rows in any column order, two agents of one game kept apart."""
+    columns = ("model", "error_l0", "observed", "agent_id", "error", "time", "game_id") + \
+        tuple(FACTORS.as_dict())
+    rows = [(model, l0, "proceed-turn (aggressive)", agent, err, 12.0, "g1",
+             *FACTORS.as_dict().values())
+            for agent in ("7", "9") for model, err, l0 in (
+                ("QlkR:MX_S(1)", 0.0, math.nan), ("Ql1:MX_S(1)", 0.12, 0.3),
+                ("PNE-QE_S(1)", math.nan, math.nan))]
+    records = EvaluationRecord.from_error_rows(rows, columns)
+    assert [r.agent_id for r in records] == [7, 9] and len(records[1].errors) == 3
+    assert records == EvaluationRecord.from_errors_table(pd.DataFrame(rows, columns=columns))
+
+
 def test_summary_round_trip():
     rows = [{"model": m.name, "lambda": 3.0 + k, "se": 0.1, "loglik": -10.0 - k,
              "aic": 30.0 + k, "n": 100, "zeros": 12, "heldout_mean": -2.5, "heldout_sd": 0.25,
