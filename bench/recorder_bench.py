@@ -15,6 +15,9 @@ creation to close), ``close_seconds`` (the final release), and ``identical``: wh
 it wrote holds, per topic, the same messages at the same log times as ``BAG_DIR`` (the
 recorder's own topics included: evaluations, summaries, game markers).  Timings must run under
 ``flock /work/bench.lock`` on a shared machine.
+
+Session 8, the whole EP0 (2000 frames, 447 games; shared machine, two runs each): main at
+568fa1a 40.3 / 39.2 CPU s, branch i-recorder2 36.5 / 32.1 CPU s (identical true).
 """
 from __future__ import annotations
 
