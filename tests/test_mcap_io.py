@@ -135,6 +135,21 @@ def test_same_input_gives_byte_identical_bags(tmp_path):
             (tmp_path / "2" / "bag" / name).read_bytes()
 
 
+def test_a_nodes_own_canonical_bytes_are_written_as_they_are(tmp_path):
+    """``already_canonical`` (the recorder's own messages, ``nodes.common.serialized``) skips
+    the second padding walk and writes the same bytes; it is not a licence for raw input."""
+    from hiergame_planner.nodes.common import serialized
+    msgs = [cv.frame_to_msg(frame(k)) for k in range(20)]
+    for run, flag in (("walked", False), ("as_is", True)):
+        with BagWriter(tmp_path / run / "bag", BATCH) as bag:
+            bag.add_topic(AGENTS, "hiergame_msgs/msg/AgentStateArray")
+            for k, msg in enumerate(msgs):
+                bag.write(AGENTS, serialized(msg), k * 100_000_000, already_canonical=flag)
+    for name in ("bag_0.mcap", "metadata.yaml"):
+        assert (tmp_path / "walked" / "bag" / name).read_bytes() == \
+            (tmp_path / "as_is" / "bag" / name).read_bytes()
+
+
 def test_chunks_close_every_flush_period_of_data(tmp_path):
     write_frames(tmp_path / "bag", 55, WriterConfig(wall_clock_flush=False, flush_period=1.0))
     with open(tmp_path / "bag" / "bag_0.mcap", "rb") as f:

@@ -229,8 +229,12 @@ class BagWriter:
             self._topics[topic] = _Topic(topic, msg_type, channel, qos_text, digest)
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
-        """Append one CDR-serialized message of a registered topic."""
+              publish_time_ns: int | None = None, already_canonical: bool = False) -> None:
+        """Append one CDR-serialized message of a registered topic.
+
+        ``already_canonical``: ``data`` came from :meth:`CanonicalCdr.canonical` or
+        ``trimmed`` (a node's own message, ``nodes.common.serialized``), so its padding is
+        zeroed and it is not walked a second time; bytes from elsewhere always are."""
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise BagError(f"{self.file}: log time must be >= 0 ns, got {log_time_ns}")
@@ -239,7 +243,7 @@ class BagWriter:
             entry = self._topics.get(topic)
             if entry is None:
                 raise BagError(f"{self.file}: topic {topic!r} is not registered (add_topic)")
-            if self._cdr is not None:
+            if self._cdr is not None and not already_canonical:
                 try:
                     data = self._cdr.canonical(data, entry.msg_type)
                 except CdrError as exc:

@@ -261,14 +261,14 @@ class RecorderNode(PipelineNode):
         """Publish a message of this node and record (and serve live) it, at its stamp or
         ``time``: serialised once, the same CDR bytes published and written (a MarkerArray's
         conversion to C costs milliseconds), cut to the message's own length
-        (:func:`.common.serialized`)."""
+        (:func:`.common.serialized`, which also zeroes the padding the bag would zero)."""
         data = serialized(msg)
         publisher.publish(data)
         if not self.closed:
             t = time if time is not None else stamp_of(msg) or 0.0
             t_ns = int(round(t * 1e9))
             self.bag.add_topic(topic, type_name_of(msg))
-            self.bag.write(topic, data, t_ns)
+            self.bag.write(topic, data, t_ns, already_canonical=True)
             if self.live is not None:
                 self.live.publish(topic, data, t_ns)
 
