@@ -395,6 +395,22 @@ def test_generate_many_equals_one_call_per_request(curve):
     assert lat.generate_many(curve, state, []) == []
 
 
+@pytest.mark.parametrize("knots", [2, 3, 4, 11])
+def test_clamped_spline_is_scipys_cubic_spline(knots):
+    """spline.clamped_spline is CubicSpline with clamped ends, coefficients bit for bit."""
+    from scipy.interpolate import CubicSpline
+    from hiergame_planner.lattice.spline import clamped_spline
+    rng = np.random.default_rng(knots)
+    x = np.linspace(0.0, 1.0, knots)
+    y = np.moveaxis(rng.normal(size=(7, knots, 2)) * 30.0, 0, 1)    # a (K, n, 2) view
+    d_start, d_stop = rng.normal(size=(7, 2)) * 20.0, rng.normal(size=(7, 2)) * 20.0
+    ours = clamped_spline(x, y, d_start, d_stop)
+    ref = CubicSpline(x, y, axis=0, bc_type=((1, d_start), (1, d_stop)))
+    assert ours.c.tobytes() == ref.c.tobytes() and ours.x.tobytes() == ref.x.tobytes()
+    u = np.linspace(-0.1, 1.1, 57)
+    assert ours(u).tobytes() == ref(u).tobytes() and ours(u, 1).tobytes() == ref(u, 1).tobytes()
+
+
 def test_target_context_along_uses_curve(curve):
     ctx = TargetContext.along(curve, 0.0, 15.0)
     assert ctx.curve_speed == pytest.approx(

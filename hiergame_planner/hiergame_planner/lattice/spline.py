@@ -2,16 +2,17 @@
 
 The lateral offset moves from d0 to the endpoint's d_end along a cubic (Hermite) in arc length
 that leaves with the vehicle's heading and arrives parallel to the route; ``n_knots`` points on
-it are joined in (x, y) by one clamped ``scipy.interpolate.CubicSpline`` per sample (paper:
-"connected with a smooth cubic spline"), tabulated by arc length so that the vehicle moves
-along it with its speed profile.
+it are joined in (x, y) by one clamped cubic spline per sample (scipy's ``CubicSpline``, built
+by :func:`clamped_spline`; paper: "connected with a smooth cubic spline"), tabulated by arc
+length so that the vehicle moves along it with its speed profile.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import PPoly
+from scipy.linalg import solve_banded
 
 from ..scene import geometry as geo
 from .limits import LatticeConfig
@@ -42,7 +43,33 @@ def _cubic_value_slope(c: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.nda
     return value, slope
 
 
-def _ppoly_rows(spline: CubicSpline, u: np.ndarray, cols: np.ndarray
+def clamped_spline(x: np.ndarray, y: np.ndarray, d_start: np.ndarray, d_stop: np.ndarray
+                   ) -> PPoly:
+    """``CubicSpline(x, y, axis=0, bc_type=((1, d_start), (1, d_stop)))`` for ``y`` (K >= 2,
+    ...) and end derivatives (...): scipy's own arithmetic (the tridiagonal system of the knot
+    derivatives solved by ``solve_banded``, then the cubic Hermite coefficients), so the same
+    piecewise polynomial bit for bit, without its input checks and conversions (finite,
+    increasing ``x`` is the caller's; about a third of the time for the lattice's samples)."""
+    n = len(x)
+    dx = np.diff(x)
+    dxr = dx.reshape((n - 1,) + (1,) * (y.ndim - 1))
+    slope = np.diff(y, axis=0) / dxr
+    band = np.zeros((3, n))                      # the banded matrix: upper, diagonal, lower
+    band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    band[0, 2:] = dx[:-1]
+    band[-1, :-2] = dx[1:]
+    band[1, 0] = band[1, -1] = 1.0                # clamped ends: the derivatives are given
+    rhs = np.empty(y.shape)
+    rhs[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+    rhs[0], rhs[-1] = d_start, d_stop
+    deriv = solve_banded((1, 1), band, rhs.reshape(n, -1), overwrite_ab=True, overwrite_b=True,
+                         check_finite=False).reshape(y.shape)
+    t = (deriv[:-1] + deriv[1:] - 2 * slope) / dxr
+    coef = np.stack((t / dxr, (slope - deriv[:-1]) / dxr - t, deriv[:-1], y[:-1]))
+    return PPoly.construct_fast(coef, np.ascontiguousarray(x, dtype=float), extrapolate=True)
+
+
+def _ppoly_rows(spline: PPoly, u: np.ndarray, cols: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Value and first derivative of column ``cols[i]`` of a cubic spline (values (K, n, 2))
     at the parameters ``u[i]`` (n_rows, T): scipy's PPoly evaluation (interval search, power
@@ -82,8 +109,7 @@ class Spline:
         yaw_end = path.heading_at(s0 + length)
         d_start = length[:, None] * np.array([math.cos(self.yaw0), math.sin(self.yaw0)])
         d_stop = length[:, None] * np.column_stack([np.cos(yaw_end), np.sin(yaw_end)])
-        self.spline = CubicSpline(f, np.moveaxis(knots, 0, 1), axis=0,
-                                  bc_type=((1, d_start), (1, d_stop)))
+        self.spline = clamped_spline(f, np.moveaxis(knots, 0, 1), d_start, d_stop)
         u = np.linspace(0.0, 1.0, config.arc_table_points)
         pts = self.spline(u)                                     # (M, n, 2)
         seg = norm2(pts[1:] - pts[:-1])
