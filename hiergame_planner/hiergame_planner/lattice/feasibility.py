@@ -132,10 +132,14 @@ CHECKS = ("accel", "decel", "jerk", "lateral", "lane", "stop-point", "not-aggres
 
 
 def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float, s0: float,
-           row_limits: Sequence[Limits], stop_at: np.ndarray, stop_s: np.ndarray,
-           config: LatticeConfig, horizon: HorizonConfig):
+           row_limits: Sequence[Limits], stop_at: np.ndarray, rest, config: LatticeConfig,
+           horizon: HorizonConfig):
     """Feasibility of every sample on its own arrays (package docstring, item 5); per sample its
-    mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point)."""
+    mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point).  ``rest``
+    (rows, x, y): where the stop samples come to rest; their route arc lengths ``stop_s`` (NaN
+    for the other rows) are projected with the trajectories' points, in one projection (each
+    point on its own: the same values as apart).  Returns (feasible, reasons, codes, severity,
+    stop_s)."""
     kin = trajectory_kinematics(traj, horizon.dt)
     tol = config.limit_tolerance
     n = traj.shape[0]
@@ -152,7 +156,13 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
         "jerk": (jerk_max - lim["jerk"]) / lim["jerk"],
         "lateral": (lat_max - lim["lateral_accel"]) / lim["lateral_accel"],
     }
-    s, d = path.project(traj[..., 1], traj[..., 2])
+    rest_rows, rest_x, rest_y = rest
+    size = traj[..., 1].size
+    s_all, d_all = path.project(np.concatenate([traj[..., 1].ravel(), rest_x]),
+                                np.concatenate([traj[..., 2].ravel(), rest_y]))
+    s, d = s_all[:size].reshape(traj.shape[:2]), d_all[:size].reshape(traj.shape[:2])
+    stop_s = np.full(n, np.nan)
+    stop_s[rest_rows] = s_all[size:]
     # the centre must stay inside the lane, or no further out than it already is at the start
     edge_l, edge_r = path.lane_at(s)
     l0, r0 = path.lane_at(s0)
@@ -183,9 +193,10 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
     bad = table > tol
     feasible = ~bad.any(axis=1)
     codes, reasons = [()] * n, [""] * n
+    flags = bad.tolist()
     for i in np.flatnonzero(~feasible).tolist():       # feasible samples: no codes, no reason
-        codes[i] = tuple(CHECKS[j] for j in np.flatnonzero(bad[i]))
+        codes[i] = tuple(c for c, b in zip(CHECKS, flags[i]) if b)
         reasons[i] = "; ".join(detail[c](i) for c in codes[i])
     codes, reasons = tuple(codes), tuple(reasons)
     severity = np.where(feasible, 0.0, np.where(bad, table, 0.0).max(axis=1))
-    return feasible, reasons, codes, severity
+    return feasible, reasons, codes, severity, stop_s
