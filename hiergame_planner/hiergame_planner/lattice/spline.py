@@ -103,10 +103,10 @@ class Spline:
         d = (h00[None] * d0 + h10[None] * (slope0 * length)[:, None]
              + h01[None] * d_end[:, None])                       # (n, K)
         s_k = s0 + f[None] * length[:, None]
-        kx, ky, _ = path.pose(s_k, d)
+        kx, ky, knot_heading = path.pose(s_k, d)
         knots = np.stack([kx, ky], axis=-1)                      # (n, K, 2)
         knots[:, 0] = self.start
-        yaw_end = path.heading_at(s0 + length)
+        yaw_end = knot_heading[:, -1]     # the route heading at s0 + 1.0 * length, the last knot
         d_start = length[:, None] * np.array([math.cos(self.yaw0), math.sin(self.yaw0)])
         d_stop = length[:, None] * np.column_stack([np.cos(yaw_end), np.sin(yaw_end)])
         self.spline = clamped_spline(f, np.moveaxis(knots, 0, 1), d_start, d_stop)
