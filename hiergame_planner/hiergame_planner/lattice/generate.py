@@ -150,32 +150,35 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
         if limits in stop_range_of:
             rows = slice(offsets[k], offsets[k + 1])
             d_lo[rows], d_late[rows], d_near[rows], d_hi[rows] = stop_range_of[limits]
-    staged = []   # (is_stop, a0, rows, profiles of speed targets)
+    times = np.arange(horizon.n_steps) * horizon.dt
+    staged = []   # (is_stop, a0, rows, profiles of speed targets and their (s, v, a) on times)
     for (a0, is_stop), members in groups.items():
         rows = np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in members])
         chosen = [reqs[k] for k in members]
         if is_stop:
             plan = plan_stops(path, s0, chosen, config, [stop_range_of[m[2]] for m in chosen])
             travel[rows] = plan.distance
-            prof = None
+            prof = states = None
         else:
             plan = plan_speeds(path, s0, v0, a0, chosen, config, T)
             prof = profile(v0, a0, plan.speed, plan.peak,
                            RowLimits.of([row_limits[r] for r in rows]))
-            travel[rows] = prof.at(T)[0]
+            states = profile_rows(prof).at(times[None, :])
+            # the distance at the horizon: the last time step when that is T (elementwise, the
+            # same value as prof.at(T))
+            travel[rows] = states[0][:, -1] if times[-1] == T else prof.at(T)[0]
         side[rows], lateral[rows], has_lat[rows] = plan.side, plan.lateral, plan.has_lateral
         speed_target[rows] = plan.speed
-        staged.append((is_stop, a0, rows, prof))
+        staged.append((is_stop, a0, rows, prof, states))
     s_end = s0 + travel
     room_l, room_r = room_along(path, s0, s_end)
     d_end = np.where(has_lat, np.clip(lateral, -room_r, room_l),
                      np.where(side > 0, room_l, np.where(side < 0, -room_r, 0.0)))
     geometry = Spline(path, start, s0, d0, s_end, d_end, config)
-    times = np.arange(horizon.n_steps) * horizon.dt
     dist, speed, accel = (np.empty((n, horizon.n_steps)) for _ in range(3))
     reach = np.full(n, np.nan)
     stop_rows = []
-    for is_stop, a0, rows, prof in staged:
+    for is_stop, a0, rows, prof, states in staged:
         if is_stop:
             # come to rest where the sample's own path reaches its endpoint (on an offset path
             # through a curve that is not the route's travel), within the mode's stop range
@@ -191,7 +194,8 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
             prof = profile(v0, a0, vt, peaks, limits)
             reach[rows] = prof.reach_distance
             stop_rows.append(rows)
-        dist[rows], speed[rows], accel[rows] = profile_rows(prof).at(times[None, :])
+            states = profile_rows(prof).at(times[None, :])
+        dist[rows], speed[rows], accel[rows] = states
         if is_stop and late.any():
             held = DelayedStops.plan(v0, a0, own[late], limits.take(late), config, T)
             reach[rows[late]] = held.reach_distance
