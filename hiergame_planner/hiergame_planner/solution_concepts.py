@@ -98,10 +98,27 @@ class AgentSolution:
         return tuple(sorted({p[self.agent] for p in self.profiles}))
 
     def regrets(self) -> np.ndarray:
-        """min over solutions r of U_b(a*_i; r) - U_b(a_i; r), for every a_i."""
+        """min over solutions r of U_b(a*_i; r) - U_b(a_i; r), for every a_i (read-only).
+
+        Computed once per solution (the decisions' mixed responses, Ql1's level-0 part shared
+        by several models and the errors all read it); with a single solution profile the
+        minimum is that profile's row, the same numbers without the reduction.
+        """
+        cached = self.__dict__.get("_regrets")
+        if cached is None:
+            cached = self._regrets()
+            cached.flags.writeable = False
+            self.__dict__["_regrets"] = cached
+        return cached
+
+    def _regrets(self) -> np.ndarray:
         if not self.exists:
             return np.full(self.evaluations.shape[-1], math.nan)
-        best = np.array([row[p[self.agent]] for row, p in zip(self.evaluations, self.profiles)])
+        if len(self.profiles) == 1:
+            row = self.evaluations[0]
+            return row[self.profiles[0][self.agent]] - row
+        own = [p[self.agent] for p in self.profiles]
+        best = self.evaluations[np.arange(len(own)), own]
         return np.min(best[:, None] - self.evaluations, axis=0)
 
     def error(self, observed: int) -> float:
@@ -119,7 +136,7 @@ class AgentSolution:
         """
         regret = self.regrets()
         if not self.exists:
-            return regret
+            return regret.copy()
         logits = -precision * (regret - regret.min())
         pi = np.exp(logits)
         pi /= pi.sum()
@@ -152,35 +169,48 @@ def ql0(payoffs: np.ndarray, i: int, response: str, tol: float = 1e-9) -> AgentS
 
 
 def best_responses(payoffs: np.ndarray, i: int, beliefs: Sequence[Sequence[int]],
-                   tol: float = 1e-9) -> AgentSolution:
-    """Agent i's best responses to each belief profile a_-i (its entry i is ignored)."""
+                   tol: float = 1e-9, memo: dict | None = None) -> AgentSolution:
+    """Agent i's best responses to each belief profile a_-i (its entry i is ignored).
+
+    ``memo``, a dict kept across the models of one ``payoffs`` (and ``tol``), holds each
+    belief's response values and best set, so that Ql1 (MX and MM) and QlkR, which often hold
+    the same beliefs, compute each level-1 best response once.
+    """
+    memo = {} if memo is None else memo
     profiles, rows = [], []
     for belief in beliefs:
-        values = response_values(payoffs, i, belief)
-        for a in argmax_set(values, tol):
+        key = (i,) + tuple(-1 if j == i else int(b) for j, b in enumerate(belief))
+        found = memo.get(key)
+        if found is None:
+            values = response_values(payoffs, i, belief)
+            found = memo[key] = (values, argmax_set(values, tol))
+        values, best = found
+        for a in best:
             profiles.append(tuple(a if j == i else int(b) for j, b in enumerate(belief)))
             rows.append(values)
     return AgentSolution(i, tuple(profiles), np.array(rows).reshape(len(rows), payoffs.shape[1 + i]))
 
 
 def ql1(payoffs: np.ndarray, i: int, level0: Sequence[AgentSolution], alpha: float,
-        tol: float = 1e-9) -> AgentSolution:
+        tol: float = 1e-9, memo: dict | None = None) -> AgentSolution:
     """Ql1 (eq. ``eqn:ql1_g1``): level-1 best response to the others' level-0 MX/MM choices.
 
     ``level0[j]`` is ``ql0(payoffs, j, response)`` for every agent (computed once per game).
     Level-1 agents believe the others are pure level-0 responders (eqs. ``ns_br``/``ns_mm``);
     with tied level-0 choices every combination is a belief.  Level-0 is kept for the mixture.
+    ``memo``: as for :func:`best_responses`.
     """
     sets = [s.manoeuvres if j != i else (0,) for j, s in enumerate(level0)]
-    level1 = best_responses(payoffs, i, list(itertools.product(*sets)), tol)
+    level1 = best_responses(payoffs, i, list(itertools.product(*sets)), tol, memo)
     return AgentSolution(i, level1.profiles, level1.evaluations, level0=level0[i],
                          alpha=float(alpha))
 
 
 def qlkr(payoffs: np.ndarray, i: int, rule_profile: Sequence[int],
-         tol: float = 1e-9) -> AgentSolution:
-    """QlkR (eq. ``qlkr_model_eqn_br``): best response to R_-i(X_-i), the others' rule actions."""
-    return best_responses(payoffs, i, [tuple(rule_profile)], tol)
+         tol: float = 1e-9, memo: dict | None = None) -> AgentSolution:
+    """QlkR (eq. ``qlkr_model_eqn_br``): best response to R_-i(X_-i), the others' rule actions
+    (``memo``: as for :func:`best_responses`)."""
+    return best_responses(payoffs, i, [tuple(rule_profile)], tol, memo)
 
 
 def pne_qe(payoffs: np.ndarray, i: int, equilibria: Sequence[tuple[int, ...]]) -> AgentSolution:

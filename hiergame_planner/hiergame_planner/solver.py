@@ -196,7 +196,8 @@ def solve_prepared(games: Mapping[str, IntersectionGame], models: Iterable[Behav
 
 
 class _Shared:
-    """Per-G_1 results several models reuse: level-0 choices and pure Nash equilibria."""
+    """Per-G_1 results several models reuse: level-0 choices, level-1 best responses and pure
+    Nash equilibria."""
 
     def __init__(self, cache: dict, key: tuple, level1: Level1Game, cfg: Config):
         self.cache, self.key, self.payoffs = cache, key, level1.game.payoffs
@@ -210,6 +211,10 @@ class _Shared:
                                for i in range(self.payoffs.shape[0])]
         return self.cache[key]
 
+    def responses(self) -> dict:
+        """The best-response memo of this G_1 (``solution_concepts.best_responses``)."""
+        return self.cache.setdefault(self.key + ("responses",), {})
+
     def equilibria(self) -> list[tuple[int, ...]]:
         key = self.key + ("pne",)
         if key not in self.cache:
@@ -222,7 +227,8 @@ def _agent_solution(model: BehaviourModel, shared: _Shared, rules: Sequence[int]
     if model.metamodel == "Ql0":
         return shared.level0(model.g1)[i]
     if model.metamodel == "Ql1":  # eq. eqn:ql1_g1: level-0 share alpha
-        return sc.ql1(shared.payoffs, i, shared.level0(model.g1), alpha, shared.tol)
+        return sc.ql1(shared.payoffs, i, shared.level0(model.g1), alpha, shared.tol,
+                      shared.responses())
     if model.metamodel == "QlkR":
-        return sc.qlkr(shared.payoffs, i, rules, shared.tol)
+        return sc.qlkr(shared.payoffs, i, rules, shared.tol, shared.responses())
     return sc.pne_qe(shared.payoffs, i, shared.equilibria())
