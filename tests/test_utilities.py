@@ -1,6 +1,7 @@
 """Utilities of section "Game Structure: Utilities": closed forms, footprints, distances."""
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -11,8 +12,10 @@ from scipy import integrate, stats
 from scipy.special import erf
 
 from hiergame_planner.config import UtilityConfig
-from hiergame_planner.examples import illustrative_game
-from hiergame_planner.spec import CollisionType
+from hiergame_planner.examples import illustrative_game, illustrative_games
+from hiergame_planner.solver import _prototypes_of, sampling_games
+from hiergame_planner.spec import (AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind,
+                                   Mode)
 from hiergame_planner.utilities import (Footprints, GameUtilities, excitatory, footprint_discs,
                                         min_gaps, pedestrian_inhibitory, vehicle_inhibitory)
 
@@ -182,3 +185,67 @@ def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart)
     exact = gaps == full
     assert np.all(gaps[~exact] >= prune) and np.all(gaps <= full)
     np.testing.assert_array_equal(min_gaps(fa, fb), full)
+
+
+def _assert_same_utilities(a: GameUtilities, b: GameUtilities) -> None:
+    """Every term equal bit for bit (NaN padding included)."""
+    assert a.shape == b.shape and a.weights == b.weights and a.inh.keys() == b.inh.keys()
+    for x, y in [*zip(a.valid, b.valid), *zip(a.exc, b.exc), *zip(a.ped, b.ped),
+                 *((a.inh[k], b.inh[k]) for k in a.inh)]:
+        np.testing.assert_array_equal(x, y, strict=True)
+
+
+def _bundle_game(seed: int, n_agents: int, apart: float) -> GameSpec:
+    """Agents with bundles of nearby curved tracks (4 manoeuvres, up to 9 samples each, the
+    first the prototype), their starts up to ``apart`` m apart, every collision type."""
+    rng = np.random.default_rng(seed)
+    kinds = [Manoeuvre(k, m) for k in ManoeuvreKind for m in Mode][:4]
+    agents = []
+    for a in range(n_agents):
+        x0, y0, yaw0 = rng.uniform(-apart, apart), rng.uniform(-apart, apart), rng.uniform(-3, 3)
+        trajs = []
+        for _ in kinds:
+            tracks = []
+            for _ in range(rng.integers(1, 10)):
+                turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
+                t = np.arange(51) * 0.1
+                yaw = yaw0 + turn * t
+                x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
+                y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
+                tracks.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
+            trajs.append(np.stack(tracks))
+        flags = tuple(rng.random(len(t)) < 0.3 for t in trajs)
+        agents.append(AgentSpec(a, tuple(kinds), tuple(trajs), 4.5, 1.8, kinds[0], flags))
+    collision = {(i, j): list(CollisionType)[(i + j) % 3]
+                 for i in range(n_agents) for j in range(i + 1, n_agents)}
+    return GameSpec(tuple(agents), collision, "S(1+G)")
+
+
+@pytest.mark.parametrize("seed,n_agents,apart", [(0, 2, 5.0), (1, 3, 20.0), (2, 4, 40.0),
+                                                 (3, 5, 80.0), (4, 3, 2.0)])
+def test_given_s1_game_takes_the_restricted_utilities_bit_for_bit(seed, n_agents, apart):
+    """``sampling_games`` gives a sent S(1) game (another scheme's sample 0) that scheme's
+    utilities restricted to sample 0: equal, term by term and bit for bit, to computing them
+    from the S(1) game itself (agents near and far, so some pairs are pruned in one game and
+    not the other); an S(1) game that is not sample 0 is computed from itself."""
+    parent = _bundle_game(seed, n_agents, apart)
+    s1 = dataclasses.replace(parent.select([0]), sampling="S(1)")
+    games = sampling_games({"S(1)": s1, "S(1+G)": parent})
+    assert list(games) == ["S(1)", "S(1+G)"] and games["S(1)"].spec is s1
+    _assert_same_utilities(games["S(1)"].utilities, GameUtilities.from_spec(s1))
+    moved = list(s1.agents)
+    trajs = list(moved[0].trajectories)
+    trajs[0] = trajs[0] + np.array([0, 0.5, 0, 0, 0])
+    moved[0] = dataclasses.replace(moved[0], trajectories=tuple(trajs))
+    other = dataclasses.replace(s1, agents=tuple(moved))
+    assert _prototypes_of(s1, parent) and not _prototypes_of(other, parent)
+    games = sampling_games({"S(1)": other, "S(1+G)": parent})
+    _assert_same_utilities(games["S(1)"].utilities, GameUtilities.from_spec(other))
+
+
+def test_illustrative_s1_game_is_sample_0_of_the_others():
+    """The example's S(1) game is S(1+B)'s sample 0, so its utilities are shared (and equal)."""
+    specs = illustrative_games()
+    assert _prototypes_of(specs["S(1)"], specs["S(1+B)"])
+    games = sampling_games(specs)
+    _assert_same_utilities(games["S(1)"].utilities, GameUtilities.from_spec(specs["S(1)"]))

@@ -94,8 +94,12 @@ class AgentSolution:
 
     @property
     def manoeuvres(self) -> tuple[int, ...]:
-        """The solution set {a*_i} (sorted indices of A_{i,1})."""
-        return tuple(sorted({p[self.agent] for p in self.profiles}))
+        """The solution set {a*_i} (sorted indices of A_{i,1}; computed once)."""
+        found = self.__dict__.get("_manoeuvres")
+        if found is None:
+            found = self.__dict__["_manoeuvres"] = tuple(sorted({p[self.agent]
+                                                                 for p in self.profiles}))
+        return found
 
     def regrets(self) -> np.ndarray:
         """min over solutions r of U_b(a*_i; r) - U_b(a_i; r), for every a_i (read-only).
@@ -125,7 +129,8 @@ class AgentSolution:
         """eps_{i,b} for the observed manoeuvre index (NaN when there is no solution)."""
         return float(self.regrets()[observed])
 
-    def mixed(self, precision: float, precision_l0: float | None = None) -> np.ndarray:
+    def mixed(self, precision: float, precision_l0: float | None = None,
+              memo: dict | None = None) -> np.ndarray:
         """The quantal response over A_{i,1} with precision lambda.
 
         pi(a_i) proportional to exp(-lambda * min_r [U_b(a*_i; r) - U_b(a_i; r)]): with a single
@@ -133,17 +138,37 @@ class AgentSolution:
         ``qlkr_model_eqn``; with several it is eq. ``ns_mne`` of PNE-QE.  Ql1 mixes in level-0
         with weight alpha (eq. ``eqn:ql1_g1``): pi = alpha pi^QL0(lambda_0) + (1 - alpha)
         pi^QBR(lambda), lambda_0 = ``precision_l0`` (None: the same ``precision``).
+
+        ``memo``: a dict kept across the solutions of one game; the logit response of each
+        distinct (regrets, lambda) is then computed once (the 30 models of a game share most
+        of them) and the result may be a shared read-only array.
         """
         regret = self.regrets()
         if not self.exists:
             return regret.copy()
-        logits = -precision * (regret - regret.min())
-        pi = np.exp(logits)
-        pi /= pi.sum()
+        pi = _logit(regret, precision) if memo is None else _memo_logit(regret, precision, memo)
         if self.level0 is not None:
             lam0 = precision if precision_l0 is None else precision_l0
-            pi = self.alpha * self.level0.mixed(lam0) + (1.0 - self.alpha) * pi
+            pi = self.alpha * self.level0.mixed(lam0, memo=memo) + (1.0 - self.alpha) * pi
         return pi
+
+
+def _logit(regret: np.ndarray, precision: float) -> np.ndarray:
+    """pi proportional to exp(-lambda * (regret - min regret)), normalised."""
+    logits = -precision * (regret - regret.min())
+    pi = np.exp(logits)
+    pi /= pi.sum()
+    return pi
+
+
+def _memo_logit(regret: np.ndarray, precision: float, memo: dict) -> np.ndarray:
+    """``_logit`` looked up by the regrets' bytes and lambda in ``memo`` (read-only result)."""
+    key = ("logit", regret.tobytes(), precision)
+    pi = memo.get(key)
+    if pi is None:
+        pi = memo[key] = _logit(regret, precision)
+        pi.flags.writeable = False
+    return pi
 
 
 def ql0(payoffs: np.ndarray, i: int, response: str, tol: float = 1e-9) -> AgentSolution:

@@ -146,16 +146,48 @@ def study_precisions(path: str | Path, models: Iterable[str]) -> dict[str, Preci
 
 
 def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> dict[str, IntersectionGame]:
-    """One ``IntersectionGame`` per sampling scheme; S(1) is derived from sample 0 if absent."""
+    """One ``IntersectionGame`` per sampling scheme; S(1) is derived from sample 0 if absent.
+
+    A given S(1) game whose players are another scheme's sample 0 (``_prototypes_of``, as the
+    game builder sends them) takes that scheme's utilities restricted to sample 0 instead of
+    computing them again: the same numbers (every term is per trajectory or per trajectory
+    pair, and the pairs that game would prune are pruned at a gap whose u_v_inh is 1.0 either
+    way), one utility computation fewer per game.
+    """
     cfg = cfg or default()
+    utilities = {}
+    for sampling, spec in specs.items():
+        if sampling != "S(1)":
+            utilities[sampling] = GameUtilities.from_spec(spec, cfg.utility)
     games = {}
     for sampling, spec in specs.items():
-        games[sampling] = IntersectionGame(spec, GameUtilities.from_spec(spec, cfg.utility))
+        if sampling == "S(1)":
+            parent = next((s for s in utilities if _prototypes_of(spec, specs[s])), None)
+            util = (GameUtilities.from_spec(spec, cfg.utility) if parent is None
+                    else utilities[parent].restrict([0]))
+        else:
+            util = utilities[sampling]
+        games[sampling] = IntersectionGame(spec, util)
     if "S(1)" not in games and games:
         parent = next(iter(games.values()))
         s1 = parent.spec.select([0])
         games["S(1)"] = IntersectionGame(s1, parent.utilities.restrict([0]))
     return games
+
+
+def _prototypes_of(spec: GameSpec, parent: GameSpec) -> bool:
+    """Whether ``spec`` is ``parent``'s sample 0 in everything the utilities depend on: one
+    trajectory per manoeuvre, bit for bit ``parent``'s first one with its pedestrian flag,
+    the same vehicle sizes and collision types."""
+    if spec.collision != parent.collision or len(spec.agents) != len(parent.agents):
+        return False
+    for a, p in zip(spec.agents, parent.agents):
+        if (a.length, a.width, len(a.trajectories)) != (p.length, p.width, len(p.trajectories)):
+            return False
+        for t, pt, f, pf in zip(a.trajectories, p.trajectories, a.ped_conflict, p.ped_conflict):
+            if len(t) != 1 or t[0].tobytes() != pt[0].tobytes() or bool(f[0]) != bool(pf[0]):
+                return False
+    return True
 
 
 def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel] = MODELS,

@@ -26,9 +26,17 @@ from .records import Decision
 __all__ = ["decision_to_msg", "decision_from_msg", "decisions_to_msg", "decisions_from_msg"]
 
 
-def _profiles_to_msg(solution: sc.AgentSolution) -> list[M.SolutionProfile]:
-    return [R.solution_profile(array("I", p), doubles(v))
-            for p, v in zip(solution.profiles, solution.evaluations)]
+def _profiles_to_msg(solution: sc.AgentSolution, shared: dict) -> list[M.SolutionProfile]:
+    """The ``SolutionProfile`` messages of a solution; one message per distinct (profile,
+    values) in ``shared`` (the models of a game repeat most of them)."""
+    out = []
+    for p, v in zip(solution.profiles, solution.evaluations):
+        key = ("profile", p, v.tobytes())
+        msg = shared.get(key)
+        if msg is None:
+            msg = shared[key] = R.solution_profile(array("I", p), doubles(v))
+        out.append(msg)
+    return out
 
 
 def decision_to_msg(decision: Decision, spec: GameSpec,
@@ -36,7 +44,8 @@ def decision_to_msg(decision: Decision, spec: GameSpec,
     """A :class:`Decision` as a ``ModelDecision``; ``spec`` (the model's sampling scheme's
     game) supplies the chosen trajectories and the manoeuvres of the solution sets.
     ``shared``: a dict kept across the models of one game, so that a trajectory several
-    models choose is converted once (the messages are only read, then published).
+    models choose, a solution profile and a logit response several models share are
+    converted or computed once (the messages are only read, then published).
     The messages are built slot by slot (:mod:`.rosidl`)."""
     if spec.n_agents != len(decision.agents):
         raise ValueError(f"decision of {decision.model.name} has {len(decision.agents)} agents, "
@@ -55,17 +64,20 @@ def decision_to_msg(decision: Decision, spec: GameSpec,
         agents.append(R.agent_decision(
             agent_id=int(decision.agent_ids[i]), n_options=len(agent.manoeuvres),
             solution=array("I", sol.manoeuvres),
-            solution_manoeuvres=[manoeuvre_to_msg(agent.manoeuvres[k])
-                                 for k in sol.manoeuvres],
-            profiles=_profiles_to_msg(sol),
-            mixed=doubles(decision.mixed(i)) if sol.exists else array("d"),
+            solution_manoeuvres=once(("manoeuvres", spec.sampling, i, sol.manoeuvres),
+                                     lambda: [manoeuvre_to_msg(agent.manoeuvres[k])
+                                              for k in sol.manoeuvres]),
+            profiles=_profiles_to_msg(sol, shared),
+            mixed=doubles(sol.mixed(decision.precision, decision.precision_l0, shared))
+            if sol.exists else array("d"),
             has_chosen=chosen is not None, chosen_manoeuvre=chosen[0] if chosen else 0,
             chosen_sample=chosen[1] if chosen else 0,
             chosen_trajectory=once((spec.sampling, i) + tuple(chosen), lambda: trajectory_to_msg(
                 agent.trajectories[chosen[0]][chosen[1]])) if chosen else _no_trajectory(),
             has_level0=sol.level0 is not None,
             alpha=float(sol.alpha) if sol.alpha is not None else math.nan,
-            level0_profiles=_profiles_to_msg(sol.level0) if sol.level0 is not None else []))
+            level0_profiles=_profiles_to_msg(sol.level0, shared) if sol.level0 is not None
+            else []))
     return R.model_decision(
         model=decision.model.name, game_id=decision.game_id,
         precision=float(decision.precision),
