@@ -137,12 +137,24 @@ def conversions(cases: list[Case]) -> dict:
     }
 
 
+def fresh(decision: Decision) -> Decision:
+    """A copy of a decision whose solutions hold nothing computed yet (``AgentSolution``
+    computes its regrets once and keeps them), as the solver node's decisions are."""
+    def solution(s):
+        return dataclasses.replace(s, level0=None if s.level0 is None else solution(s.level0))
+    return dataclasses.replace(decision, agents=tuple(solution(a) for a in decision.agents))
+
+
 def time_all(cases: list[Case], repeat: int) -> dict:
-    """Median over ``repeat`` passes of each conversion's ms per game."""
+    """Median over ``repeat`` passes of each conversion's ms per game (``decisions_to_msg``
+    on fresh decisions each pass, made untimed)."""
     out = {}
     for name, convert in conversions(cases).items():
         runs = []
         for _ in range(repeat):
+            if name == "decisions_to_msg":
+                for case in cases:
+                    case.decisions = [fresh(d) for d in case.decisions]
             started = time.process_time()
             for case in cases:
                 convert(case)
