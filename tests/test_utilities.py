@@ -166,15 +166,8 @@ def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart)
     rng = np.random.default_rng(seed)
 
     def bundle(n, x0, y0):
-        yaw0, out = rng.uniform(-3, 3), []
-        for _ in range(n):
-            turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
-            t = np.arange(51) * 0.1
-            yaw = yaw0 + turn * t
-            x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
-            y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
-            out.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
-        return np.stack(out)
+        yaw0 = rng.uniform(-3, 3)
+        return np.stack([_curved_track(rng, x0, y0, yaw0) for _ in range(n)])
 
     fa = Footprints.of(bundle(9, 0.0, 0.0), 4.5, 1.8)
     fb = Footprints.of(bundle(6, apart, rng.uniform(-5, 5)), *size)
@@ -185,6 +178,16 @@ def test_far_agents_and_sparse_steps_are_bit_identical(seed, size, prune, apart)
     exact = gaps == full
     assert np.all(gaps[~exact] >= prune) and np.all(gaps <= full)
     np.testing.assert_array_equal(min_gaps(fa, fb), full)
+
+
+def _curved_track(rng, x0: float, y0: float, yaw0: float) -> np.ndarray:
+    """A 51-step constant-speed, constant-turn-rate track near (x0, y0): (t, x, y, yaw, v)."""
+    turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
+    t = np.arange(51) * 0.1
+    yaw = yaw0 + turn * t
+    x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
+    y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
+    return np.stack([t, x, y, yaw, np.full(51, v)], -1)
 
 
 def _assert_same_utilities(a: GameUtilities, b: GameUtilities) -> None:
@@ -205,15 +208,8 @@ def _bundle_game(seed: int, n_agents: int, apart: float) -> GameSpec:
         x0, y0, yaw0 = rng.uniform(-apart, apart), rng.uniform(-apart, apart), rng.uniform(-3, 3)
         trajs = []
         for _ in kinds:
-            tracks = []
-            for _ in range(rng.integers(1, 10)):
-                turn, v = rng.uniform(-0.4, 0.4), rng.uniform(0, 12)
-                t = np.arange(51) * 0.1
-                yaw = yaw0 + turn * t
-                x = x0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.cos(yaw))
-                y = y0 + rng.normal(0, 1) + np.cumsum(v * 0.1 * np.sin(yaw))
-                tracks.append(np.stack([t, x, y, yaw, np.full(51, v)], -1))
-            trajs.append(np.stack(tracks))
+            trajs.append(np.stack([_curved_track(rng, x0, y0, yaw0)
+                                   for _ in range(rng.integers(1, 10))]))
         flags = tuple(rng.random(len(t)) < 0.3 for t in trajs)
         agents.append(AgentSpec(a, tuple(kinds), tuple(trajs), 4.5, 1.8, kinds[0], flags))
     collision = {(i, j): list(CollisionType)[(i + j) % 3]
