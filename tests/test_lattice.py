@@ -100,25 +100,16 @@ def _bits_rows(pts: np.ndarray) -> set[bytes]:
 
 
 def test_unique_points_maps_every_row_to_an_equal_one():
-    """_unique_points: each row's index names a row equal to it bit for bit (0.0 and -0.0
-    apart); distinct rows are kept once, and a row kept twice when two distinct rows share a
-    sort key still maps correctly."""
-    from hiergame_planner.lattice.path import _MIX, _unique_points
+    """_unique_points: each row's index names a row equal to it bit for bit, and each distinct
+    row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
+    from hiergame_planner.lattice.path import _unique_points
     rng = np.random.default_rng(3)
-    base = np.vstack([rng.normal(size=(40, 2)) * 50.0, [[0.0, 0.0], [-0.0, 0.0], [0.0, 1.0]]])
+    base = np.vstack([rng.normal(size=(40, 2)) * 50.0,
+                      [[0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.0, 1.0]]])
     pts = base[rng.integers(0, len(base), size=500)]
     unique, inverse = _unique_points(pts)
     assert unique[inverse].tobytes() == pts.tobytes()
-    assert len(unique) == len(_bits_rows(unique)) == len(_bits_rows(pts))
-    # (-0.0, 0.0) and (0.0, -0.0): distinct rows with one key (the sign bit times an odd _MIX)
-    pair = np.array([[-0.0, 0.0], [0.0, -0.0]])
-    bits = pair.view(np.int64)
-    keys = bits[:, 0] ^ (bits[:, 1] * _MIX)
-    assert keys[0] == keys[1] and (bits[0] != bits[1]).any()
-    pts = pair[[0, 1, 0, 1, 1, 0]]
-    unique, inverse = _unique_points(pts)
-    assert unique[inverse].tobytes() == pts.tobytes()
-    assert _bits_rows(unique) == _bits_rows(pair)
+    assert len(unique) == len(_bits_rows(unique)) == len(_bits_rows(pts)) == len(base)
 
 
 def test_route_path_curve_geometry(curve):

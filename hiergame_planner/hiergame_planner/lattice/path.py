@@ -335,19 +335,14 @@ _SINGLE_CACHE = 1024
 _DEDUPE_MIN = 64
 
 
-#: Odd multiplier mixing a point's y bits into its one-number sort key (:func:`_unique_points`).
-_MIX = np.int64(-7046029254386353131)
-
-
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, the index of a row
-    equal to it bit for bit.  The rows are grouped by one argsort of a key mixing both
-    coordinates' bits (~2.5x faster than a lexsort of the two): equal rows have equal keys, so
-    they are adjacent unless two distinct rows share a key, when a row may be kept twice (the
-    projection, point by point, is the same either way)."""
+    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there.
+    The lexsort (x bits first) also leaves the points in a spatially coherent order, which the
+    KD-tree queries of the projection profit from: one argsort of a hash of both coordinates,
+    ~0.25 ms faster itself, made the replayed lattice calls ~3 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
-    order = np.argsort(bx ^ (by * _MIX))
+    order = np.lexsort((by, bx))
     sx, sy = bx[order], by[order]
     new = np.empty(len(pts), dtype=bool)
     new[0] = True
