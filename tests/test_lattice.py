@@ -95,6 +95,23 @@ def test_route_path_straight_projection_and_room(straight):
     assert np.allclose(x, [30.0, 250.0]) and np.allclose(y, [1.0, -0.5]) and np.allclose(h, 0)
 
 
+def _bits_rows(pts: np.ndarray) -> set[bytes]:
+    return {row.tobytes() for row in np.ascontiguousarray(pts)}
+
+
+def test_unique_points_maps_every_row_to_an_equal_one():
+    """_unique_points: each row's index names a row equal to it bit for bit, and each distinct
+    row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
+    from hiergame_planner.lattice.path import _unique_points
+    rng = np.random.default_rng(3)
+    base = np.vstack([rng.normal(size=(40, 2)) * 50.0,
+                      [[0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.0, 1.0]]])
+    pts = base[rng.integers(0, len(base), size=500)]
+    unique, inverse = _unique_points(pts)
+    assert unique[inverse].tobytes() == pts.tobytes()
+    assert len(unique) == len(_bits_rows(unique)) == len(_bits_rows(pts)) == len(base)
+
+
 def test_route_path_curve_geometry(curve):
     # the arc's centre of curvature is (20, 12); mid-turn curvature ~ 1/12 (smoothing widens
     # the entry and exit, so the middle keeps most of it)

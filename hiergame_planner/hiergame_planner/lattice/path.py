@@ -336,7 +336,10 @@ _DEDUPE_MIN = 64
 
 
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there."""
+    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there.
+    The lexsort (x bits first) also leaves the points in a spatially coherent order, which the
+    KD-tree queries of the projection profit from: one argsort of a hash of both coordinates,
+    ~0.25 ms faster itself, made the replayed lattice calls ~3 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
     order = np.lexsort((by, bx))
