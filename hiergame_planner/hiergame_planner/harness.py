@@ -25,7 +25,8 @@ games it was slower (120-150 s, loaded machine: 54.7 s lock-step, 91.1 s with 1)
 worker imports the stack and the builder's loads the map (README, Performance).  The Foxglove
 live view (``foxglove_port``) works with either mode: the recorder hands the bridge the bytes
 it records, and a client that stops reading only loses its own oldest queued messages
-(tests/test_foxglove_live.py runs that case lock-step and pipelined).
+(tests/test_foxglove_live.py runs that case lock-step, tests/test_harness_workers.py
+pipelined).
 """
 from __future__ import annotations
 

@@ -18,6 +18,7 @@ parameters") and the quantal (logit) mixed response with precision lambda.  Ties
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -92,14 +93,10 @@ class AgentSolution:
         """False when the concept has no solution for this game."""
         return bool(self.profiles)
 
-    @property
+    @functools.cached_property
     def manoeuvres(self) -> tuple[int, ...]:
         """The solution set {a*_i} (sorted indices of A_{i,1}; computed once)."""
-        found = self.__dict__.get("_manoeuvres")
-        if found is None:
-            found = self.__dict__["_manoeuvres"] = tuple(sorted({p[self.agent]
-                                                                 for p in self.profiles}))
-        return found
+        return tuple(sorted({p[self.agent] for p in self.profiles}))
 
     def regrets(self) -> np.ndarray:
         """min over solutions r of U_b(a*_i; r) - U_b(a_i; r), for every a_i (read-only).
@@ -108,14 +105,15 @@ class AgentSolution:
         by several models and the errors all read it); with a single solution profile the
         minimum is that profile's row, the same numbers without the reduction.
         """
-        cached = self.__dict__.get("_regrets")
-        if cached is None:
-            cached = self._regrets()
-            cached.flags.writeable = False
-            self.__dict__["_regrets"] = cached
-        return cached
+        return self._regret_row
 
-    def _regrets(self) -> np.ndarray:
+    @functools.cached_property
+    def _regret_row(self) -> np.ndarray:
+        row = self._compute_regrets()
+        row.flags.writeable = False
+        return row
+
+    def _compute_regrets(self) -> np.ndarray:
         if not self.exists:
             return np.full(self.evaluations.shape[-1], math.nan)
         if len(self.profiles) == 1:
