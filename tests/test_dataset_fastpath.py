@@ -129,20 +129,25 @@ def _text(header: list[str], rows: list[list[str] | str], ends: list[str]) -> st
     return "".join(line + end for line, end in zip(lines, ends + ["\n"] * len(lines)))
 
 
+#: The mutations of :func:`mutated`; "limit" and "jump" need track columns (vx, x).
+MUTATIONS = ("junk", "swap", "dup", "drop", "blank", "crlf", "limit", "jump", "header")
+
+
 @st.composite
-def mutated(draw, rows: list[list[str]], columns: tuple[str, ...]):
-    """(header, rows, line ends) of ``rows`` after a few random mutations."""
+def mutated(draw, rows: list[list[str]], columns: tuple[str, ...],
+            whats: tuple[str, ...] = MUTATIONS, junk: list[str] = JUNK):
+    """(header, rows, line ends) of ``rows`` after a few random mutations of kinds ``whats``,
+    fields replaced by values of ``junk``."""
     header = list(columns)
     rows = [list(r) for r in rows]
     ends: list[str] = []
     for _ in range(draw(st.integers(0, 3))):
         i = draw(st.integers(0, len(rows) - 1))
-        what = draw(st.sampled_from(["junk", "swap", "dup", "drop", "blank", "crlf", "limit",
-                                     "jump", "header"]))
+        what = draw(st.sampled_from(whats))
         if isinstance(rows[i], str):
             continue
         if what == "junk":
-            rows[i][draw(st.integers(0, len(header) - 1))] = draw(st.sampled_from(JUNK))
+            rows[i][draw(st.integers(0, len(header) - 1))] = draw(st.sampled_from(junk))
         elif what == "swap":
             j = draw(st.integers(0, len(rows) - 1))
             rows[i], rows[j] = rows[j], rows[i]

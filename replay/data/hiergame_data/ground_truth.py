@@ -51,6 +51,7 @@ import numpy as np
 
 from .csvformat import CsvTable, parse_float, parse_int
 from .errors import DatasetError
+from .fastcsv import DECIMAL, choice, clean_lines, column_chunks
 
 __all__ = ["GROUND_TRUTH_COLUMNS", "GroundTruthFormatError", "TruthTrack", "GroundTruth",
            "ground_truth_filename", "write_ground_truth", "read_ground_truth",
@@ -183,9 +184,32 @@ def _plain(values: Sequence) -> Iterable:
     return values.tolist() if isinstance(values, np.ndarray) else values
 
 
+#: Whether :func:`read_ground_truth` first tries :func:`_read_fast` (tests compare both paths).
+USE_FAST_PATH = True
+#: The fast path's field patterns (:mod:`hiergame_data.fastcsv`), each a subset of what
+#: :func:`_parse` accepts for its column: integers of at most 15 digits, flags ``0``/``1``,
+#: ``stops_within`` ``-1``/``0``/``1``, categories by their exact names, plain decimals.
+_FAST_PATTERNS = {column: choice(_CATEGORIES[column]) if column in _CATEGORIES
+                  else DECIMAL if column in _FLOATS
+                  else "[01]" if column in _FLAGS
+                  else choice(("-1", "0", "1")) if column == "stops_within"
+                  else "-?[0-9]{1,15}"
+                  for column in GROUND_TRUTH_COLUMNS}
+
+
 def read_ground_truth(path: str | Path) -> GroundTruth:
-    """Read a truth file strictly; a bad field raises an error naming file, line and column."""
+    """Read a truth file strictly; a bad field raises an error naming file, line and column.
+
+    A file that is certainly clean is read by :func:`_read_fast` (the default scenario's truth,
+    ~160k rows: ~9 s -> well under 1 s); anything else row by row, which stays the single
+    source of every rule and error message, so the fast path changes the time of a read, never
+    its result.
+    """
     path = Path(path)
+    if USE_FAST_PATH:
+        tracks = _read_fast(path)
+        if tracks is not None:
+            return GroundTruth(str(path), tracks)
     table = CsvTable(path, GROUND_TRUTH_COLUMNS, GroundTruthFormatError)
     codes = {c: {name: i for i, name in enumerate(v)} for c, v in _CATEGORIES.items()}
     data: dict[str, list] = {c: [] for c in GROUND_TRUTH_COLUMNS}
@@ -216,26 +240,69 @@ def _parse(table: CsvTable, line: int, row: dict[str, str], column: str,
     return value
 
 
+def _read_fast(path: Path) -> dict[int, TruthTrack] | None:
+    """The tracks of ``path`` if every line is certainly well-formed (:func:`fastcsv.clean_lines`
+    with :data:`_FAST_PATTERNS`) and the rows are grouped by track with consecutive frames,
+    else ``None`` (the caller then reads row by row and reports what is wrong).  Fields are
+    converted by the same ``int`` and ``float`` as :func:`_parse`, categories by their codes."""
+    clean = clean_lines(path, _FAST_PATTERNS)
+    if clean is None or not clean[1]:
+        return None
+    header, lines = clean
+    codes = {c: {name: i for i, name in enumerate(v)}.__getitem__ for c, v in _CATEGORIES.items()}
+    parts: dict[str, list[np.ndarray]] = {c: [] for c in header}
+    for chunk in column_chunks(header, lines):
+        for column, texts in chunk.items():
+            dtype, convert = (float, float) if column in _FLOATS else (np.int64, codes.get(column, int))
+            parts[column].append(np.fromiter(map(convert, texts), dtype, len(texts)))
+    arrays = {c: np.concatenate(parts[c]) for c in GROUND_TRUTH_COLUMNS}
+    if _disorder(arrays["track_id"], arrays["frame"]) is not None:
+        return None
+    return _tracks(arrays)
+
+
 def _split(table: CsvTable, data: dict[str, list], lines: list[int]) -> dict[int, TruthTrack]:
     """Per-track arrays; rows must be sorted by track, then consecutive frames."""
     arrays = {c: np.asarray(v, dtype=float if c in _FLOATS else np.int64)
               for c, v in data.items()}
-    track, frame = arrays["track_id"], arrays["frame"]
-    out: dict[int, TruthTrack] = {}
-    starts = np.flatnonzero(np.r_[True, track[1:] != track[:-1]]) if len(track) else []
-    bounds = list(starts) + [len(track)]
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    bad = _disorder(arrays["track_id"], arrays["frame"])
+    if bad is not None:
+        k, column = bad
+        raise table.field_error(lines[k], column, f"vehicle {int(arrays['track_id'][k])}: rows "
+                                "must be grouped by track with consecutive frames", "order")
+    return _tracks(arrays)
+
+
+def _runs(track: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) of each run of equal track ids."""
+    starts = np.flatnonzero(np.r_[True, track[1:] != track[:-1]]).tolist() if len(track) else []
+    return list(zip(starts, starts[1:] + [len(track)]))
+
+
+def _disorder(track: np.ndarray, frame: np.ndarray) -> tuple[int, str] | None:
+    """(row, column) of the first row that breaks "grouped by track, consecutive frames": the
+    first row of a track's second run (``track_id``) or a frame that is not its predecessor's
+    plus one (``frame``); ``None`` when the rows are in order."""
+    seen: set[int] = set()
+    for a, b in _runs(track):
         tid = int(track[a])
+        if tid in seen:
+            return a, "track_id"
         gaps = np.flatnonzero(np.diff(frame[a:b]) != 1)
-        if tid in out or len(gaps):
-            k = a if tid in out else a + int(gaps[0]) + 1
-            raise table.field_error(lines[k], "frame" if tid not in out else "track_id",
-                                    f"vehicle {tid}: rows must be grouped by track with "
-                                    "consecutive frames", "order")
+        if len(gaps):
+            return a + int(gaps[0]) + 1, "frame"
+        seen.add(tid)
+    return None
+
+
+def _tracks(arrays: dict[str, np.ndarray]) -> dict[int, TruthTrack]:
+    """One read-only :class:`TruthTrack` per run of rows (rows already in order)."""
+    out: dict[int, TruthTrack] = {}
+    for a, b in _runs(arrays["track_id"]):
         cols = {c: arr[a:b] for c, arr in arrays.items()}
         for arr in cols.values():
             arr.flags.writeable = False
-        out[tid] = TruthTrack(tid, cols)
+        out[int(arrays["track_id"][a])] = TruthTrack(int(arrays["track_id"][a]), cols)
     return out
 
 
