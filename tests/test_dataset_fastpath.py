@@ -56,16 +56,21 @@ def outcome(read) -> tuple:
                 error.column_index, error.reason)
 
 
+def fast_and_slow(module, result) -> tuple:
+    """``result()`` with ``module.USE_FAST_PATH`` on (its default), then off."""
+    assert module.USE_FAST_PATH
+    fast = result()
+    module.USE_FAST_PATH = False
+    try:
+        slow = result()
+    finally:
+        module.USE_FAST_PATH = True
+    return fast, slow
+
+
 def both_paths(read) -> tuple[tuple, tuple]:
     """The outcome of ``read`` with the fast path enabled, then with every file row by row."""
-    assert interaction.USE_FAST_PATH
-    fast = outcome(read)
-    interaction.USE_FAST_PATH = False
-    try:
-        slow = outcome(read)
-    finally:
-        interaction.USE_FAST_PATH = True
-    return fast, slow
+    return fast_and_slow(interaction, lambda: outcome(read))
 
 
 def fast_taken(files) -> bool:

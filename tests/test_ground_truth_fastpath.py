@@ -19,7 +19,7 @@ from hiergame_data.catalog import recording_files
 from hiergame_data.errors import DatasetError
 from hiergame_data.ground_truth import (GROUND_TRUTH_COLUMNS, ground_truth_filename,
                                         read_ground_truth, write_ground_truth)
-from test_dataset_fastpath import JUNK, _text, mutated
+from test_dataset_fastpath import JUNK, _text, fast_and_slow, mutated
 
 #: Junk that is valid in some truth column but maybe not in the one it lands in.
 TRUTH_JUNK = JUNK + ["left", "through", "free", "green", "amber", "none", "stop", "occupied",
@@ -44,14 +44,7 @@ def outcome(path: Path) -> tuple:
 
 def both_paths(path: Path) -> tuple[tuple, tuple]:
     """The outcome with the fast path enabled, then row by row."""
-    assert ground_truth.USE_FAST_PATH
-    fast = outcome(path)
-    ground_truth.USE_FAST_PATH = False
-    try:
-        slow = outcome(path)
-    finally:
-        ground_truth.USE_FAST_PATH = True
-    return fast, slow
+    return fast_and_slow(ground_truth, lambda: outcome(path))
 
 
 def test_default_truth_fast_path_is_bit_identical():
