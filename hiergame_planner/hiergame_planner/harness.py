@@ -54,9 +54,15 @@ __all__ = ["PipelineRun", "run_pipeline", "HarnessError", "WINDOW"]
 #: steps: a step's games are solved while the next ones are built).
 WINDOW = 30
 #: Seconds ``_step`` waits for a callback at most: each wake-up rebuilds the executor's wait
-#: set over every entity of the four nodes (~4 ms of CPU); a 10 ms timeout, waiting on the
-#: workers, was 40 % of the wake-ups (idle executor: 35 % of a core vs 28 % with 1 s).
+#: set over every entity of the four nodes (~4 ms of CPU when measured, before ``_LEAN``); a
+#: 10 ms timeout, waiting on the workers, was 40 % of the wake-ups (idle executor: 35 % of a
+#: core vs 28 % with 1 s).
 _IDLE_WAKE = 1.0
+#: Leaner nodes for the in-process run (with ``qos_events=False`` and no parameter services):
+#: nobody outside the process asks them for their type descriptions or parameters, and
+#: every service and event handler is an entity each executor spin collects again
+#: (``spin_once`` 2.0 -> 0.4 ms CPU over the four nodes; ``nodes.common.PipelineNode``).
+_LEAN = {"start_type_description_service": False}
 
 
 class HarnessError(RuntimeError):
@@ -102,7 +108,8 @@ def run_pipeline(dataset: str, out: Path | str, start: float | None = None,
     nodes = []
     try:
         def make(cls, extra):
-            node = cls(context=context, parameter_overrides=overrides({**shared, **extra}))
+            node = cls(context=context, qos_events=False, start_parameter_services=False,
+                       parameter_overrides=overrides({**shared, **extra, **_LEAN}))
             nodes.append(node)
             return node
 

@@ -26,6 +26,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -161,7 +162,13 @@ class PipelineNode(Node):
     #: Config sections whose dotted parameters the node declares.
     SECTIONS: tuple[str, ...] = ()
 
-    def __init__(self, name: str, **kwargs):
+    def __init__(self, name: str, qos_events: bool = True, **kwargs):
+        """``qos_events`` False: no default QoS event handlers (the incompatible-QoS and
+        -type warnings) on the node's publishers and subscriptions.  For the in-process
+        harness, whose QoS all come from this module: each handler is a waitable that every
+        executor spin collects and enters again (four nodes, 74 handlers: 2.0 -> 0.6 ms CPU
+        per ``spin_once``).  Nodes started on their own keep them."""
+        self._qos_events = bool(qos_events)  # before Node.__init__: it creates publishers
         super().__init__(name, **kwargs)
         self.rejected: dict[str, int] = {}
         self.received: dict[str, int] = {}
@@ -210,6 +217,20 @@ class PipelineNode(Node):
         return Config.from_flat(flat)
 
     # ------------------------------------------------------------------ pub / sub
+    def create_publisher(self, *args, **kwargs):
+        """``Node.create_publisher``; without ``qos_events``, with no default event handlers."""
+        if not self._qos_events:
+            kwargs.setdefault("event_callbacks",
+                              PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args, **kwargs):
+        """``Node.create_subscription``; without ``qos_events``, no default event handlers."""
+        if not self._qos_events:
+            kwargs.setdefault("event_callbacks",
+                              SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
+
     def gated(self, msg_type: type, topic: str, qos: QoSProfile | None = None
               ) -> GatedPublisher:
         pub = GatedPublisher(self, msg_type, topic, qos or stream_qos(self.qos_depth),
