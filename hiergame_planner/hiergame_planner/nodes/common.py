@@ -234,17 +234,20 @@ class PipelineNode(Node):
                     f"({pub.publisher.get_subscription_count()} matched so far)")
 
     def subscribe(self, msg_type: type, topic: str, callback: Callable[..., None],
-                  qos: QoSProfile | None = None, raw: bool = False, decode: bool = True):
+                  qos: QoSProfile | None = None, raw: bool = False,
+                  decode: bool | Callable[[bytes], Any] = True):
         """Subscribe with a guarded callback (see the module docstring).  ``raw``: the
         callback gets ``(msg, cdr_bytes)``, the message and the bytes it came as (``msg`` is
-        None unless ``decode``)."""
+        None unless ``decode``; ``decode`` a function: the message is ``decode(cdr_bytes)``,
+        e.g. a light message, :func:`hiergame_planner.msgs.wire.cdr_decoder`)."""
+        read = (lambda data: deserialize_message(data, msg_type)) if decode is True else decode
 
         def guarded(data):
             self.received[topic] = self.received.get(topic, 0) + 1
             msg = None if raw else data
             try:
                 if raw:
-                    msg = deserialize_message(data, msg_type) if decode else None
+                    msg = read(data) if read else None
                     callback(msg, bytes(data))
                 else:
                     callback(msg)

@@ -57,6 +57,7 @@ from hiergame_msgs_py.mcap_io import BagWriter, WriterConfig, type_name_of
 from hiergame_planner.msgs.convert import (decisions_from_msg, evaluation_to_msg, frame_from_msg,
                                            game_set_from_msg, make_header, summary_to_msg)
 from hiergame_planner.msgs.records import EvaluationRecord, EvaluationSummaryRecord
+from hiergame_planner.msgs.wire import cdr_decoder
 
 from ..estimation.config import EstimationError
 from ..estimation.errors import ERROR_COLUMNS
@@ -79,6 +80,8 @@ _LATCHED = (TOPIC_DATASET, TOPIC_MARKERS, TOPIC_SUMMARY)
 #: ``hold``: the topics whose handling waits for ``release``, in their canonical order at one
 #: stamp (the ends are handled after everything else).
 _HELD = {TOPIC_AGENTS: 0, TOPIC_GAMES: 1, TOPIC_DECISIONS: 2, TOPIC_END: 3}
+#: The inputs decoded from their CDR bytes into light messages (issue 11), not by rclpy.
+_LIGHT = (TOPIC_AGENTS, TOPIC_GAMES, TOPIC_DECISIONS)
 
 
 
@@ -180,7 +183,8 @@ class RecorderNode(PipelineNode):
     def _record(self, topic: str, msg_type: type, handler, qos) -> None:
         """Subscribe raw: write the CDR bytes as they came, then hand the message on.  A
         topic without a handler is not decoded at all when its stamp can be read from the
-        bytes (:func:`~.common.stamp_reader`)."""
+        bytes (:func:`~.common.stamp_reader`); the big inputs (``_LIGHT``) are decoded into
+        light messages (:mod:`hiergame_planner.msgs.wire`), not by rclpy."""
         name = type_name_of(msg_type)
         read_stamp = stamp_reader(msg_type) if handler is None else None
 
@@ -212,7 +216,8 @@ class RecorderNode(PipelineNode):
             finally:
                 self._check_done()
 
-        self.subscribe(msg_type, topic, callback, qos, raw=True, decode=read_stamp is None)
+        decode = cdr_decoder(msg_type) if topic in _LIGHT else read_stamp is None
+        self.subscribe(msg_type, topic, callback, qos, raw=True, decode=decode)
 
     def release(self, until: float, at: float | None = None,
                 counts: Mapping[str, int] | None = None) -> int:

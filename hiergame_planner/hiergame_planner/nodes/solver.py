@@ -34,12 +34,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from hiergame_msgs import msg as M
-from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
 
 from hiergame_planner.msgs.convert import (MessageError, decisions_to_msg, game_set_from_msg,
                                            stream_end_to_msg)
 from hiergame_planner.msgs.records import Decision
+from hiergame_planner.msgs.wire import cdr_decoder, from_cdr
 
 from .. import models as registry
 from ..solver import Precisions, solve_models, study_precisions
@@ -101,8 +101,14 @@ class SolverNode(PipelineNode):
             self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_bytes, raw=True,
                            decode=False)
         else:
-            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
+            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_msg, raw=True,
+                           decode=cdr_decoder(M.HierGameSet))
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
+
+    def on_game_msg(self, msg, _data: bytes) -> None:
+        """Inline: the game set decoded from its CDR bytes (a light message,
+        :mod:`hiergame_planner.msgs.wire`); solved now."""
+        self.on_games(msg)
 
     def on_games(self, msg) -> None:
         """Inline: solve and publish now."""
@@ -204,7 +210,7 @@ def _solve_bytes(data: bytes) -> tuple:
     node logs and counts it as it does inline)."""
     task = _WORKER["task"]
     try:
-        out, plan, markers, time = task.solve(deserialize_message(data, M.HierGameSet),
+        out, plan, markers, time = task.solve(from_cdr(data, M.HierGameSet),
                                               _WORKER["models"])
     except Exception as exc:  # noqa: BLE001 -- handed to the node, which rejects the game
         return "error", isinstance(exc, ValueError), str(exc)
