@@ -15,7 +15,13 @@ make is timed, ``--repeat`` times (the median is printed), in ms per game:
 * ``game_markers`` (recorder): ``foxglove.game_view`` and ``nodes.markers.game_markers``,
   unlabelled and once labelled (observed track), as the recorder publishes both;
 * ``serialize`` / ``deserialize``: rclpy's CDR of the game set and the decisions (not this
-  layer's code; for scale).
+  layer's code; for scale);
+* ``cdr_decode``: the same bytes decoded into light messages (``msgs.wire.from_cdr``, as the
+  solver and recorder nodes now do instead of ``deserialize``), per type in
+  ``cdr_decode_games`` / ``cdr_decode_decisions``;
+* ``game_set_from_cdr`` / ``decisions_from_cdr``: the nodes' whole inbound path, decode and
+  convert (the total below leaves these and the decoders out: it is the conversions of the
+  rosidl messages, comparable across sessions).
 
 Prints one JSON object (``--json``) or a short table; ``--profile`` prints the cProfile of
 one pass instead.  CPU time of this process (``time.process_time``: steadier than wall time on a
@@ -43,6 +49,7 @@ from hiergame_planner.foxglove.game_view import game_view
 from hiergame_planner.msgs.convert import (decisions_from_msg, decisions_to_msg,
                                            game_set_from_msg, game_set_to_msg, make_header)
 from hiergame_planner.msgs.records import Decision, GameInfo
+from hiergame_planner.msgs.wire import from_cdr
 from hiergame_planner.nodes.markers import game_markers, plan_markers
 from hiergame_planner.nodes.solver import DEFAULT_EGO_MODEL
 from hiergame_planner.scene.builder import build_games
@@ -134,7 +141,19 @@ def conversions(cases: list[Case]) -> dict:
                                 serialize_message(decisions_in[by_case[id(c)]])),
         "deserialize": lambda c: (deserialize_message(c.games_cdr, M.HierGameSet),
                                   deserialize_message(c.decisions_cdr, M.DecisionArray)),
+        "cdr_decode": lambda c: (from_cdr(c.games_cdr, M.HierGameSet),
+                                 from_cdr(c.decisions_cdr, M.DecisionArray)),
+        "cdr_decode_games": lambda c: from_cdr(c.games_cdr, M.HierGameSet),
+        "cdr_decode_decisions": lambda c: from_cdr(c.decisions_cdr, M.DecisionArray),
+        "game_set_from_cdr": lambda c: game_set_from_msg(from_cdr(c.games_cdr, M.HierGameSet)),
+        "decisions_from_cdr": lambda c: decisions_from_msg(
+            from_cdr(c.decisions_cdr, M.DecisionArray)),
     }
+
+
+#: Timed for scale, not this layer's conversions of rosidl messages (left out of the total).
+NOT_IN_TOTAL = ("serialize", "deserialize", "cdr_decode", "cdr_decode_games",
+                "cdr_decode_decisions", "game_set_from_cdr", "decisions_from_cdr")
 
 
 def fresh(decision: Decision) -> Decision:
@@ -168,7 +187,7 @@ def profile(cases: list[Case], top: int) -> None:
     prof = cProfile.Profile()
     prof.enable()
     for name, f in convert.items():
-        if name not in ("serialize", "deserialize"):
+        if name not in NOT_IN_TOTAL:
             for case in cases:
                 f(case)
     prof.disable()
@@ -198,7 +217,7 @@ def main() -> None:
            "games_kb": statistics.mean(len(c.games_cdr) for c in cases) / 1e3,
            "conversions": times,
            "total_ms_per_game": sum(t["ms_per_game"] for k, t in times.items()
-                                    if k not in ("serialize", "deserialize"))}
+                                    if k not in NOT_IN_TOTAL)}
     if args.json:
         print(json.dumps(out, indent=2))
         return

@@ -37,6 +37,10 @@ from hiergame_planner.msgs.convert import (MessageError, decisions_from_msg,  # 
                                            frame_from_msg, game_set_from_msg)
 from hiergame_planner.msgs.wire import from_cdr  # noqa: E402
 from shared_data import EP0, require_ep0  # noqa: E402
+import test_nodes  # noqa: E402
+
+ros = test_nodes.ros  # the live nodes' fixture (pytest finds it by its name here)
+spin_until = test_nodes.spin_until
 
 DOMAIN = 50 + os.getpid() % 50
 
@@ -67,14 +71,14 @@ for _cls in CONVERT:
 
 
 # ------------------------------------------------------------------ comparisons
-def same_fields(light, ros, path: str = "msg") -> None:
+def same_fields(light, rosidl, path: str = "msg") -> None:
     """``light`` has the class name, the fields and the values (of the same types) of the
-    rosidl message ``ros``."""
-    assert type_name_of(light) == type_name_of(ros), path
-    names = list(ros.get_fields_and_field_types())
+    rosidl message ``rosidl``."""
+    assert type_name_of(light) == type_name_of(rosidl), path
+    names = list(rosidl.get_fields_and_field_types())
     assert list(type(light).__slots__) == names, path
     for name in names:
-        same_value(getattr(light, name), getattr(ros, name), f"{path}.{name}")
+        same_value(getattr(light, name), getattr(rosidl, name), f"{path}.{name}")
 
 
 def same_value(a, b, path: str) -> None:
@@ -139,35 +143,36 @@ def same_outcome(data: bytes, cls) -> str:
     prints "sequence size exceeds remaining buffer" and returns the message filled so far,
     defaults after) while the light decoder raises ``CdrError``; rosbags' decoder must then
     fail too."""
-    ros = outcome(data, cls, lambda d: deserialize_message(d, cls))
+    rosidl = outcome(data, cls, lambda d: deserialize_message(d, cls))
     light = outcome(data, cls, lambda d: from_cdr(d, cls))
-    if light[0] == "cdr" and ros[0] != "cdr":
+    if light[0] == "cdr" and rosidl[0] != "cdr":
         with pytest.raises(Exception):  # noqa: B017 -- any decoding error
             _ROSBAGS.deserialize_cdr(data, type_name_of(cls))
         return "cdr"
-    assert ros[0] == light[0], (ros[0], light[0], ros[1] if ros[0] == "error" else None)
-    if ros[0] == "ok":
-        same_core(light[1], ros[1])
+    assert rosidl[0] == light[0], (rosidl[0], light[0], rosidl[1] if rosidl[0] == "error"
+                                   else None)
+    if rosidl[0] == "ok":
+        same_core(light[1], rosidl[1])
     else:
-        assert ros[1] == light[1]
-    return ros[0]
+        assert rosidl[1] == light[1]
+    return rosidl[0]
 
 
 # ------------------------------------------------------------------ clean messages
 @pytest.mark.parametrize("cls", list(CONVERT))
 def test_every_recorded_message_decodes_as_rclpy_does(recorded, cls):
     for data in recorded[cls]:
-        light, ros = from_cdr(data, cls), deserialize_message(data, cls)
-        same_fields(light, ros)
-        same_core(CONVERT[cls](light), CONVERT[cls](ros))
+        light, rosidl = from_cdr(data, cls), deserialize_message(data, cls)
+        same_fields(light, rosidl)
+        same_core(CONVERT[cls](light), CONVERT[cls](rosidl))
 
 
 def test_bytes_after_the_message_are_ignored_as_rclpy_does(recorded):
     data = recorded[M.DecisionArray][0]
     assert same_outcome(data + b"\x07" * 11, M.DecisionArray) == "ok"
     # serialize_message's own output runs on past the message (its buffer estimate)
-    ros = deserialize_message(data, M.DecisionArray)
-    same_fields(from_cdr(serialize_message(ros), M.DecisionArray), ros)
+    rosidl = deserialize_message(data, M.DecisionArray)
+    same_fields(from_cdr(serialize_message(rosidl), M.DecisionArray), rosidl)
 
 
 def test_light_messages_compare_and_print_by_value(recorded):
@@ -333,3 +338,31 @@ def test_unsupported_layouts_are_refused_when_registered():
         with pytest.raises(CdrError):
             decoder.add("test_msgs/msg/Odd", text)
         decoder = CdrDecoder()
+
+
+def test_the_solver_rejects_bytes_that_do_not_decode_and_goes_on(ros, capfd):
+    """A game set cut short is rejected with one log line naming the type and why, counted as
+    a game handled (so the solver's end of stream still comes); the next game is solved."""
+    from rclpy.node import Node
+
+    from hiergame_planner.examples import illustrative_games
+    from hiergame_planner.msgs.convert import game_set_to_msg
+    from hiergame_planner.msgs.records import GameInfo
+    from hiergame_planner.nodes import common
+    from hiergame_planner.nodes.solver import SolverNode
+
+    context, executor, add = ros
+    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"models": ["Ql1:MX_S(1)"], "min_subscribers": 0})))
+    tester = add(Node("tester", context=context))
+    games = tester.create_publisher(M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
+    spin_until(executor, lambda: games.get_subscription_count() >= 1)
+    good = common.serialized(game_set_to_msg(illustrative_games(), GameInfo("g1", time=3.0)))
+    games.publish(good[:len(good) // 2])
+    games.publish(good)
+    spin_until(executor, lambda: solver.games_done == 2)
+    assert solver.rejected == {common.TOPIC_GAMES: 1} and solver.decisions_sent == 1
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "rejected" in ln]
+    assert len(lines) == 1
+    assert f"/hiergame/games: hiergame_msgs/msg/HierGameSet: {len(good) // 2} bytes do not " \
+        "decode as its CDR (they end inside the message)" in lines[0]

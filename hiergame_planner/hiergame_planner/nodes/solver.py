@@ -101,13 +101,22 @@ class SolverNode(PipelineNode):
             self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_bytes, raw=True,
                            decode=False)
         else:
+            self._decode = cdr_decoder(M.HierGameSet)
             self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_msg, raw=True,
-                           decode=cdr_decoder(M.HierGameSet))
+                           decode=self.decode_game)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
 
+    def decode_game(self, data: bytes):
+        """Inline: a game set's CDR bytes as a light message (:mod:`hiergame_planner.msgs.wire`);
+        bytes that do not decode are a game handled (and rejected), as with workers."""
+        try:
+            return self._decode(data)
+        except Exception:
+            self._handled()
+            raise
+
     def on_game_msg(self, msg, _data: bytes) -> None:
-        """Inline: the game set decoded from its CDR bytes (a light message,
-        :mod:`hiergame_planner.msgs.wire`); solved now."""
+        """Inline: the decoded game set, solved now."""
         self.on_games(msg)
 
     def on_games(self, msg) -> None:
