@@ -122,18 +122,11 @@ class CdrDecoder:
         return msg
 
 
-def _string(b: bytes, p: int, size: int) -> str:
-    """The string of ``size`` bytes at ``p`` as rosidl gives it: up to its first NUL,
-    invalid UTF-8 replaced."""
-    s = b[p:p + size]
-    k = s.find(0)
-    return (s if k < 0 else s[:k]).decode("utf-8", "replace")
-
-
-def _numbers(code: str, b: bytes, p: int, q: int) -> array:
-    out = array(code)
-    out.frombytes(b[p:q])
-    return out
+def _string_code(target: str, ind: str) -> list[str]:
+    """Code assigning the string of ``L`` bytes at ``p`` to ``target`` as rosidl gives it: up
+    to its first NUL, invalid UTF-8 replaced."""
+    return [f"{ind}t = b[p:p + L]", f"{ind}k = t.find(0)",
+            f"{ind}{target} = (t if k < 0 else t[:k]).decode('utf-8', 'replace')"]
 
 
 class _Compiler:
@@ -167,7 +160,7 @@ class _Compiler:
         self.classes[name] = cls
         self.known, self.scope = (1, 0), {
             "_Truncated": _Truncated, "_ZeroLength": _ZeroLength, "_UINT32": _UINT32,
-            "_string": _string, "_numbers": _numbers, "_new": object.__new__, "C": cls}
+            "_array": array, "_new": object.__new__, "C": cls}
         lines = ["def decode(b, p, n):", "    o = _new(C)"]
         run: list = []
         for field, (kind, desc) in self.fielddefs[name][1]:
@@ -227,8 +220,8 @@ class _Compiler:
         if kind == Nodetype.BASE and desc[0] == "string":
             lines = self._count("L")
             self.known = (1, 0)
-            return lines + ["    if not L:", "        raise _ZeroLength",
-                            f"    o.{field} = _string(b, p, L)", "    p += L"]
+            return lines + ["    if not L:", "        raise _ZeroLength"] + \
+                _string_code(f"o.{field}", "    ") + ["    p += L"]
         if kind == Nodetype.BASE:
             raise CdrError(f"{name}.{field}: {desc[0]} is not supported by the decoder")
         if kind == Nodetype.NAME:
@@ -251,8 +244,8 @@ class _Compiler:
                             "        L = _UINT32(b, p + ((4 - p) & 3))[0]",
                             "        p += ((4 - p) & 3) + 4", "        if not L:",
                             "            raise _ZeroLength", "        if L > n - p:",
-                            "            raise _Truncated", "        s.append(_string(b, p, L))",
-                            "        p += L", f"    o.{field} = s"]
+                            "            raise _Truncated"] + _string_code("v", "        ") + [
+                "        s.append(v)", "        p += L", f"    o.{field} = s"]
         if desc[0] not in _FORMATS:
             raise CdrError(f"{name}.{field}: {desc[0]}[] is not supported by the decoder")
         size = _SIZES[desc[0]]
@@ -260,7 +253,7 @@ class _Compiler:
         pad = f"        p += (4 - p) & {size - 1}" if size == 8 else None
         check = ["    q = p + c * %d" % size, "    if q > n:", "        raise _Truncated"]
         value = "list(map(bool, b[p:q]))" if desc[0] == "bool" else \
-            f"_numbers({_CODES[desc[0]]!r}, b, p, q)"
+            f"_array({_CODES[desc[0]]!r}, b[p:q])"
         return lines + (["    if c:", pad] if pad else []) + check + \
             [f"    o.{field} = {value}", "    p = q"]
 
