@@ -18,7 +18,9 @@ worker does what the inline path does (check, convert, :func:`solve_models`, the
 plan and markers messages) and hands the messages back as CDR bytes cut to their length
 (:func:`.common.serialized`), and the node publishes those bytes as they are, strictly in the
 order the games arrived.  So the messages are the same, byte for byte and in order, for any
-number of workers; only while a game is being solved the node goes on receiving.
+number of workers; only while a game is being solved the node goes on receiving.  Inline and
+in a worker, a game set is decoded from its CDR bytes into a light message
+(:mod:`hiergame_planner.msgs.wire`, not rclpy's deserialiser and rosidl objects).
 
 The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
 uses ``solver.ql1_alpha`` and ``solver.ql1_precision_l0`` / ``_l1`` (default: ``precision``),
