@@ -18,7 +18,9 @@ worker does what the inline path does (check, convert, :func:`solve_models`, the
 plan and markers messages) and hands the messages back as CDR bytes cut to their length
 (:func:`.common.serialized`), and the node publishes those bytes as they are, strictly in the
 order the games arrived.  So the messages are the same, byte for byte and in order, for any
-number of workers; only while a game is being solved the node goes on receiving.
+number of workers; only while a game is being solved the node goes on receiving.  Inline and
+in a worker, a game set is decoded from its CDR bytes into a light message
+(:mod:`hiergame_planner.msgs.wire`, not rclpy's deserialiser and rosidl objects).
 
 The mixed responses use ``precision`` for every model; Ql1's mixture (eq. ``eqn:ql1_g1``)
 uses ``solver.ql1_alpha`` and ``solver.ql1_precision_l0`` / ``_l1`` (default: ``precision``),
@@ -34,12 +36,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from hiergame_msgs import msg as M
-from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
 
 from hiergame_planner.msgs.convert import (MessageError, decisions_to_msg, game_set_from_msg,
                                            stream_end_to_msg)
 from hiergame_planner.msgs.records import Decision
+from hiergame_planner.msgs.wire import cdr_decoder, from_cdr
 
 from .. import models as registry
 from ..solver import Precisions, solve_models, study_precisions
@@ -101,8 +103,23 @@ class SolverNode(PipelineNode):
             self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_bytes, raw=True,
                            decode=False)
         else:
-            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_games)
+            self._decode = cdr_decoder(M.HierGameSet)
+            self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_msg, raw=True,
+                           decode=self.decode_game)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
+
+    def decode_game(self, data: bytes):
+        """Inline: a game set's CDR bytes as a light message (:mod:`hiergame_planner.msgs.wire`);
+        bytes that do not decode are a game handled (and rejected), as with workers."""
+        try:
+            return self._decode(data)
+        except Exception:
+            self._handled()
+            raise
+
+    def on_game_msg(self, msg, _data: bytes) -> None:
+        """Inline: the decoded game set, solved now."""
+        self.on_games(msg)
 
     def on_games(self, msg) -> None:
         """Inline: solve and publish now."""
@@ -204,7 +221,7 @@ def _solve_bytes(data: bytes) -> tuple:
     node logs and counts it as it does inline)."""
     task = _WORKER["task"]
     try:
-        out, plan, markers, time = task.solve(deserialize_message(data, M.HierGameSet),
+        out, plan, markers, time = task.solve(from_cdr(data, M.HierGameSet),
                                               _WORKER["models"])
     except Exception as exc:  # noqa: BLE001 -- handed to the node, which rejects the game
         return "error", isinstance(exc, ValueError), str(exc)
