@@ -100,16 +100,41 @@ def _bits_rows(pts: np.ndarray) -> set[bytes]:
 
 
 def test_unique_points_maps_every_row_to_an_equal_one():
-    """_unique_points: each row's index names a row equal to it bit for bit, and each distinct
-    row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
+    """_unique_points: each row's index names a row equal to it bit for bit, each distinct row
+    names a row of the input equal to it, and each distinct row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
     from hiergame_planner.lattice.path import _unique_points
     rng = np.random.default_rng(3)
     base = np.vstack([rng.normal(size=(40, 2)) * 50.0,
                       [[0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.0, 1.0]]])
     pts = base[rng.integers(0, len(base), size=500)]
-    unique, inverse = _unique_points(pts)
+    unique, inverse, first = _unique_points(pts)
     assert unique[inverse].tobytes() == pts.tobytes()
+    assert pts[first].tobytes() == unique.tobytes()
     assert len(unique) == len(_bits_rows(unique)) == len(_bits_rows(pts)) == len(base)
+
+
+@pytest.mark.parametrize("path_name", ["straight", "curve"])
+def test_window_search_finds_the_trees_two_nearest_vertices(path_name, request):
+    """_DensePolyline.nearest_two with arc-length guesses gives exactly the KD-tree's two
+    nearest vertices: for points near the path with good guesses (found in the window), with
+    wrong guesses (the tree's answer), and for points equidistant from two vertices (a tie the
+    window must not resolve on its own)."""
+    path = request.getfixturevalue(path_name)
+    dense = path._dense
+    rng = np.random.default_rng(11)
+    s = rng.uniform(-20.0, path.length + 20.0, 3000)
+    d = rng.uniform(-4.0, 4.0, s.shape)
+    x, y, _ = path.pose(s, d)
+    pts = np.column_stack([x, y])
+    guesses = [s, s + rng.normal(0.0, 0.3, s.shape), s + rng.choice([-30.0, 30.0], s.shape)]
+    mid = 0.5 * (dense.points[100:110] + dense.points[101:111])      # ties: between two vertices
+    for near in guesses:
+        assert np.array_equal(dense.nearest_two(pts, near), dense.tree.query(pts, k=2)[1])
+    assert np.array_equal(dense.nearest_two(mid, dense.s[100:110]),
+                          dense.tree.query(mid, k=2)[1])
+    # the guesses only speed the projection up
+    plain, guessed = path.project(x, y), path.project(x, y, s)
+    assert all(np.array_equal(a, b) for a, b in zip(plain, guessed))
 
 
 def test_route_path_curve_geometry(curve):

@@ -133,12 +133,14 @@ CHECKS = ("accel", "decel", "jerk", "lateral", "lane", "stop-point", "not-aggres
 
 def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float, s0: float,
            row_limits: Sequence[Limits], stop_at: np.ndarray, rest, config: LatticeConfig,
-           horizon: HorizonConfig):
+           horizon: HorizonConfig, near: np.ndarray | None = None):
     """Feasibility of every sample on its own arrays (package docstring, item 5); per sample its
     mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point).  ``rest``
-    (rows, x, y): where the stop samples come to rest; their route arc lengths ``stop_s`` (NaN
-    for the other rows) are projected with the trajectories' points, in one projection (each
-    point on its own: the same values as apart).  Returns (feasible, reasons, codes, severity,
+    (rows, x, y[, s guess]): where the stop samples come to rest; their route arc lengths
+    ``stop_s`` (NaN for the other rows) are projected with the trajectories' points, in one
+    projection (each point on its own: the same values as apart); ``near`` (with the rest
+    points' guesses) guesses the points' arc lengths, to speed the projection up
+    (:meth:`RoutePath.project`).  Returns (feasible, reasons, codes, severity,
     stop_s)."""
     kin = trajectory_kinematics(traj, horizon.dt)
     tol = config.limit_tolerance
@@ -156,10 +158,11 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
         "jerk": (jerk_max - lim["jerk"]) / lim["jerk"],
         "lateral": (lat_max - lim["lateral_accel"]) / lim["lateral_accel"],
     }
-    rest_rows, rest_x, rest_y = rest
+    rest_rows, rest_x, rest_y = rest[:3]
     size = traj[..., 1].size
+    guess = None if near is None or len(rest) < 4 else np.concatenate([near.ravel(), rest[3]])
     s_all, d_all = path.project(np.concatenate([traj[..., 1].ravel(), rest_x]),
-                                np.concatenate([traj[..., 2].ravel(), rest_y]))
+                                np.concatenate([traj[..., 2].ravel(), rest_y]), guess)
     s, d = s_all[:size].reshape(traj.shape[:2]), d_all[:size].reshape(traj.shape[:2])
     stop_s = np.full(n, np.nan)
     stop_s[rest_rows] = s_all[size:]

@@ -200,19 +200,19 @@ def _generate_batch(path: RoutePath, state, reqs, config: LatticeConfig,
             held = DelayedStops.plan(v0, a0, own[late], limits.take(late), config, T)
             reach[rows[late]] = held.reach_distance
             dist[rows[late]], speed[rows[late]], accel[rows[late]] = held.at(times[None, :])
-    x, y, yaw = geometry.at(dist)
+    x, y, yaw, near = geometry.at(dist, route_s=True)
     traj = np.stack([np.broadcast_to(times, x.shape), x, y, yaw, speed], axis=-1)
-    rest = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
+    rest = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0), np.zeros(0)
     if stop_rows:  # where each stop sample comes to rest (may be just past the horizon)
         rows = np.sort(np.concatenate(stop_rows))
-        sx, sy, _ = geometry.at(reach[rows, None], rows)
-        rest = rows, sx[:, 0], sy[:, 0]
+        sx, sy, _, s_guess = geometry.at(reach[rows, None], rows, route_s=True)
+        rest = rows, sx[:, 0], sy[:, 0], s_guess[:, 0]
     stop_at = np.full(n, np.nan)
     for k, (target, _, _, _) in enumerate(reqs):
         if target.stop_at is not None:
             stop_at[offsets[k]:offsets[k + 1]] = target.stop_at
     feasible, reasons, codes, severity, stop_s = check(path, traj, accel, d0, s0, row_limits,
-                                                        stop_at, rest, config, horizon)
+                                                        stop_at, rest, config, horizon, near)
     out = []
     for k, (target, scheme, _, _) in enumerate(reqs):
         rows = slice(offsets[k], offsets[k + 1])

@@ -236,10 +236,15 @@ class RoutePath:
         """Distance (left, right) [m] from the path to the lane edges at ``s``."""
         return np.interp(s, self.s, self.lane_left), np.interp(s, self.s, self.lane_right)
 
-    def project(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+    def project(self, x, y, near=None) -> tuple[np.ndarray, np.ndarray]:
         """Frenet coordinates (s, d) of points: arc length of the nearest path point (negative
-        or past ``length`` on the extensions) and signed offset, positive to the left."""
+        or past ``length`` on the extensions) and signed offset, positive to the left.
+
+        ``near`` (optional, the shape of ``x``): a guess of each point's arc length, which lets
+        the projection search the path near it instead of the KD-tree; only a speed-up, the
+        result is the same bit for bit (:meth:`_DensePolyline.nearest_two`)."""
         pts = np.column_stack([np.ravel(x), np.ravel(y)])
+        near = None if near is None else np.ravel(near)
         shape = np.shape(x)
         if len(pts) == 1:
             key = pts.tobytes()
@@ -253,17 +258,19 @@ class RoutePath:
         if len(pts) >= _DEDUPE_MIN:
             # every point is projected on its own: project each distinct point once (trajectory
             # points repeat: the common start, vehicles at rest, the schemes' shared prototype)
-            unique, inverse = _unique_points(pts)
+            unique, inverse, first = _unique_points(pts)
             if len(unique) < len(pts):
-                s, d = self._project_points(unique)
+                s, d = self._project_points(unique, None if near is None else near[first])
                 return s[inverse].reshape(shape), d[inverse].reshape(shape)
-        s, d = self._project_points(pts)
+        s, d = self._project_points(pts, near)
         return s.reshape(shape), d.reshape(shape)
 
-    def _project_points(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`project` of points (N, 2): the chord projection, then two Newton steps onto
-        the spline for the points within [0, length] (each point on its own)."""
-        s, d = self._dense.project(pts)
+    def _project_points(self, pts: np.ndarray, near: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project` of points (N, 2) (``near``: guesses of their arc lengths, or None):
+        the chord projection, then two Newton steps onto the spline for the points within
+        [0, length] (each point on its own)."""
+        s, d = self._dense.project(pts, near)
         inner = np.flatnonzero((s > 0.0) & (s < self.length))
         if not len(inner):
             return s, d
@@ -335,8 +342,17 @@ _SINGLE_CACHE = 1024
 _DEDUPE_MIN = 64
 
 
-def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct rows of ``pts`` (N, 2) (equal bit for bit) and, per row, its index there.
+#: Half width (vertices) of the window :meth:`_DensePolyline.nearest_two` searches around a
+#: guess, and the bands of vertex offsets its bounds describe by the path's shape (beyond the
+#: last: by a distance).
+_WINDOW = 2
+_BANDS = (_WINDOW, 5, 20)
+_OFFSETS = np.arange(-_WINDOW, _WINDOW + 1)
+
+
+def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct rows of ``pts`` (N, 2) (equal bit for bit), per row its index there, and
+    per distinct row the index in ``pts`` of one row equal to it.
     The lexsort (x bits first) also leaves the points in a spatially coherent order, which the
     KD-tree queries of the projection profit from: one argsort of a hash of both coordinates,
     ~0.25 ms faster itself, made the replayed lattice calls ~3 % slower."""
@@ -350,7 +366,8 @@ def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     new[1:] |= sy[1:] != sy[:-1]
     inverse = np.empty(len(pts), dtype=np.intp)
     inverse[order] = np.cumsum(new) - 1
-    return pts[order[new]], inverse
+    first = order[new]
+    return pts[first], inverse, first
 
 
 class _DensePolyline:
@@ -373,9 +390,97 @@ class _DensePolyline:
         self._px, self._py = points[:, 0].copy(), points[:, 1].copy()
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
         self._len2 = self.seg_len ** 2
+        self._bounds = None
 
-    def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        _, idx = self.tree.query(pts, k=2)
+    def bounds(self) -> tuple:
+        """Per vertex g, what proves that no vertex outside the window g +- _WINDOW is near a
+        point (computed once, on first use).  In the frame of the unit chord t_g through the
+        neighbours of g (normal n_g), for each band of vertices (offsets from g between two of
+        _BANDS): those ahead lie at least ``ahead`` along t_g from p_g, those behind at least
+        ``behind`` back, all at most ``side`` off the line (p_g, t_g); the vertices beyond the
+        last band are at least ``clear`` from p_g.  A point q at (u, v) in that frame is then at
+        least hypot(max(ahead - u, 0), max(|v| - side, 0)) from a band's vertices ahead
+        (likewise behind) and clear - |q - p_g| from the rest (triangle inequality)."""
+        if getattr(self, "_bounds", None) is None:
+            self._bounds = self._window_bounds()
+        return self._bounds
+
+    def _window_bounds(self) -> tuple:
+        n = len(self.points)
+        g = np.arange(n)
+        lo, hi = np.maximum(g - 1, 0), np.minimum(g + 1, n - 1)
+        tx, ty = self._px[hi] - self._px[lo], self._py[hi] - self._py[lo]
+        norm = np.sqrt(tx * tx + ty * ty)
+        tx, ty = tx / norm, ty / norm
+        bands = []
+        for first, last in zip(_BANDS[:-1], _BANDS[1:]):
+            ahead, behind = np.full(n, np.inf), np.full(n, np.inf)
+            side = np.zeros(n)
+            for off in range(first + 1, last + 1):
+                for sign, nearest in ((1, ahead), (-1, behind)):
+                    j = g + sign * off
+                    ok = (j >= 0) & (j < n)
+                    jc = np.clip(j, 0, n - 1)
+                    rx, ry = self._px[jc] - self._px, self._py[jc] - self._py
+                    along = sign * (rx * tx + ry * ty)
+                    np.minimum(nearest, np.where(ok, along, np.inf), out=nearest)
+                    np.maximum(side, np.where(ok, np.abs(tx * ry - ty * rx), 0.0), out=side)
+            bands.append((ahead, behind, side))
+        reach = _BANDS[-1]
+        dist, idx = self.tree.query(self.points, k=min(2 * reach + 2, n))
+        clear = np.where(np.abs(idx - g[:, None]) > reach, dist, np.inf).min(axis=1)
+        return tx, ty, bands, clear
+
+    def nearest_two(self, pts: np.ndarray, near: np.ndarray | None) -> np.ndarray:
+        """The two nearest vertices of every point (N, 2), nearest first: ``tree.query(pts,
+        k=2)[1]``.  With guesses ``near`` of the points' arc lengths, each point is compared
+        with the vertices within +- _WINDOW of its guess; the answer is taken from there when it
+        is provably the tree's (the second nearest is strictly nearer than any vertex outside
+        the window, by :meth:`bounds`, and the three nearest in the window have distinct
+        distances, so no tie can be resolved otherwise), else from the tree."""
+        if near is None or len(self.points) < 2 * _WINDOW + 1:
+            return self.tree.query(pts, k=2)[1]
+        g = np.searchsorted(self.s, near)
+        np.clip(g, _WINDOW, len(self.points) - 1 - _WINDOW, out=g)
+        win = g[:, None] + _OFFSETS                                  # (N, 2 W + 1)
+        dx, dy = pts[:, :1] - self._px[win], pts[:, 1:] - self._py[win]
+        d2 = dx * dx
+        d2 += dy * dy
+        ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
+        centre = np.sqrt(d2[:, _WINDOW])
+        rows = np.arange(len(pts))
+        k0 = np.argmin(d2, axis=1)
+        a = d2[rows, k0]
+        d2[rows, k0] = np.inf
+        k1 = np.argmin(d2, axis=1)
+        b = d2[rows, k1]
+        d2[rows, k1] = np.inf
+        c = d2.min(axis=1)
+        tx, ty, bands, clear = self.bounds()
+        tx, ty = tx[g], ty[g]
+        u = ux * tx + uy * ty
+        v = np.abs(tx * uy - ty * ux)
+        far = np.maximum(clear[g] - centre, 0.0)
+        outside = far * far            # squared lower bound of the distance to outside vertices
+        for ahead, behind, side in bands:
+            off = np.maximum(v - side[g], 0.0)
+            off *= off
+            fore = np.maximum(ahead[g] - u, 0.0)
+            back = np.maximum(behind[g] + u, 0.0)
+            near_sq = np.minimum(fore * fore, back * back)
+            near_sq += off
+            np.minimum(outside, near_sq, out=outside)
+        sure = ((b > a * (1.0 + 1e-9)) & (c > b * (1.0 + 1e-9))
+                & (outside > b * (1.0 + 1e-6) + 1e-9))
+        idx = np.column_stack([g + k0 - _WINDOW, g + k1 - _WINDOW])
+        unsure = np.flatnonzero(~sure)
+        if len(unsure):
+            idx[unsure] = self.tree.query(pts[unsure], k=2)[1]
+        return idx
+
+    def project(self, pts: np.ndarray, near: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        idx = self.nearest_two(pts, near)
         n = len(pts)
         cand = np.empty((n, 4), dtype=np.intp)          # segments before and after each vertex
         np.subtract(idx, 1, out=cand[:, :2])

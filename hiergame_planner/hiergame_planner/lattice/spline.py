@@ -99,6 +99,7 @@ class Spline:
         h00, h10 = 2 * f ** 3 - 3 * f ** 2 + 1, f ** 3 - 2 * f ** 2 + f
         h01 = -2 * f ** 3 + 3 * f ** 2
         length = np.maximum(self.travel, config.min_spline_travel_m)
+        self.s0, self.span = s0, length       # the knots lie at route arc lengths s0 + f * span
         slope0 = math.tan(dev)
         d = (h00[None] * d0 + h10[None] * (slope0 * length)[:, None]
              + h01[None] * d_end[:, None])                       # (n, K)
@@ -118,17 +119,23 @@ class Spline:
         self.length = self.cum[-1]
         self.n = n
 
-    def at(self, dist: np.ndarray, rows=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def at(self, dist: np.ndarray, rows=None, route_s: bool = False):
         """(x, y, yaw) of samples ``rows`` (default: all) at their own travelled arc length
-        ``dist`` (n_rows, T); past a sample's endpoint it goes straight on."""
+        ``dist`` (n_rows, T); past a sample's endpoint it goes straight on.  With ``route_s``
+        also a guess of the points' route arc lengths (s0 + u * length at the spline parameter
+        u, the knots' own arc lengths, plus the distance gone straight on), for
+        :meth:`RoutePath.project`'s ``near``."""
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
         x, y, yaw = (np.empty(dist.shape) for _ in range(3))
+        guess = np.empty(dist.shape) if route_s else None
         moving = self.moving[rows]
         still = ~moving
         if still.any():
             x[still] = self.start[0] + dist[still] * math.cos(self.yaw0)
             y[still] = self.start[1] + dist[still] * math.sin(self.yaw0)
             yaw[still] = self.yaw0
+            if route_s:
+                guess[still] = self.s0 + dist[still]
         if moving.any():
             cols, travelled = rows[moving], dist[moving]
             within = np.minimum(travelled, self.length[cols][:, None])
@@ -139,4 +146,6 @@ class Spline:
             x[moving] = p[..., 0] + extra * np.cos(heading)
             y[moving] = p[..., 1] + extra * np.sin(heading)
             yaw[moving] = heading
-        return x, y, yaw
+            if route_s:
+                guess[moving] = self.s0 + u * self.span[cols][:, None] + extra
+        return (x, y, yaw) if guess is None else (x, y, yaw, guess)
