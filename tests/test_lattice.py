@@ -578,3 +578,42 @@ def test_aggressive_lead_band_is_part_of_the_normal_band(v0, a0, lead):
         <= normal.v_upper + 1e-9
     for alt in [agg] + lat.alternative_targets(agg, ctx):
         assert normal.v_lower - 1e-9 <= alt.v_lower and alt.v_upper <= normal.v_upper + 1e-9
+
+
+def _bits(*values) -> bytes:
+    return np.array(values, dtype=float).tobytes()
+
+
+def test_float_profiles_are_the_array_ones_bit_for_bit():
+    """reach1, peak_range1, peak_reaching1 and hold_range (Python floats, for single stop
+    ranges) give the same bits as reach, peak_range, peak_reaching and hold_range's array
+    formulas (_ramp, _brake_window, _covered), over speeds and accelerations with zeros of
+    both signs, both modes and targets up, down and at the start speed."""
+    from hiergame_planner.lattice import late_stops as ls, profiles as pr
+    config = DEFAULT_LATTICE
+    T = HorizonConfig().horizon
+    for mode in (Mode.NORMAL, Mode.AGGRESSIVE):
+        limits = config.limits(mode)
+        for v0 in (0.0, 0.3, 3.0, 7.5, 14.0):
+            for a0 in (-0.0, 0.0, -3.0, -1.2, 0.4, 1.9):
+                for vt in (0.0, v0, v0 + 2.5):
+                    arr = np.array([vt])
+                    lo, hi = pr.peak_range(v0, a0, arr, limits, config)
+                    assert _bits(*pr.peak_range1(v0, a0, vt, limits, config)) == _bits(lo[0], hi[0])
+                    for p in (0.0, float(lo[0]), float(hi[0]), 0.5 * float(hi[0])):
+                        t, d = pr.reach(v0, a0, arr, p, limits)
+                        assert _bits(*pr.reach1(v0, a0, vt, p, limits.jerk)) == _bits(t[0], d[0])
+                    for time_s in (0.5, T, 12.0):
+                        p = pr.peak_reaching(v0, a0, arr, lo, hi, limits, time_s)
+                        assert _bits(pr.peak_reaching1(v0, a0, vt, float(lo[0]), float(hi[0]),
+                                                       limits.jerk, time_s)) == _bits(p[0])
+                t_a, _, v_c, s_a = ls._ramp(v0, a0, limits.jerk)
+                v_c = np.atleast_1d(v_c)
+                _, p_max, ok = ls._brake_window(v_c, t_a, limits, config, T)
+                near, far = ls.hold_range(v0, a0, limits, config, T)
+                if ok[0]:
+                    hardest = pr.reach(v_c, 0.0, np.zeros(1), p_max, limits)[1]
+                    covered = ls._covered(v_c, s_a, t_a, p_max, limits, T)
+                    assert _bits(near, far) == _bits(s_a + hardest[0], covered[0])
+                else:
+                    assert (near, far) == (math.inf, -math.inf)

@@ -20,7 +20,7 @@ from ..spec import Manoeuvre
 from .late_stops import hold_range
 from .limits import EPS, LatticeConfig, Limits
 from .path import RoutePath
-from .profiles import peak_range, peak_reaching, reach
+from .profiles import peak_range1, peak_reaching1, reach1
 from .targets import ManoeuvreTarget
 
 __all__ = ["CHECKS", "LatticeResult", "check", "fallback", "stop_range", "trajectory_kinematics"]
@@ -104,13 +104,12 @@ def stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
     more than 5 s): such stops are planned to standstill and the trajectory shows their first
     ``horizon_s`` seconds.
     """
-    zero = np.zeros(1)
-    p_min, p_max = peak_range(v0, a0, zero, limits, config)
-    hardest_time, hardest_distance = reach(v0, a0, zero, p_max, limits)
-    d_min = float(hardest_distance[0])
-    budget = max(horizon_s, float(hardest_time[0]))
-    p_late = peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
-    d_max = max(float(reach(v0, a0, zero, p_late, limits)[1][0]), d_min)
+    jerk = limits.jerk      # one target (rest) and one Limits: in floats, the same bits
+    p_min, p_max = peak_range1(v0, a0, 0.0, limits, config)
+    hardest_time, d_min = reach1(v0, a0, 0.0, p_max, jerk)
+    budget = max(horizon_s, hardest_time)
+    p_late = peak_reaching1(v0, a0, 0.0, p_min, p_max, jerk, budget)
+    d_max = max(reach1(v0, a0, 0.0, p_late, jerk)[1], d_min)
     d_near, d_far = hold_range(v0, a0, limits, config, horizon_s)
     return d_min, d_max, d_near, max(d_far, d_max)
 

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .profiles import peak_range, peak_reaching, profile, profile_rows, reach, solve_monotone
+from .profiles import (_max, peak_range, peak_range1, peak_reaching, profile, profile_rows,
+                       reach, reach1, solve_monotone)
 
 __all__ = ["hold_range", "DelayedStops"]
 
@@ -75,15 +76,21 @@ def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[
     """(near, far) [m]: the rest positions hold-then-brake stops reach within ``horizon_s``,
     from s_a + D_b(p_max) (no hold, the hardest brake) to f(p_max) (hold as long as the
     hardest brake allows).  (inf, -inf) when there is none: a stationary vehicle, or one
-    whose hardest stop from v_c cannot end within the horizon."""
-    t_a, _, v_c, s_a = _ramp(v0, a0, limits.jerk)
-    v_c = np.atleast_1d(v_c)
-    p_lo, p_max, ok = _brake_window(v_c, t_a, limits, config, horizon_s)
-    if not ok[0]:
+    whose hardest stop from v_c cannot end within the horizon.  One (v0, a0) under one
+    :class:`~.limits.Limits`: :func:`_ramp`, :func:`_brake_window` and :func:`_covered` in
+    Python floats (``profiles.reach1`` and friends; the same bits)."""
+    jerk = limits.jerk
+    t_a = abs(a0) / jerk
+    j_a = -(1.0 if a0 > 0 else -1.0 if a0 < 0 else 0.0) * jerk         # -np.sign(a0) * J
+    v_c = _max(v0 + 0.5 * a0 * t_a, 0.0)
+    s_a = t_a * (v0 + t_a * (0.5 * a0 + t_a * j_a / 6.0))
+    p_min, p_max = peak_range1(v_c, 0.0, 0.0, limits, config)
+    t_fast, hardest = reach1(v_c, 0.0, 0.0, p_max, jerk)
+    need = limits.min_peak + config.aggressive_peak_margin if limits.min_peak > 0 else 0.0
+    if not (v_c > 0 and t_a + t_fast <= horizon_s and p_max >= need):
         return math.inf, -math.inf
-    hardest = reach(v_c, 0.0, np.zeros(1), p_max, limits)[1]
-    far = _covered(v_c, s_a, t_a, p_max, limits, horizon_s)
-    return float(s_a + hardest[0]), float(far[0])
+    tau = _max(horizon_s - t_a - t_fast, 0.0)           # _covered at p_max
+    return float(s_a + hardest), float(s_a + v_c * tau + hardest)
 
 
 @dataclass(frozen=True, eq=False)

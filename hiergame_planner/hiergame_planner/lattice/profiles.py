@@ -172,6 +172,76 @@ def reach(v0: float, a0: float, v_target, peak, limits: Limits) -> tuple[np.ndar
     return ph.t1 + ph.t2 + ph.t3, ph.sign * ph.s3
 
 
+# -- one profile in Python floats: the stop ranges ask about single (v0, a0, target) triples, for
+# which numpy's per-call overhead is most of the cost.  The same IEEE operations in the same
+# order give the same bits (sqrt is correctly rounded in both); np.maximum / np.minimum return
+# their second argument on a tie (0.0 and -0.0), np.clip its first, and _max / _min / _clip
+# below do the same.
+
+def _max(x: float, y: float) -> float:
+    """``np.maximum(x, y)`` of two floats (not NaN)."""
+    return x if x > y else y
+
+
+def _min(x: float, y: float) -> float:
+    """``np.minimum(x, y)`` of two floats (not NaN)."""
+    return x if x < y else y
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip(x, lo, hi)`` of floats (not NaN)."""
+    x = lo if x < lo else x
+    return hi if x > hi else x
+
+
+def direction1(v0: float, a0: float, vt: float, jerk: float) -> tuple[float, float]:
+    """:func:`_direction` of one target, in floats (the same bits)."""
+    v_coast = v0 + a0 * abs(a0) / (2.0 * jerk)
+    sign = 1.0 if vt >= v_coast else -1.0
+    return sign, math.sqrt(_max(jerk * sign * (vt - v0) + 0.5 * a0 ** 2, 0.0))
+
+
+def reach1(v0: float, a0: float, vt: float, peak: float, jerk: float) -> tuple[float, float]:
+    """:func:`reach` of one profile, in floats (the same bits as its :func:`_phases`)."""
+    sign, p_tri = direction1(v0, a0, vt, jerk)
+    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
+    p = _min(_max(peak, 0.0), p_tri)
+    t1 = abs(p - sa0) / jerk
+    dv1 = 0.5 * (sa0 + p) * t1
+    t2 = _max(dv - dv1 - p * p / (2.0 * jerk), 0.0) / p if p > EPS else 0.0
+    t3 = p / jerk
+    j0 = jerk if p >= sa0 else -jerk
+    s1 = t1 * (sv0 + t1 * (0.5 * sa0 + t1 * j0 / 6.0))
+    v1 = sv0 + dv1
+    s2 = s1 + t2 * (v1 + 0.5 * p * t2)
+    v2 = v1 + p * t2
+    s3 = s2 + t3 * (v2 + t3 * (0.5 * p - t3 * jerk / 6.0))
+    return t1 + t2 + t3, sign * s3
+
+
+def peak_range1(v0: float, a0: float, vt: float, limits: Limits,
+                config: LatticeConfig) -> tuple[float, float]:
+    """:func:`peak_range` of one target under one :class:`Limits`, in floats (the same bits)."""
+    sign, p_tri = direction1(v0, a0, vt, limits.jerk)
+    p_max = _min(limits.accel if sign > 0 else limits.decel, p_tri)
+    return _min(_max(limits.min_peak, config.min_peak_accel), p_max), p_max
+
+
+def peak_reaching1(v0: float, a0: float, vt: float, p_min: float, p_max: float, jerk: float,
+                   time_s: float) -> float:
+    """:func:`peak_reaching` of one target, in floats (the same bits)."""
+    sign, _ = direction1(v0, a0, vt, jerk)
+    sa0, dv = sign * a0, sign * (vt - v0)
+    b = time_s + sa0 / jerk
+    k = dv + sa0 * sa0 / (2.0 * jerk)
+    disc = b * b - 4.0 * k / jerk
+    p_up = 0.5 * jerk * (b - math.sqrt(_max(disc, 0.0)))
+    denom = time_s - sa0 / jerk
+    p_down = (dv - sa0 * sa0 / (2.0 * jerk)) / denom if denom > 0 else math.inf
+    p = p_down if sa0 > 0 and p_down < sa0 else (p_up if disc >= 0 else math.inf)
+    return _clip(p, p_min, p_max)
+
+
 def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
                     passes: int = 3, points: int = 16) -> np.ndarray:
     """Vectorised root of f(x) = 0 for f increasing in x on [lo, hi] per row (clipped to the
