@@ -347,6 +347,8 @@ _DEDUPE_MIN = 64
 #: last: by a distance).
 _WINDOW = 2
 _BANDS = (_WINDOW, 5, 20)
+#: The farthest [m] :meth:`_DensePolyline.bounds` looks for vertices beyond the last band.
+_CLEAR_MAX = 5.0
 _OFFSETS = np.arange(-_WINDOW, _WINDOW + 1)
 
 
@@ -390,46 +392,54 @@ class _DensePolyline:
         self._px, self._py = points[:, 0].copy(), points[:, 1].copy()
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
         self._len2 = self.seg_len ** 2
-        self._bounds = None
+        self._bounds = None          # per vertex, see bounds()
 
-    def bounds(self) -> tuple:
-        """Per vertex g, what proves that no vertex outside the window g +- _WINDOW is near a
-        point (computed once, on first use).  In the frame of the unit chord t_g through the
-        neighbours of g (normal n_g), for each band of vertices (offsets from g between two of
-        _BANDS): those ahead lie at least ``ahead`` along t_g from p_g, those behind at least
-        ``behind`` back, all at most ``side`` off the line (p_g, t_g); the vertices beyond the
-        last band are at least ``clear`` from p_g.  A point q at (u, v) in that frame is then at
+    def bounds(self, g: np.ndarray) -> np.ndarray:
+        """Rows (len(g), 2 + 3 * bands + 1) of what proves that no vertex outside the window
+        g +- _WINDOW is near a point, per vertex g (computed on first use, kept).  In the
+        frame of the unit chord t_g = (tx, ty) through the neighbours of g (normal n_g), for
+        each band of vertices (offsets from g between two of _BANDS): those ahead lie at least
+        ``ahead`` along t_g from p_g, those behind at least ``behind`` back, all at most
+        ``side`` off the line (p_g, t_g); the vertices beyond the last band are at least
+        ``clear`` (at most _CLEAR_MAX) from p_g.  A point q at (u, v) in that frame is then at
         least hypot(max(ahead - u, 0), max(|v| - side, 0)) from a band's vertices ahead
         (likewise behind) and clear - |q - p_g| from the rest (triangle inequality)."""
         if getattr(self, "_bounds", None) is None:
-            self._bounds = self._window_bounds()
-        return self._bounds
+            self._bounds = np.full((len(self.points), 3 * len(_BANDS)), np.nan)
+        missing = g[np.isnan(self._bounds[g, 0])]
+        if len(missing):
+            missing = np.unique(missing)
+            self._bounds[missing] = self._window_bounds(missing)
+        return self._bounds[g]
 
-    def _window_bounds(self) -> tuple:
+    def _window_bounds(self, g: np.ndarray) -> np.ndarray:
+        """:meth:`bounds` of the vertices ``g`` (distinct), computed."""
         n = len(self.points)
-        g = np.arange(n)
+        px, py = self._px, self._py
         lo, hi = np.maximum(g - 1, 0), np.minimum(g + 1, n - 1)
-        tx, ty = self._px[hi] - self._px[lo], self._py[hi] - self._py[lo]
+        tx, ty = px[hi] - px[lo], py[hi] - py[lo]
         norm = np.sqrt(tx * tx + ty * ty)
-        tx, ty = tx / norm, ty / norm
-        bands = []
+        tx, ty = (tx / norm)[:, None], (ty / norm)[:, None]
+        cols = [tx[:, 0], ty[:, 0]]
         for first, last in zip(_BANDS[:-1], _BANDS[1:]):
-            ahead, behind = np.full(n, np.inf), np.full(n, np.inf)
-            side = np.zeros(n)
-            for off in range(first + 1, last + 1):
-                for sign, nearest in ((1, ahead), (-1, behind)):
-                    j = g + sign * off
-                    ok = (j >= 0) & (j < n)
-                    jc = np.clip(j, 0, n - 1)
-                    rx, ry = self._px[jc] - self._px, self._py[jc] - self._py
-                    along = sign * (rx * tx + ry * ty)
-                    np.minimum(nearest, np.where(ok, along, np.inf), out=nearest)
-                    np.maximum(side, np.where(ok, np.abs(tx * ry - ty * rx), 0.0), out=side)
-            bands.append((ahead, behind, side))
+            offsets = np.arange(first + 1, last + 1)
+            side = np.zeros(len(g))
+            for sign in (1, -1):
+                j = g[:, None] + sign * offsets
+                ok = (j >= 0) & (j < n)
+                np.clip(j, 0, n - 1, out=j)
+                rx, ry = px[j] - px[g, None], py[j] - py[g, None]
+                along = np.where(ok, sign * (rx * tx + ry * ty), np.inf)
+                cols.append(along.min(axis=1))
+                np.maximum(side, np.where(ok, np.abs(tx * ry - ty * rx), 0.0).max(axis=1),
+                           out=side)
+            cols.append(side)
         reach = _BANDS[-1]
-        dist, idx = self.tree.query(self.points, k=min(2 * reach + 2, n))
+        dist, idx = self.tree.query(self.points[g], k=min(2 * reach + 2, n),
+                                    distance_upper_bound=_CLEAR_MAX)
         clear = np.where(np.abs(idx - g[:, None]) > reach, dist, np.inf).min(axis=1)
-        return tx, ty, bands, clear
+        cols.append(np.minimum(clear, _CLEAR_MAX))
+        return np.column_stack(cols)
 
     def nearest_two(self, pts: np.ndarray, near: np.ndarray | None) -> np.ndarray:
         """The two nearest vertices of every point (N, 2), nearest first: ``tree.query(pts,
@@ -456,17 +466,18 @@ class _DensePolyline:
         b = d2[rows, k1]
         d2[rows, k1] = np.inf
         c = d2.min(axis=1)
-        tx, ty, bands, clear = self.bounds()
-        tx, ty = tx[g], ty[g]
+        bound = self.bounds(g)
+        tx, ty = bound[:, 0], bound[:, 1]
         u = ux * tx + uy * ty
         v = np.abs(tx * uy - ty * ux)
-        far = np.maximum(clear[g] - centre, 0.0)
+        far = np.maximum(bound[:, -1] - centre, 0.0)
         outside = far * far            # squared lower bound of the distance to outside vertices
-        for ahead, behind, side in bands:
-            off = np.maximum(v - side[g], 0.0)
+        for k in range(2, bound.shape[1] - 1, 3):
+            ahead, behind, side = bound[:, k], bound[:, k + 1], bound[:, k + 2]
+            off = np.maximum(v - side, 0.0)
             off *= off
-            fore = np.maximum(ahead[g] - u, 0.0)
-            back = np.maximum(behind[g] + u, 0.0)
+            fore = np.maximum(ahead - u, 0.0)
+            back = np.maximum(behind + u, 0.0)
             near_sq = np.minimum(fore * fore, back * back)
             near_sq += off
             np.minimum(outside, near_sq, out=outside)
