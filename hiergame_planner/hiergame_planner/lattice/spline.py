@@ -21,6 +21,13 @@ from .targets import StartState
 
 __all__ = ["Spline"]
 
+try:  # np.interp's compiled kernel without its Python wrapper (which only dispatches on complex
+    # values and periods): the same function, ~3 us less per call, and _interp_rows calls it per
+    # sample
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
+
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """``np.interp(x[i], xp[:, i], fp)`` for every row i (xp strictly increasing per column):
@@ -28,7 +35,7 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
     out = np.empty(x.shape)
     for i in range(x.shape[0]):
-        out[i] = np.interp(x[i], xp_rows[i], fp)
+        out[i] = _interp(x[i], xp_rows[i], fp)
     return out
 
 
