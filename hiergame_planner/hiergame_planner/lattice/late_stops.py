@@ -119,18 +119,21 @@ class DelayedStops:
                               for x in (t_a, j_a, v_c, s_a))
         p_lo, p_max, _ = _brake_window(v_c, t_a, limits, config, horizon_s)
         grid_limits = limits.expanded()
+        v_g, s_g, t_g, d_g = (x[..., None] for x in (v_c, s_a, t_a, distance))
 
-        def excess(p):  # f(p) - D on a grid per row, increasing in p
-            return _covered(v_c[..., None], s_a[..., None], t_a[..., None], p,
-                            grid_limits, horizon_s) - distance[..., None]
-
-        def shortfall(p):  # D - s_a - D_b(p), increasing in p
-            brake_distance = reach(v_c[..., None], 0.0, np.zeros_like(p), p, grid_limits)[1]
-            return distance[..., None] - s_a[..., None] - brake_distance
+        def both(p):
+            """On a grid per row, for the plateaus p[0]: f(p) - D (the hold must fit), and for
+            p[1]: D - s_a - D_b(p) (the hold must not be negative); both increasing in p.  One
+            profile computation for both (elementwise, the same values as apart)."""
+            brake_time, brake_distance = reach(v_g, 0.0, np.zeros_like(p), p, grid_limits)
+            tau = np.maximum(horizon_s - t_g - brake_time[0], 0.0)      # _covered
+            return np.stack([s_g + v_g * tau + brake_distance[0] - d_g,
+                             d_g - s_g - brake_distance[1]])
 
         p_min = peak_range(v_c, 0.0, np.zeros_like(v_c), limits, config)[0]
-        p = np.maximum(solve_monotone(excess, p_lo, p_max),
-                       solve_monotone(shortfall, p_min, p_max))
+        hold_fits, not_negative = solve_monotone(both, np.stack([p_lo, p_min]),
+                                                 np.stack([p_max, p_max]))
+        p = np.maximum(hold_fits, not_negative)
         brake = profile(v_c, 0.0, np.zeros_like(p), p, limits)
         room = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
         hold = (distance - s_a - brake.reach_distance) / np.where(v_c > 0, v_c, 1.0)
