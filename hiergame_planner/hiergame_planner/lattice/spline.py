@@ -84,7 +84,9 @@ def _ppoly_rows(spline: PPoly, u: np.ndarray, cols: np.ndarray
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
-    cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
+    # c[:, iv, cols[:, None], :] by one take of the flat (interval, column) index (faster)
+    flat = iv * c.shape[2] + np.asarray(cols)[:, None]
+    cc = np.take(c.reshape(c.shape[0], -1, c.shape[3]), flat, axis=1)   # (4, n_rows, T, 2)
     return _cubic_value_slope(cc, s)
 
 
