@@ -100,16 +100,41 @@ def _bits_rows(pts: np.ndarray) -> set[bytes]:
 
 
 def test_unique_points_maps_every_row_to_an_equal_one():
-    """_unique_points: each row's index names a row equal to it bit for bit, and each distinct
-    row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
+    """_unique_points: each row's index names a row equal to it bit for bit, each distinct row
+    names a row of the input equal to it, and each distinct row is kept once (0.0 and -0.0 are distinct: the projection dedupes by bits)."""
     from hiergame_planner.lattice.path import _unique_points
     rng = np.random.default_rng(3)
     base = np.vstack([rng.normal(size=(40, 2)) * 50.0,
                       [[0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.0, 1.0]]])
     pts = base[rng.integers(0, len(base), size=500)]
-    unique, inverse = _unique_points(pts)
+    unique, inverse, first = _unique_points(pts)
     assert unique[inverse].tobytes() == pts.tobytes()
+    assert pts[first].tobytes() == unique.tobytes()
     assert len(unique) == len(_bits_rows(unique)) == len(_bits_rows(pts)) == len(base)
+
+
+@pytest.mark.parametrize("path_name", ["straight", "curve"])
+def test_window_search_finds_the_trees_two_nearest_vertices(path_name, request):
+    """_DensePolyline.nearest_two with arc-length guesses gives exactly the KD-tree's two
+    nearest vertices: for points near the path with good guesses (found in the window), with
+    wrong guesses (the tree's answer), and for points equidistant from two vertices (a tie the
+    window must not resolve on its own)."""
+    path = request.getfixturevalue(path_name)
+    dense = path._dense
+    rng = np.random.default_rng(11)
+    s = rng.uniform(-20.0, path.length + 20.0, 3000)
+    d = rng.uniform(-4.0, 4.0, s.shape)
+    x, y, _ = path.pose(s, d)
+    pts = np.column_stack([x, y])
+    guesses = [s, s + rng.normal(0.0, 0.3, s.shape), s + rng.choice([-30.0, 30.0], s.shape)]
+    mid = 0.5 * (dense.points[100:110] + dense.points[101:111])      # ties: between two vertices
+    for near in guesses:
+        assert np.array_equal(dense.nearest_two(pts, near), dense.tree.query(pts, k=2)[1])
+    assert np.array_equal(dense.nearest_two(mid, dense.s[100:110]),
+                          dense.tree.query(mid, k=2)[1])
+    # the guesses only speed the projection up
+    plain, guessed = path.project(x, y), path.project(x, y, s)
+    assert all(np.array_equal(a, b) for a, b in zip(plain, guessed))
 
 
 def test_route_path_curve_geometry(curve):
@@ -553,3 +578,42 @@ def test_aggressive_lead_band_is_part_of_the_normal_band(v0, a0, lead):
         <= normal.v_upper + 1e-9
     for alt in [agg] + lat.alternative_targets(agg, ctx):
         assert normal.v_lower - 1e-9 <= alt.v_lower and alt.v_upper <= normal.v_upper + 1e-9
+
+
+def _bits(*values) -> bytes:
+    return np.array(values, dtype=float).tobytes()
+
+
+def test_float_profiles_are_the_array_ones_bit_for_bit():
+    """reach1, peak_range1, peak_reaching1 and hold_range (Python floats, for single stop
+    ranges) give the same bits as reach, peak_range, peak_reaching and hold_range's array
+    formulas (_ramp, _brake_window, _covered), over speeds and accelerations with zeros of
+    both signs, both modes and targets up, down and at the start speed."""
+    from hiergame_planner.lattice import late_stops as ls, profiles as pr
+    config = DEFAULT_LATTICE
+    T = HorizonConfig().horizon
+    for mode in (Mode.NORMAL, Mode.AGGRESSIVE):
+        limits = config.limits(mode)
+        for v0 in (0.0, 0.3, 3.0, 7.5, 14.0):
+            for a0 in (-0.0, 0.0, -3.0, -1.2, 0.4, 1.9):
+                for vt in (0.0, v0, v0 + 2.5):
+                    arr = np.array([vt])
+                    lo, hi = pr.peak_range(v0, a0, arr, limits, config)
+                    assert _bits(*pr.peak_range1(v0, a0, vt, limits, config)) == _bits(lo[0], hi[0])
+                    for p in (0.0, float(lo[0]), float(hi[0]), 0.5 * float(hi[0])):
+                        t, d = pr.reach(v0, a0, arr, p, limits)
+                        assert _bits(*pr.reach1(v0, a0, vt, p, limits.jerk)) == _bits(t[0], d[0])
+                    for time_s in (0.5, T, 12.0):
+                        p = pr.peak_reaching(v0, a0, arr, lo, hi, limits, time_s)
+                        assert _bits(pr.peak_reaching1(v0, a0, vt, float(lo[0]), float(hi[0]),
+                                                       limits.jerk, time_s)) == _bits(p[0])
+                t_a, _, v_c, s_a = ls._ramp(v0, a0, limits.jerk)
+                v_c = np.atleast_1d(v_c)
+                _, p_max, ok = ls._brake_window(v_c, t_a, limits, config, T)
+                near, far = ls.hold_range(v0, a0, limits, config, T)
+                if ok[0]:
+                    hardest = pr.reach(v_c, 0.0, np.zeros(1), p_max, limits)[1]
+                    covered = ls._covered(v_c, s_a, t_a, p_max, limits, T)
+                    assert _bits(near, far) == _bits(s_a + hardest[0], covered[0])
+                else:
+                    assert (near, far) == (math.inf, -math.inf)

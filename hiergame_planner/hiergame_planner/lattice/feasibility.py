@@ -20,7 +20,7 @@ from ..spec import Manoeuvre
 from .late_stops import hold_range
 from .limits import EPS, LatticeConfig, Limits
 from .path import RoutePath
-from .profiles import peak_range, peak_reaching, reach
+from .profiles import peak_range1, peak_reaching1, reach1
 from .targets import ManoeuvreTarget
 
 __all__ = ["CHECKS", "LatticeResult", "check", "fallback", "stop_range", "trajectory_kinematics"]
@@ -104,13 +104,12 @@ def stop_range(v0: float, a0: float, limits: Limits, config: LatticeConfig,
     more than 5 s): such stops are planned to standstill and the trajectory shows their first
     ``horizon_s`` seconds.
     """
-    zero = np.zeros(1)
-    p_min, p_max = peak_range(v0, a0, zero, limits, config)
-    hardest_time, hardest_distance = reach(v0, a0, zero, p_max, limits)
-    d_min = float(hardest_distance[0])
-    budget = max(horizon_s, float(hardest_time[0]))
-    p_late = peak_reaching(v0, a0, zero, p_min, p_max, limits, budget)
-    d_max = max(float(reach(v0, a0, zero, p_late, limits)[1][0]), d_min)
+    jerk = limits.jerk      # one target (rest) and one Limits: in floats, the same bits
+    p_min, p_max = peak_range1(v0, a0, 0.0, limits, config)
+    hardest_time, d_min = reach1(v0, a0, 0.0, p_max, jerk)
+    budget = max(horizon_s, hardest_time)
+    p_late = peak_reaching1(v0, a0, 0.0, p_min, p_max, jerk, budget)
+    d_max = max(reach1(v0, a0, 0.0, p_late, jerk)[1], d_min)
     d_near, d_far = hold_range(v0, a0, limits, config, horizon_s)
     return d_min, d_max, d_near, max(d_far, d_max)
 
@@ -133,12 +132,14 @@ CHECKS = ("accel", "decel", "jerk", "lateral", "lane", "stop-point", "not-aggres
 
 def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: float, s0: float,
            row_limits: Sequence[Limits], stop_at: np.ndarray, rest, config: LatticeConfig,
-           horizon: HorizonConfig):
+           horizon: HorizonConfig, near: np.ndarray | None = None):
     """Feasibility of every sample on its own arrays (package docstring, item 5); per sample its
     mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point).  ``rest``
-    (rows, x, y): where the stop samples come to rest; their route arc lengths ``stop_s`` (NaN
-    for the other rows) are projected with the trajectories' points, in one projection (each
-    point on its own: the same values as apart).  Returns (feasible, reasons, codes, severity,
+    (rows, x, y[, s guess]): where the stop samples come to rest; their route arc lengths
+    ``stop_s`` (NaN for the other rows) are projected with the trajectories' points, in one
+    projection (each point on its own: the same values as apart); ``near`` (with the rest
+    points' guesses) guesses the points' arc lengths, to speed the projection up
+    (:meth:`RoutePath.project`).  Returns (feasible, reasons, codes, severity,
     stop_s)."""
     kin = trajectory_kinematics(traj, horizon.dt)
     tol = config.limit_tolerance
@@ -156,10 +157,11 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
         "jerk": (jerk_max - lim["jerk"]) / lim["jerk"],
         "lateral": (lat_max - lim["lateral_accel"]) / lim["lateral_accel"],
     }
-    rest_rows, rest_x, rest_y = rest
+    rest_rows, rest_x, rest_y = rest[:3]
     size = traj[..., 1].size
+    guess = None if near is None or len(rest) < 4 else np.concatenate([near.ravel(), rest[3]])
     s_all, d_all = path.project(np.concatenate([traj[..., 1].ravel(), rest_x]),
-                                np.concatenate([traj[..., 2].ravel(), rest_y]))
+                                np.concatenate([traj[..., 2].ravel(), rest_y]), guess)
     s, d = s_all[:size].reshape(traj.shape[:2]), d_all[:size].reshape(traj.shape[:2])
     stop_s = np.full(n, np.nan)
     stop_s[rest_rows] = s_all[size:]

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .profiles import peak_range, peak_reaching, profile, profile_rows, reach, solve_monotone
+from .profiles import (_max, peak_range, peak_range1, peak_reaching, profile, profile_rows,
+                       reach, reach1, solve_monotone)
 
 __all__ = ["hold_range", "DelayedStops"]
 
@@ -75,15 +76,21 @@ def hold_range(v0: float, a0: float, limits, config, horizon_s: float) -> tuple[
     """(near, far) [m]: the rest positions hold-then-brake stops reach within ``horizon_s``,
     from s_a + D_b(p_max) (no hold, the hardest brake) to f(p_max) (hold as long as the
     hardest brake allows).  (inf, -inf) when there is none: a stationary vehicle, or one
-    whose hardest stop from v_c cannot end within the horizon."""
-    t_a, _, v_c, s_a = _ramp(v0, a0, limits.jerk)
-    v_c = np.atleast_1d(v_c)
-    p_lo, p_max, ok = _brake_window(v_c, t_a, limits, config, horizon_s)
-    if not ok[0]:
+    whose hardest stop from v_c cannot end within the horizon.  One (v0, a0) under one
+    :class:`~.limits.Limits`: :func:`_ramp`, :func:`_brake_window` and :func:`_covered` in
+    Python floats (``profiles.reach1`` and friends; the same bits)."""
+    jerk = limits.jerk
+    t_a = abs(a0) / jerk
+    j_a = -(1.0 if a0 > 0 else -1.0 if a0 < 0 else 0.0) * jerk         # -np.sign(a0) * J
+    v_c = _max(v0 + 0.5 * a0 * t_a, 0.0)
+    s_a = t_a * (v0 + t_a * (0.5 * a0 + t_a * j_a / 6.0))
+    p_min, p_max = peak_range1(v_c, 0.0, 0.0, limits, config)
+    t_fast, hardest = reach1(v_c, 0.0, 0.0, p_max, jerk)
+    need = limits.min_peak + config.aggressive_peak_margin if limits.min_peak > 0 else 0.0
+    if not (v_c > 0 and t_a + t_fast <= horizon_s and p_max >= need):
         return math.inf, -math.inf
-    hardest = reach(v_c, 0.0, np.zeros(1), p_max, limits)[1]
-    far = _covered(v_c, s_a, t_a, p_max, limits, horizon_s)
-    return float(s_a + hardest[0]), float(far[0])
+    tau = _max(horizon_s - t_a - t_fast, 0.0)           # _covered at p_max
+    return float(s_a + hardest), float(s_a + v_c * tau + hardest)
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,18 +119,21 @@ class DelayedStops:
                               for x in (t_a, j_a, v_c, s_a))
         p_lo, p_max, _ = _brake_window(v_c, t_a, limits, config, horizon_s)
         grid_limits = limits.expanded()
+        v_g, s_g, t_g, d_g = (x[..., None] for x in (v_c, s_a, t_a, distance))
 
-        def excess(p):  # f(p) - D on a grid per row, increasing in p
-            return _covered(v_c[..., None], s_a[..., None], t_a[..., None], p,
-                            grid_limits, horizon_s) - distance[..., None]
-
-        def shortfall(p):  # D - s_a - D_b(p), increasing in p
-            brake_distance = reach(v_c[..., None], 0.0, np.zeros_like(p), p, grid_limits)[1]
-            return distance[..., None] - s_a[..., None] - brake_distance
+        def both(p):
+            """On a grid per row, for the plateaus p[0]: f(p) - D (the hold must fit), and for
+            p[1]: D - s_a - D_b(p) (the hold must not be negative); both increasing in p.  One
+            profile computation for both (elementwise, the same values as apart)."""
+            brake_time, brake_distance = reach(v_g, 0.0, np.zeros_like(p), p, grid_limits)
+            tau = np.maximum(horizon_s - t_g - brake_time[0], 0.0)      # _covered
+            return np.stack([s_g + v_g * tau + brake_distance[0] - d_g,
+                             d_g - s_g - brake_distance[1]])
 
         p_min = peak_range(v_c, 0.0, np.zeros_like(v_c), limits, config)[0]
-        p = np.maximum(solve_monotone(excess, p_lo, p_max),
-                       solve_monotone(shortfall, p_min, p_max))
+        hold_fits, not_negative = solve_monotone(both, np.stack([p_lo, p_min]),
+                                                 np.stack([p_max, p_max]))
+        p = np.maximum(hold_fits, not_negative)
         brake = profile(v_c, 0.0, np.zeros_like(p), p, limits)
         room = np.maximum(horizon_s - t_a - brake.reach_time, 0.0)
         hold = (distance - s_a - brake.reach_distance) / np.where(v_c > 0, v_c, 1.0)

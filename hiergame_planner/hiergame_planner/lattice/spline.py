@@ -21,6 +21,13 @@ from .targets import StartState
 
 __all__ = ["Spline"]
 
+try:  # np.interp's compiled kernel without its Python wrapper (which only dispatches on complex
+    # values and periods): the same function, ~3 us less per call, and _interp_rows calls it per
+    # sample
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
+
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """``np.interp(x[i], xp[:, i], fp)`` for every row i (xp strictly increasing per column):
@@ -28,7 +35,7 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
     out = np.empty(x.shape)
     for i in range(x.shape[0]):
-        out[i] = np.interp(x[i], xp_rows[i], fp)
+        out[i] = _interp(x[i], xp_rows[i], fp)
     return out
 
 
@@ -77,7 +84,9 @@ def _ppoly_rows(spline: PPoly, u: np.ndarray, cols: np.ndarray
     x, c = spline.x, spline.c                                            # c (4, K-1, n, 2)
     iv = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
     s = (u - x[iv])[..., None]
-    cc = c[:, iv, np.asarray(cols)[:, None], :]                          # (4, n_rows, T, 2)
+    # c[:, iv, cols[:, None], :] by one take of the flat (interval, column) index (faster)
+    flat = iv * c.shape[2] + np.asarray(cols)[:, None]
+    cc = np.take(c.reshape(c.shape[0], -1, c.shape[3]), flat, axis=1)   # (4, n_rows, T, 2)
     return _cubic_value_slope(cc, s)
 
 
@@ -99,6 +108,7 @@ class Spline:
         h00, h10 = 2 * f ** 3 - 3 * f ** 2 + 1, f ** 3 - 2 * f ** 2 + f
         h01 = -2 * f ** 3 + 3 * f ** 2
         length = np.maximum(self.travel, config.min_spline_travel_m)
+        self.s0, self.span = s0, length       # the knots lie at route arc lengths s0 + f * span
         slope0 = math.tan(dev)
         d = (h00[None] * d0 + h10[None] * (slope0 * length)[:, None]
              + h01[None] * d_end[:, None])                       # (n, K)
@@ -118,17 +128,23 @@ class Spline:
         self.length = self.cum[-1]
         self.n = n
 
-    def at(self, dist: np.ndarray, rows=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def at(self, dist: np.ndarray, rows=None, route_s: bool = False):
         """(x, y, yaw) of samples ``rows`` (default: all) at their own travelled arc length
-        ``dist`` (n_rows, T); past a sample's endpoint it goes straight on."""
+        ``dist`` (n_rows, T); past a sample's endpoint it goes straight on.  With ``route_s``
+        also a guess of the points' route arc lengths (s0 + u * length at the spline parameter
+        u, the knots' own arc lengths, plus the distance gone straight on), for
+        :meth:`RoutePath.project`'s ``near``."""
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
         x, y, yaw = (np.empty(dist.shape) for _ in range(3))
+        guess = np.empty(dist.shape) if route_s else None
         moving = self.moving[rows]
         still = ~moving
         if still.any():
             x[still] = self.start[0] + dist[still] * math.cos(self.yaw0)
             y[still] = self.start[1] + dist[still] * math.sin(self.yaw0)
             yaw[still] = self.yaw0
+            if route_s:
+                guess[still] = self.s0 + dist[still]
         if moving.any():
             cols, travelled = rows[moving], dist[moving]
             within = np.minimum(travelled, self.length[cols][:, None])
@@ -139,4 +155,6 @@ class Spline:
             x[moving] = p[..., 0] + extra * np.cos(heading)
             y[moving] = p[..., 1] + extra * np.sin(heading)
             yaw[moving] = heading
-        return x, y, yaw
+            if route_s:
+                guess[moving] = self.s0 + u * self.span[cols][:, None] + extra
+        return (x, y, yaw) if guess is None else (x, y, yaw, guess)
