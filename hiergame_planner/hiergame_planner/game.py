@@ -208,19 +208,28 @@ def _best_samples(util: GameUtilities, i: int, response: str) -> np.ndarray:
     The values W . [u_v_inh, u_p_inh, u_v_exc] are laid out (m_-i..., m_i, k): i's own terms
     (M_i, K) then broadcast over the leading axes, and every operand keeps the trailing
     (M_i, K) block unit-stride.
+
+    With w_inh > 0 the weighted sum is taken before the minimum over the other agents, on
+    each agent's (M_j, M_i, K) extremes: for fixed i's terms, x -> W . [x, u_p_inh, u_v_exc]
+    is a composition of correctly rounded multiplications by a positive constant and
+    additions, each monotone non-decreasing, so min_j W . [e_j, ...] = W . [min_j e_j, ...]
+    bit for bit (NaN stays NaN), and the profile-sized tensor is only ever a minimum.
     """
     n = util.n_agents
     others = [j for j in range(n) if j != i]
+    early = util.weights[0] > 0
     inh = None
     for pos, j in enumerate(others):
         agg = np.ascontiguousarray(_sample_extreme(util, i, j, response).transpose(2, 0, 1))
+        if early:
+            agg = aggregate(agg, util.ped[i], util.exc[i], util.weights)
         target = [1] * (n - 1) + list(agg.shape[1:])      # (M_j, M_i, K) on axes (pos, -2, -1)
         target[pos] = agg.shape[0]
         agg = agg.reshape(target)
         inh = agg if inh is None else np.minimum(inh, agg)
     if inh is None:                                       # no other agent: u_v_inh = 1
-        inh = np.ones(util.exc[i].shape)
-    value = aggregate(inh, util.ped[i], util.exc[i], util.weights)
+        inh, early = np.ones(util.exc[i].shape), False
+    value = inh if early else aggregate(inh, util.ped[i], util.exc[i], util.weights)
     if not util.valid[i].all():
         value = np.where(util.valid[i], value, -np.inf)
     full = tuple(util.shape[j] for j in others) + util.exc[i].shape
