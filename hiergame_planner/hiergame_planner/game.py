@@ -233,7 +233,9 @@ def _best_samples(util: GameUtilities, i: int, response: str) -> np.ndarray:
     if not util.valid[i].all():
         value = np.where(util.valid[i], value, -np.inf)
     full = tuple(util.shape[j] for j in others) + util.exc[i].shape
-    best = np.argmax(np.broadcast_to(value, full), axis=-1)           # (m_-i..., m_i)
+    if value.shape != full:
+        value = np.broadcast_to(value, full)
+    best = value.argmax(axis=-1)                                      # (m_-i..., m_i)
     return best.transpose(tuple(range(i)) + (n - 1,) + tuple(range(i, n - 1)))
 
 

@@ -174,8 +174,10 @@ def _exact_gaps(fp_i: Footprints, fp_j: Footprints, centre2: np.ndarray, step: n
     entry = np.flatnonzero(centre2.reshape(-1, n_steps) <= limit[:, None])  # pair * T + step
     best = _disc_min(discs_i, discs_j, rows_i.take(entry), rows_j.take(entry))
     pair = pair_of.take(entry)                                   # sorted by pair
-    first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])  # each pair has its step
-    best = np.minimum.reduceat(best, first)
+    starts = np.empty(len(pair), dtype=bool)                    # each pair has its step
+    starts[0] = True
+    np.not_equal(pair[1:], pair[:-1], out=starts[1:])
+    best = np.minimum.reduceat(best, np.flatnonzero(starts))
     return np.sqrt(best.astype(np.float64)) - fp_i.radius - fp_j.radius
 
 
