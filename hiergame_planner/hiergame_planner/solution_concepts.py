@@ -185,8 +185,13 @@ def ql0(payoffs: np.ndarray, i: int, response: str, tol: float = 1e-9) -> AgentS
         values, belief = rows.min(axis=1), rows.argmin(axis=1)
     others = own.shape[:i] + own.shape[i + 1:]            # rows: a_i; columns: a_-i in order
     profiles = []
+    belief = belief.tolist()
     for a in argmax_set(values, tol):
-        rest = [int(x) for x in np.unravel_index(int(belief[a]), others)] if others else []
+        flat, rest = belief[a], []
+        for size in reversed(others):                     # np.unravel_index, C order
+            flat, r = divmod(flat, size)
+            rest.append(r)
+        rest.reverse()
         profiles.append(tuple(rest[:i] + [a] + rest[i:]))
     return AgentSolution(i, tuple(profiles), np.repeat(values[None], len(profiles), axis=0))
 
