@@ -230,7 +230,7 @@ def _best_samples(util: GameUtilities, i: int, response: str) -> np.ndarray:
     if inh is None:                                       # no other agent: u_v_inh = 1
         inh, early = np.ones(util.exc[i].shape), False
     value = inh if early else aggregate(inh, util.ped[i], util.exc[i], util.weights)
-    if not util.valid[i].all():
+    if not util.complete[i]:
         value = np.where(util.valid[i], value, -np.inf)
     full = tuple(util.shape[j] for j in others) + util.exc[i].shape
     if value.shape != full:
@@ -242,7 +242,7 @@ def _best_samples(util: GameUtilities, i: int, response: str) -> np.ndarray:
 def _sample_extreme(util: GameUtilities, i: int, j: int, response: str) -> np.ndarray:
     """max (MX) / min (MM) over j's valid samples of u_v_inh(a_i, a_j): (M_i, K, M_j)."""
     block = util.inh[(i, j)]                           # (M_i, K, M_j, K_j)
-    if not util.valid[j].all():
+    if not util.complete[j]:
         block = np.where(util.valid[j][None, None], block, -np.inf if response == "MX" else np.inf)
     return block.max(axis=3) if response == "MX" else block.min(axis=3)
 

@@ -280,6 +280,12 @@ class GameUtilities:
     def n_agents(self) -> int:
         return len(self.shape)
 
+    @functools.cached_property
+    def complete(self) -> tuple[bool, ...]:
+        """Per agent, whether every (manoeuvre, sample) entry is a real sample (no padding);
+        the solvers ask it for every agent pair and response."""
+        return tuple(bool(v.all()) for v in self.valid)
+
     @property
     def n_samples(self) -> int:
         """K, the padded number of trajectory samples per manoeuvre."""
