@@ -44,6 +44,22 @@ def test_level2_reduction_equals_enumeration(util, response):
     np.testing.assert_array_equal(fast.game.payoffs, payoffs)
 
 
+@given(game_utilities(), st.sampled_from(["MX", "MM"]),
+       st.sampled_from([(0.1, 0.3, 0.6), (1 / 3, 1 / 3, 1 / 3), (7.3, 0.01, 2.0),
+                        (0.0, 0.5, 0.5), (1e-300, 1.0, 1.0)]))
+def test_level2_reduction_equals_enumeration_for_any_weights(util, response, weights):
+    """The weighted sum taken before the minimum over the other agents (``_best_samples``)
+    picks the same samples and payoffs, bit for bit, as summing after it, for weights whose
+    roundings differ (and w_inh = 0, where every sample of equal other terms ties)."""
+    util = GameUtilities.from_arrays(util.exc, util.ped,
+                                     {k: b for k, b in util.inh.items() if k[0] < k[1]},
+                                     weights, util.valid)
+    fast = solve_level2(util, response)
+    payoffs, choice = ref.level2_by_enumeration(util, response)
+    np.testing.assert_array_equal(fast.sample, choice)
+    np.testing.assert_array_equal(fast.game.payoffs, payoffs)
+
+
 @given(game_utilities(), st.sampled_from(["MX", "MM"]), st.integers(0, 1000))
 def test_level1_concepts_equal_enumeration(util, response, seed):
     payoffs = solve_level2(util, response).game.payoffs
