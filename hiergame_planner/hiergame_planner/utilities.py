@@ -206,20 +206,19 @@ def _packed(fp: Footprints, origin) -> np.ndarray:
 def _disc_min(discs_i: np.ndarray, discs_j: np.ndarray, flat_i: np.ndarray,
               flat_j: np.ndarray) -> np.ndarray:
     """min over disc pairs of the float32 squared distance at flat (row * T + step) indices
-    of ``_packed`` discs (the arithmetic of ``_squared_distances``).
-
-    Every disc pair at once on (D_i, D_j, E) blocks: the same float32 operations per element
-    as a loop over the pairs, and a minimum of non-negative finite numbers does not depend
-    on the order it is taken in, so the result is the same bit for bit in fewer calls.
-    """
+    of ``_packed`` discs (the arithmetic of ``_squared_distances``)."""
     a, b = discs_i.take(flat_i, axis=1), discs_j.take(flat_j, axis=1)   # (2 * D, E)
     di, dj = len(a) // 2, len(b) // 2
-    dx = a[:di, None] - b[None, :dj]                                   # (D_i, D_j, E)
-    dy = a[di:, None] - b[None, dj:]
-    dx *= dx
-    dy *= dy
-    dx += dy
-    return dx.reshape(di * dj, -1).min(axis=0)
+    best = None
+    for p in range(di):
+        for q in range(dj):
+            dx = a[p] - b[q]
+            dy = a[di + p] - b[dj + q]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            best = dx if best is None else np.minimum(best, dx, out=best)
+    return best
 
 
 #: Slack [m] added to the candidate steps of ``_exact_gaps``; float32 rounding of the
