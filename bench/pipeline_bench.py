@@ -16,7 +16,9 @@
   listens on ``/hiergame/agents``, ``/hiergame/decisions`` and ``/hiergame/plan`` and prints
   ``ego_latency_p50_s`` / ``_p99_s``: wall seconds from a frame's arrival to the plan made from
   it (the plan -- the ego's decision in its own game, one per planning step -- follows its
-  game's ``DecisionArray``, whose stamp is the frame's).  The ego
+  game's ``DecisionArray``, whose stamp is the frame's), split into ``ego_build_*`` (frame ->
+  the ego's own ``HierGameSet`` on ``/hiergame/games``, read as raw CDR) and ``ego_solve_*``
+  (that game -> the plan), with the three slowest plans in ``ego_slowest``.  The ego
   vehicle (``--ego-id``, default: the vehicle playing in most games of the window, found by
   building the window's games once in this process).
 
@@ -228,8 +230,8 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
 
     from hiergame_msgs import msg as M
     from hiergame_msgs_py import workspace
-    from hiergame_planner.nodes.common import (TOPIC_AGENTS, TOPIC_DECISIONS, TOPIC_PLAN,
-                                               stamp_of, stream_qos)
+    from hiergame_planner.nodes.common import (TOPIC_AGENTS, TOPIC_DECISIONS, TOPIC_GAMES,
+                                               TOPIC_PLAN, stamp_of, stream_qos)
 
     domain = 200 + os.getpid() % 30
     env = workspace.ros_environment()
@@ -244,6 +246,9 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
                              lambda m: last.update(stamp=round(stamp_of(m), 3)), stream_qos())
     node.create_subscription(M.AgentDecision, TOPIC_PLAN, lambda m: plans.append(
         (last["stamp"], time.perf_counter())), 10)
+    own = {}  # stamp -> arrival of the ego's own game (raw CDR: not decoded here)
+    node.create_subscription(M.HierGameSet, TOPIC_GAMES, lambda data: _own_game(
+        data, ego_id, own), stream_qos(), raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
 
@@ -272,13 +277,39 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    lat = np.asarray([t - frames[s] for s, t in plans if s in frames]) if plans else \
-        np.asarray([np.nan])
+    timed = [(s, frames[s], own.get(s, np.nan), t) for s, t in plans if s in frames]
+    lat = np.asarray([t - f for _, f, _, t in timed]) if timed else np.asarray([np.nan])
+    build = np.asarray([g - f for _, f, g, _ in timed] or [np.nan])
+    solve = np.asarray([t - g for _, _, g, t in timed] or [np.nan])
+    slowest = sorted(timed, key=lambda r: r[1] - r[3])[:3]
     return {"ego_id": ego_id, "ego_model": ego_model, "rate": 1.0, "frames": len(frames),
             "plans": len(plans),
             "ego_latency_p50_s": round(float(np.nanpercentile(lat, 50)), 4),
             "ego_latency_p99_s": round(float(np.nanpercentile(lat, 99)), 4),
-            "ego_latency_max_s": round(float(np.nanmax(lat)), 4)}
+            "ego_latency_max_s": round(float(np.nanmax(lat)), 4),
+            **_split("ego_build", build), **_split("ego_solve", solve),
+            "ego_slowest": [{"stamp": s, "latency_s": round(t - f, 4),
+                             "build_s": round(g - f, 4), "solve_s": round(t - g, 4)}
+                            for s, f, g, t in slowest]}
+
+
+def _split(name: str, seconds: np.ndarray) -> dict:
+    """p50 / p99 of one part of the ego latency (NaN-safe: a plan whose game was not seen)."""
+    return {f"{name}_p50_s": round(float(np.nanpercentile(seconds, 50)), 4),
+            f"{name}_p99_s": round(float(np.nanpercentile(seconds, 99)), 4)}
+
+
+def _own_game(data: bytes, ego_id: int, own: dict) -> None:
+    """Note when the ego's own game (``HierGameSet`` CDR: header stamp, frame_id, game_id
+    ".../subject=ID") arrives, keyed by its stamp, without decoding the message."""
+    import struct
+
+    sec, nanosec, n = struct.unpack_from("<iII", data, 4)
+    at = 16 + n + (-n % 4)
+    m, = struct.unpack_from("<I", data, at)
+    game_id = data[at + 4:at + 3 + m].decode()
+    if game_id.rsplit("subject=", 1)[-1] == str(ego_id):
+        own.setdefault(round(sec + nanosec * 1e-9, 3), time.perf_counter())
 
 
 def main() -> int:
