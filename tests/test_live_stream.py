@@ -129,6 +129,26 @@ def test_rollback_restores_the_store(stream):
     assert live.last_frame == frames[5].frame_id
 
 
+def test_tracks_grow_past_their_buffers_and_equal_the_recording(stream):
+    """Tracks kept in growing buffers (16 rows, doubled when full) are the recording's own,
+    every array bit for bit, also after a rollback at a buffer boundary; ``all_known`` says
+    whether every intent of the agent so far was known."""
+    rec, _, frames, intents = stream
+    live = LiveTracks()
+    for k, (f, i) in enumerate(zip(frames, intents)):
+        live.add(f, i)
+        if k in (15, 16, 32):  # the 16th row fills the first buffer, the 17th grows it
+            live.rollback()
+            live.add(f, i)
+    window = dict(rec.tracks)
+    assert len(frames) > 33 and set(live.tracks()) == set(window)
+    for aid, track in live.tracks().items():
+        whole = window[aid]
+        for name in ("frame_id",) + track._ARRAYS:
+            assert getattr(track, name).tobytes() == getattr(whole, name).tobytes(), (aid, name)
+        assert live.all_known(aid) == all(i.known for i in live.intents(aid))
+
+
 def test_frame_checks_name_agent_field_and_reason(stream):
     """Duplicates, non-finite states, a lanelet off its route, time going backwards: each is
     an error naming the agent, the field and a reason code, and nothing is added."""

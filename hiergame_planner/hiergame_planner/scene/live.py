@@ -123,7 +123,10 @@ class LiveTracks:
     """
 
     def __init__(self) -> None:
-        self._rows: dict[str, list[tuple]] = {}
+        #: per agent: (rows buffer (capacity, 9) of frame_id, t, x, y, yaw, v, a, vx, vy;
+        #: rows filled) -- grown by doubling, so a frame appends in O(1) and a track is made
+        #: from the filled rows without converting a list of tuples every planning step
+        self._rows: dict[str, list] = {}
         self._intents: dict[str, list[Intent]] = {}
         self._info: dict[str, tuple[str, float, float]] = {}
         self._cache: dict[str, "Track"] = {}
@@ -190,8 +193,8 @@ class LiveTracks:
         self._undo = (frame, self.last_frame, {aid: self._route_pos.get(aid)
                                                for aid in positions})
         for st in frame.agents:
-            self._rows.setdefault(st.agent_id, []).append(
-                (frame.frame_id, st.t, st.x, st.y, st.yaw, st.v, st.a, st.vx, st.vy))
+            _append(self._rows, st.agent_id,
+                    (frame.frame_id, st.t, st.x, st.y, st.yaw, st.v, st.a, st.vx, st.vy))
             self._intents.setdefault(st.agent_id, []).append(intents.get(st.agent_id, Intent()))
             self._info.setdefault(st.agent_id, (st.agent_type, st.length, st.width))
             self._cache.pop(st.agent_id, None)
@@ -205,10 +208,10 @@ class LiveTracks:
         frame, last_frame, positions = self._undo
         for st in frame.agents:
             aid = st.agent_id
-            self._rows[aid].pop()
+            self._rows[aid][1] -= 1
             self._intents[aid].pop()
             self._cache.pop(aid, None)
-            if not self._rows[aid]:
+            if not self._rows[aid][1]:
                 del self._rows[aid], self._intents[aid], self._info[aid]
             _put(self._route_pos, aid, positions[aid])
         self.last_frame, self._undo = last_frame, None
@@ -219,7 +222,8 @@ class LiveTracks:
     def track(self, agent_id: str) -> "Track":
         """The agent's track so far (a ``hiergame_data.dataset.Track``)."""
         if agent_id not in self._cache:
-            cols = np.asarray(self._rows[agent_id], dtype=float).T
+            buffer, n = self._rows[agent_id]
+            cols = buffer[:n].T
             kind, length, width = self._info[agent_id]
             self._cache[agent_id] = Track(agent_id, kind, length, width,
                                           cols[0].astype(np.int64), *cols[1:])
@@ -228,9 +232,24 @@ class LiveTracks:
     def intents(self, agent_id: str) -> Sequence[Intent]:
         return self._intents[agent_id]
 
+    def all_known(self, agent_id: str) -> bool:
+        """Every intent of the agent so far is known (so its route position is kept)."""
+        return agent_id in self._route_pos
+
     def tracks(self) -> dict[str, "Track"]:
         """Every agent's track so far, by id."""
         return {aid: self.track(aid) for aid in self._rows}
+
+
+def _append(rows: dict, aid: str, row: tuple) -> None:
+    """Append one track row to the agent's buffer in ``rows`` (``LiveTracks._rows``)."""
+    entry = rows.get(aid)
+    if entry is None:
+        entry = rows[aid] = [np.empty((16, len(row))), 0]
+    elif entry[1] == len(entry[0]):
+        entry[0] = np.concatenate([entry[0], np.empty_like(entry[0])])
+    entry[0][entry[1]] = row
+    entry[1] += 1
 
 
 def _put(store: dict, key: str, value) -> None:
@@ -374,7 +393,7 @@ class LiveGameBuilder(GameBuilder):
         track = self.live.track(vid)
         intents = self.live.intents(vid)
         match = None
-        if all(i.known for i in intents):
+        if self.live.all_known(vid):
             match = intent_match(self.imap, intents[-1].route, [i.lanelet for i in intents],
                                  [i.lanelet_s for i in intents])
         scene = TrackScene(self.imap, track, self.limits, self.cfg.state, self.cfg.match, match)
