@@ -370,3 +370,18 @@ def serialized(msg) -> bytes:
     name = type_name_of(msg)
     _CDR.add(name, full_text(name))  # once per type (the schema text is cached)
     return _CDR.trimmed(serialize_message(msg), name)
+
+
+def warm_up_game_set():
+    """A small real ``HierGameSet``: the paper's illustrative example (:mod:`..examples`,
+    two vehicles) under every sampling scheme.  A node converts, serialises and (the solver)
+    solves it once at start-up, publishing nothing, so that the first planning step does not
+    pay the first calls of each code path and type support (issue 11: in a fresh process the
+    first game's message, solve and output serialisation took about 0.16 s against 0.02 s for
+    the next ones -- the ego planner's first plan)."""
+    from ..examples import illustrative_games
+    from ..msgs.convert import game_set_to_msg
+    from ..msgs.records import GameInfo
+
+    return game_set_to_msg(illustrative_games(), GameInfo("warm-up"))
+

@@ -33,7 +33,7 @@ from hiergame_planner.msgs.records import GameInfo
 from ..scene.lanelet_map import IntersectionMap
 from ..scene.live import LiveGameBuilder, SignalState, StreamError
 from .common import (TOPIC_AGENTS, TOPIC_DATASET, TOPIC_END, TOPIC_GAMES, TOPIC_SIGNALS,
-                     PipelineNode, latched_qos, serialized, spin_node)
+                     PipelineNode, latched_qos, serialized, spin_node, warm_up_game_set)
 from .workers import OrderedPool
 
 
@@ -83,6 +83,7 @@ class GameBuilderNode(PipelineNode):
         self._end: int | None = None
         self._ended = False
         self.games_pub = self.gated(M.HierGameSet, TOPIC_GAMES)
+        serialized(warm_up_game_set())  # the first planning step's message costs no more
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.subscribe(M.DatasetInfo, TOPIC_DATASET, self.on_dataset, latched_qos())
         self.subscribe(M.AgentStateArray, TOPIC_AGENTS, self.on_agents)
@@ -346,8 +347,10 @@ _WORKER: dict = {}
 
 
 def _init_worker(map_path: str, origin, tag: str, config) -> None:
-    """Worker process set-up: load the map, start the builder (once)."""
+    """Worker process set-up: load the map, start the builder (once), warm up
+    (:func:`.common.warm_up_game_set`)."""
     _WORKER["builder"] = _live_builder(map_path, origin, tag, config)
+    serialized(warm_up_game_set())
 
 
 def _build_frame(frame, intents, signals, age, ego: int):

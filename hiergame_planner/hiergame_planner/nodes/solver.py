@@ -33,7 +33,7 @@ from __future__ import annotations
 import sys
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from hiergame_msgs import msg as M
 from visualization_msgs.msg import MarkerArray
@@ -46,7 +46,8 @@ from hiergame_planner.msgs.wire import cdr_decoder, from_cdr
 from .. import models as registry
 from ..solver import Precisions, solve_models, study_precisions
 from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
-                     PipelineNode, latched_qos, serialized, spin_node, stream_qos)
+                     PipelineNode, latched_qos, serialized, spin_node, stream_qos,
+                     warm_up_game_set)
 from .markers import plan_markers
 from .workers import OrderedPool
 
@@ -104,6 +105,7 @@ class SolverNode(PipelineNode):
                            decode=False)
         else:
             self._decode = cdr_decoder(M.HierGameSet)
+            warm_up(self.task, self.models, self._decode)
             self.subscribe(M.HierGameSet, TOPIC_GAMES, self.on_game_msg, raw=True,
                            decode=self.decode_game)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
@@ -206,13 +208,24 @@ class SolveTask:
                     None)
 
 
+def warm_up(task: SolveTask, models, decode: Callable[[bytes], Any]) -> None:
+    """Solve :func:`.common.warm_up_game_set` once from its bytes (``decode``) and serialise
+    the results (an ``AgentDecision`` standing for the plan), publishing nothing: the first
+    real game then costs what the others do."""
+    out, _, markers, _ = task.solve(decode(serialized(warm_up_game_set())), models)
+    plans = [d.agents[0] for d in out.decisions[:1] if d.agents]
+    for msg in [out, markers] + plans:
+        serialized(msg)
+
+
 _WORKER: dict = {}
 
 
 def _init_worker(task: SolveTask) -> None:
-    """Worker process set-up: the task and its models, once."""
+    """Worker process set-up: the task and its models, once (warmed up)."""
     _WORKER["task"] = task
     _WORKER["models"] = tuple(registry.get(n) for n in task.models)
+    warm_up(task, _WORKER["models"], lambda data: from_cdr(data, M.HierGameSet))
 
 
 def _solve_bytes(data: bytes) -> tuple:
