@@ -246,7 +246,9 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
                              lambda m: last.update(stamp=round(stamp_of(m), 3)), stream_qos())
     node.create_subscription(M.AgentDecision, TOPIC_PLAN, lambda m: plans.append(
         (last["stamp"], time.perf_counter())), 10)
-    own = {}  # stamp -> arrival of the ego's own game (raw CDR: not decoded here)
+    # stamp -> arrival of the ego's own game (raw CDR: not decoded here); with this listener
+    # the games have three subscribers, so the builder waits for the solver's and recorder's
+    own = {}
     node.create_subscription(M.HierGameSet, TOPIC_GAMES, lambda data: _own_game(
         data, ego_id, own), stream_qos(), raw=True)
     executor = SingleThreadedExecutor(context=context)
@@ -259,7 +261,7 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
                                                          **schemes}),
              start_node(env, "hiergame_planner", "solver", {"models": f"['{ego_model}']",
                                                        "ego": ego_id, "ego_model": ego_model}),
-             start_node(env, "hiergame_planner", "game_builder", {"min_subscribers": 2,
+             start_node(env, "hiergame_planner", "game_builder", {"min_subscribers": 3,
                                                                  "ego": ego_id, **schemes}),
              start_node(env, "replay", "replay_node", {
                  "dataset": dataset, "rate": 1.0, "wait_for_subscribers": 3,
