@@ -343,20 +343,12 @@ def test_unsupported_layouts_are_refused_when_registered():
 def test_the_solver_rejects_bytes_that_do_not_decode_and_goes_on(ros, capfd):
     """A game set cut short is rejected with one log line naming the type and why, counted as
     a game handled (so the solver's end of stream still comes); the next game is solved."""
-    from rclpy.node import Node
-
     from hiergame_planner.examples import illustrative_games
     from hiergame_planner.msgs.convert import game_set_to_msg
     from hiergame_planner.msgs.records import GameInfo
     from hiergame_planner.nodes import common
-    from hiergame_planner.nodes.solver import SolverNode
 
-    context, executor, add = ros
-    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
-        {"models": ["Ql1:MX_S(1)"], "min_subscribers": 0})))
-    tester = add(Node("tester", context=context))
-    games = tester.create_publisher(M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
-    spin_until(executor, lambda: games.get_subscription_count() >= 1)
+    solver, games, executor = test_nodes.solver_and_games(ros)
     good = common.serialized(game_set_to_msg(illustrative_games(), GameInfo("g1", time=3.0)))
     games.publish(good[:len(good) // 2])
     games.publish(good)

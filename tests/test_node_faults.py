@@ -32,7 +32,7 @@ from hiergame_planner.config import Config  # noqa: E402
 from hiergame_planner.nodes import common  # noqa: E402
 from hiergame_planner.nodes.game_builder import GameBuilderNode  # noqa: E402
 from stream_window import default_window  # noqa: E402
-from test_nodes import ros, spin_until  # noqa: E402,F401 -- the fixture and the spin loop
+from test_nodes import ros, solver_and_games, spin_until  # noqa: E402,F401 -- the fixture, helpers
 
 
 @functools.cache
@@ -265,14 +265,7 @@ def test_solver_rejects_too_large_and_backward_games_and_goes_on(ros, capfd):
     """D10: a 2-player game with 60 trajectories per option (it blocked the solver for 50 s)
     and a trajectory with v < 0 are rejected, each with one log line; the next game is
     solved."""
-    from hiergame_planner.nodes.solver import SolverNode
-
-    context, executor, add = ros
-    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
-        {"models": ["Ql1:MX_S(1)"], "min_subscribers": 0})))
-    tester = add(Node("tester", context=context))
-    games = tester.create_publisher(M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
-    spin_until(executor, lambda: games.get_subscription_count() >= 1)
+    solver, games, executor = solver_and_games(ros)
     big = _grow(_game_set("big"), "trajectories", 60)
     backwards = _game_set("backwards")
     backwards.games[0].agents[1].options[0].v[7] = -0.5

@@ -66,6 +66,18 @@ def spin_until(executor, condition, timeout=30.0):
         executor.spin_once(timeout_sec=0.01)
 
 
+def solver_and_games(ros, models=("Ql1:MX_S(1)",)):
+    """An inline solver node and a tester's publisher on the games topic, matched to it:
+    (solver, games publisher, executor)."""
+    context, executor, add = ros
+    solver = add(SolverNode(context=context, parameter_overrides=common.overrides(
+        {"models": list(models), "min_subscribers": 0})))
+    tester = add(Node("tester", context=context))
+    games = tester.create_publisher(M.HierGameSet, common.TOPIC_GAMES, common.stream_qos())
+    spin_until(executor, lambda: games.get_subscription_count() >= 1)
+    return solver, games, executor
+
+
 def test_the_shipped_yaml_config_is_the_defaults():
     """Every default is written out (not just filled in on loading)."""
     import yaml
