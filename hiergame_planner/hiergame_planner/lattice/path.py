@@ -352,24 +352,47 @@ _CLEAR_MAX = 5.0
 _OFFSETS = np.arange(-_WINDOW, _WINDOW + 1)
 
 
+#: Odd multiplier mixing a point's y bits into its one-number sort key (:func:`_unique_points`).
+_MIX = np.int64(-7046029254386353131)
+
+
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows of ``pts`` (N, 2) (equal bit for bit), per row its index there, and
     per distinct row the index in ``pts`` of one row equal to it.
-    The lexsort (x bits first) also leaves the points in a spatially coherent order, which the
-    KD-tree queries of the projection profit from: one argsort of a hash of both coordinates,
-    ~0.25 ms faster itself, made the replayed lattice calls ~3 % slower."""
+    The rows are grouped by one argsort of a key mixing both coordinates' bits, faster than a
+    lexsort of the two (equal rows have equal keys; should two distinct rows share a key, the
+    lexsort groups them instead), and the distinct rows are kept in the order of the input
+    (a trajectory's points one after the other along the route): the projection's
+    interval searches (scipy's spline evaluation, ``np.interp``) start from the previous
+    point's interval, which is then nearly always the right one.  In the sorted order the
+    replayed lattice calls were ~2 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
-    order = np.lexsort((by, bx))
-    sx, sy = bx[order], by[order]
-    new = np.empty(len(pts), dtype=bool)
+    key = bx ^ (by * _MIX)
+    order = np.argsort(key)
+    new = _new_rows(bx[order], by[order])
+    sk = key[order]
+    if (new[1:] & (sk[1:] == sk[:-1])).any():      # distinct rows share a key: group exactly
+        order = np.lexsort((by, bx))
+        new = _new_rows(bx[order], by[order])
+    # one row of each group (the first in the sorted order), numbered in the input's order
+    is_first = np.zeros(len(pts), dtype=bool)
+    is_first[order[new]] = True
+    number = np.cumsum(is_first) - 1
+    group = np.empty(len(pts), dtype=np.intp)
+    group[order] = np.cumsum(new) - 1
+    inverse = number[order[new]][group]
+    first = np.flatnonzero(is_first)
+    return pts[first], inverse, first
+
+
+def _new_rows(sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
+    """Per row of the grouped bits (sx, sy): True where it differs from the row before."""
+    new = np.empty(len(sx), dtype=bool)
     new[0] = True
     np.not_equal(sx[1:], sx[:-1], out=new[1:])
     new[1:] |= sy[1:] != sy[:-1]
-    inverse = np.empty(len(pts), dtype=np.intp)
-    inverse[order] = np.cumsum(new) - 1
-    first = order[new]
-    return pts[first], inverse, first
+    return new
 
 
 class _DensePolyline:
