@@ -40,3 +40,44 @@ def test_unique_points_on_repeated_rows(picks, seed):
     base = np.vstack([rng.normal(size=(9, 2)) * 50.0,
                       [[0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.0, 1.0]]])
     _check_unique(base[np.array(picks)])
+
+
+def _at_nested(prof, t):
+    """Profiles.at as it was: the phase of each time picked by three nested np.where."""
+    t = np.asarray(t, dtype=float)
+    pt = prof.phase_t
+    k = (t >= pt[..., 1]).astype(np.intp) + (t >= pt[..., 2]) + (t >= pt[..., 3])
+    in1, in2, in3 = k == 1, k == 2, k == 3
+
+    def take(arr):
+        return np.where(in3, arr[..., 3], np.where(in2, arr[..., 2],
+                                                   np.where(in1, arr[..., 1], arr[..., 0])))
+
+    tau = t - take(pt)
+    v_k, a_k, j_k = take(prof.phase_v), take(prof.phase_a), take(prof.phase_j)
+    s = take(prof.phase_s) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
+    v = v_k + tau * (a_k + 0.5 * j_k * tau)
+    a = a_k + j_k * tau
+    return prof.sign * s, np.maximum(prof.sign * v, 0.0), prof.sign * a
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 2 ** 31))
+def test_profile_at_gathers_the_phases_of_the_nested_where(rows, seed):
+    """Profiles.at (one gather per phase table) equals the nested np.where bit for bit: a time
+    grid per row (profile_rows), one time for all, and times on the profiles' own shape."""
+    from hiergame_planner.lattice.limits import DEFAULT_LATTICE, RowLimits
+    from hiergame_planner.lattice.profiles import peak_range, profile, profile_rows
+    from hiergame_planner.spec import Mode
+    rng = np.random.default_rng(seed)
+    lims = [DEFAULT_LATTICE.limits(m) for m in rng.choice([Mode.NORMAL, Mode.AGGRESSIVE],
+                                                         size=rows)]
+    limits = RowLimits.of(lims)
+    v0, a0 = float(rng.uniform(0, 15)), float(rng.uniform(-2, 2))
+    vt = rng.uniform(0, 15, rows)
+    p_min, p_max = peak_range(v0, a0, vt, limits, DEFAULT_LATTICE)
+    prof = profile(v0, a0, vt, rng.uniform(p_min, p_max), limits)
+    grid = (np.arange(51) * 0.1)[None, :]
+    for p, t in ((profile_rows(prof), grid), (prof, 2.5), (prof, rng.uniform(0, 8, rows))):
+        for fast, slow in zip(p.at(t), _at_nested(p, t)):
+            assert fast.shape == slow.shape and fast.tobytes() == slow.tobytes()
