@@ -81,3 +81,17 @@ def test_profile_at_gathers_the_phases_of_the_nested_where(rows, seed):
     for p, t in ((profile_rows(prof), grid), (prof, 2.5), (prof, rng.uniform(0, 8, rows))):
         for fast, slow in zip(p.at(t), _at_nested(p, t)):
             assert fast.shape == slow.shape and fast.tobytes() == slow.tobytes()
+
+
+def test_dense_windows_are_the_vertices_around_each_one():
+    """_DensePolyline.windows: row g - W holds the vertices g - W .. g + W, the same values
+    as gathering them one by one (nearest_two's window)."""
+    from hiergame_planner.lattice.path import _WINDOW, RoutePath
+    t = np.linspace(0.0, 1.5, 40)
+    path = RoutePath.from_polyline(np.column_stack([30.0 * np.cos(t), 30.0 * np.sin(t)]), 1.75)
+    dense = path._dense
+    wx, wy = dense.windows()
+    g = np.arange(_WINDOW, len(dense.points) - _WINDOW)
+    win = g[:, None] + np.arange(-_WINDOW, _WINDOW + 1)
+    assert wx[g - _WINDOW].tobytes() == dense._px[win].tobytes()
+    assert wy[g - _WINDOW].tobytes() == dense._py[win].tobytes()

@@ -16,6 +16,7 @@ from typing import Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.spatial import cKDTree
 
 from ..scene import geometry as geo
@@ -349,7 +350,6 @@ _WINDOW = 2
 _BANDS = (_WINDOW, 5, 20)
 #: The farthest [m] :meth:`_DensePolyline.bounds` looks for vertices beyond the last band.
 _CLEAR_MAX = 5.0
-_OFFSETS = np.arange(-_WINDOW, _WINDOW + 1)
 
 
 #: Odd multiplier mixing a point's y bits into its one-number sort key (:func:`_unique_points`).
@@ -416,6 +416,7 @@ class _DensePolyline:
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
         self._len2 = self.seg_len ** 2
         self._bounds = None          # per vertex, see bounds()
+        self._windows = None         # see windows()
 
     def bounds(self, g: np.ndarray) -> np.ndarray:
         """Rows (len(g), 2 + 3 * bands + 1) of what proves that no vertex outside the window
@@ -433,7 +434,16 @@ class _DensePolyline:
         if len(missing):
             missing = np.unique(missing)
             self._bounds[missing] = self._window_bounds(missing)
-        return self._bounds[g]
+        return np.take(self._bounds, g, axis=0)     # rows gathered: ~4x faster than [g]
+
+    def windows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per vertex g >= _WINDOW, the coordinates (x, y) of the vertices g - _WINDOW ..
+        g + _WINDOW in row g - _WINDOW (computed on first use, kept): a point's window is then
+        one row gather, ~3x faster than gathering its vertices one by one."""
+        if getattr(self, "_windows", None) is None:
+            self._windows = tuple(np.ascontiguousarray(sliding_window_view(c, 2 * _WINDOW + 1))
+                                  for c in (self._px, self._py))
+        return self._windows
 
     def _window_bounds(self, g: np.ndarray) -> np.ndarray:
         """:meth:`bounds` of the vertices ``g`` (distinct), computed."""
@@ -475,8 +485,9 @@ class _DensePolyline:
             return self.tree.query(pts, k=2)[1]
         g = np.searchsorted(self.s, near)
         np.clip(g, _WINDOW, len(self.points) - 1 - _WINDOW, out=g)
-        win = g[:, None] + _OFFSETS                                  # (N, 2 W + 1)
-        dx, dy = pts[:, :1] - self._px[win], pts[:, 1:] - self._py[win]
+        wx, wy = self.windows()                       # row g - W: the vertices g +- W
+        dx = pts[:, :1] - np.take(wx, g - _WINDOW, axis=0)           # (N, 2 W + 1)
+        dy = pts[:, 1:] - np.take(wy, g - _WINDOW, axis=0)
         d2 = dx * dx
         d2 += dy * dy
         ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
@@ -521,10 +532,10 @@ class _DensePolyline:
         cand[:, 2:] = idx
         np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
-        px, py = self._px[cand], self._py[cand]
-        vx, vy = self._vx[cand], self._vy[cand]
+        px, py = np.take(self._px, cand), np.take(self._py, cand)     # (faster than [cand])
+        vx, vy = np.take(self._vx, cand), np.take(self._vy, cand)
         rx, ry = qx - px, qy - py
-        t = (rx * vx + ry * vy) / self._len2[cand]
+        t = (rx * vx + ry * vy) / np.take(self._len2, cand)
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)       # np.clip(t, 0, 1)
         px += t * vx                                             # nearest point of each segment
         py += t * vy
