@@ -275,7 +275,7 @@ class RoutePath:
         inner = np.flatnonzero((s > 0.0) & (s < self.length))
         if not len(inner):
             return s, d
-        s_in, p_in = s[inner], pts[inner]
+        s_in, p_in = s[inner], np.take(pts, inner, axis=0)   # rows: np.take is ~10x faster
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
             c, tan = self._spline(s_in), self._spline(s_in, 1)
             tan /= norm2(tan)[:, None]
@@ -383,7 +383,7 @@ def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     group[order] = np.cumsum(new) - 1
     inverse = number[order[new]][group]
     first = np.flatnonzero(is_first)
-    return pts[first], inverse, first
+    return np.take(pts, first, axis=0), inverse, first   # rows: ~10x faster than [first]
 
 
 def _new_rows(sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
@@ -492,13 +492,18 @@ class _DensePolyline:
         d2 += dy * dy
         ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
         centre = np.sqrt(d2[:, _WINDOW])
-        rows = np.arange(len(pts))
+        # the nearest, second and third nearest in the window, by flat index into d2 (faster
+        # than d2[rows, k])
+        flat = d2.reshape(-1)
+        base = np.arange(0, flat.size, d2.shape[1])
         k0 = np.argmin(d2, axis=1)
-        a = d2[rows, k0]
-        d2[rows, k0] = np.inf
+        at = base + k0
+        a = flat[at]
+        flat[at] = np.inf
         k1 = np.argmin(d2, axis=1)
-        b = d2[rows, k1]
-        d2[rows, k1] = np.inf
+        at = base + k1
+        b = flat[at]
+        flat[at] = np.inf
         c = d2.min(axis=1)
         bound = self.bounds(g)
         tx, ty = bound[:, 0], bound[:, 1]
