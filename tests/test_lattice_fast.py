@@ -95,3 +95,23 @@ def test_dense_windows_are_the_vertices_around_each_one():
     win = g[:, None] + np.arange(-_WINDOW, _WINDOW + 1)
     assert wx[g - _WINDOW].tobytes() == dense._px[win].tobytes()
     assert wy[g - _WINDOW].tobytes() == dense._py[win].tobytes()
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 30), st.integers(0, 2 ** 31), st.sampled_from([None, 5.0]))
+def test_distance_with_shared_targets_equals_its_own(rows, seed, time_s):
+    """_distance on a plateau grid with the targets' terms computed once (as
+    peak_for_distance's passes share them) equals computing them per call, bit for bit."""
+    from hiergame_planner.lattice.limits import DEFAULT_LATTICE, RowLimits
+    from hiergame_planner.lattice.profiles import _distance, _targets
+    from hiergame_planner.spec import Mode
+    rng = np.random.default_rng(seed)
+    limits = RowLimits.of([DEFAULT_LATTICE.limits(m) for m in
+                           rng.choice([Mode.NORMAL, Mode.AGGRESSIVE], size=rows)]).expanded()
+    v0, a0 = float(rng.uniform(0, 15)), float(rng.uniform(-2, 2))
+    vt = rng.uniform(0, 15, (rows, 1))
+    targets = _targets(v0, a0, vt, limits.jerk)
+    for _ in range(3):
+        p = rng.uniform(0.0, 4.0, (rows, 16))
+        fast = _distance(v0, a0, vt, p, limits, time_s, targets)
+        assert fast.tobytes() == _distance(v0, a0, vt, p, limits, time_s).tobytes()

@@ -108,17 +108,40 @@ class _Phases(NamedTuple):
     v3: np.ndarray
 
 
-def _phases(v0: float, a0: float, v_target, peak, jerk: float) -> _Phases:
+class _Targets(NamedTuple):
+    """What the phases of every plateau towards the targets ``vt`` share (:func:`_targets`)."""
+
+    vt: np.ndarray
+    sign: np.ndarray
+    p_tri: np.ndarray
+    sv0: np.ndarray
+    sa0: np.ndarray
+    dv: np.ndarray
+
+
+def _targets(v0: float, a0: float, v_target, jerk) -> _Targets:
+    """The direction and triangular peak per target (:func:`_direction`) and the start state
+    and speed change in the signed frame, on the targets' own shape: computed once for all
+    passes of a root search, which only changes the plateaus."""
+    vt = np.asarray(v_target, dtype=float)
+    sign, p_tri = _direction(v0, a0, vt, jerk)
+    return _Targets(vt, sign, p_tri, sign * v0, sign * a0, sign * (vt - v0))
+
+
+def _phases(v0: float, a0: float, v_target, peak, jerk: float,
+            targets: _Targets | None = None) -> _Phases:
     """Ramp to the plateau, hold, ramp back to 0 at the target speed (see :func:`profile`);
-    each phase integrated exactly."""
-    vt, p = np.asarray(v_target, dtype=float), np.asarray(peak, dtype=float)
+    each phase integrated exactly.  ``targets``: :func:`_targets` of (v0, a0, v_target,
+    jerk), when already known."""
+    if targets is None:
+        targets = _targets(v0, a0, v_target, jerk)
+    vt, sign, p_tri, sv0, sa0, dv = targets
+    p = np.asarray(peak, dtype=float)
     shape = np.broadcast_shapes(vt.shape, p.shape)
     if p.shape != shape:
         p = np.broadcast_to(p, shape)
-    # the direction per target, on the targets' own shape (a root search's grid repeats them);
+    # the targets' terms have the targets' own shape (a root search's grid repeats them);
     # everything from the plateau on has the full shape
-    sign, p_tri = _direction(v0, a0, vt, jerk)
-    sv0, sa0, dv = sign * v0, sign * a0, sign * (vt - v0)
     p = np.minimum(np.maximum(p, 0.0), p_tri)   # np.clip(p, 0, p_tri), without its overhead
     t1 = np.abs(p - sa0) / jerk
     dv1 = 0.5 * (sa0 + p) * t1
@@ -306,9 +329,10 @@ def peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | No
     monotone in p: increasing when speeding up, decreasing when slowing down."""
     vt = np.asarray(vt, dtype=float)
     grid_limits = limits.expanded() if isinstance(limits, RowLimits) else limits
+    targets = _targets(v0, a0, vt[..., None], grid_limits.jerk)    # the same in every pass
 
     def dist(p):
-        return _distance(v0, a0, vt[..., None], p, grid_limits, time_s)
+        return _distance(v0, a0, vt[..., None], p, grid_limits, time_s, targets)
 
     def excess(p):  # once per grid: the same distances either way round
         d = dist(p)
@@ -320,11 +344,12 @@ def peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | No
     return solve_monotone(excess, p_lo, p_hi)
 
 
-def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None):
+def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None,
+              targets: _Targets | None = None):
     """``profile(v0, a0, v_target, peak, limits)``'s ``reach_distance`` (``time_s`` None) or
     distance ``at(time_s)``: the same arithmetic, bit for bit, without assembling the phase
     tables (the root search of :func:`peak_for_distance` asks for nothing else)."""
-    ph = _phases(v0, a0, v_target, peak, limits.jerk)
+    ph = _phases(v0, a0, v_target, peak, limits.jerk, targets)
     sign, sv0, sa0, p, jerk, zero = ph.sign, ph.sv0, ph.sa0, ph.p, ph.jerk, ph.zero
     t1, t2, t3, j0 = ph.t1, ph.t2, ph.t3, ph.j0
     s1, v1, s2, v2, s3 = ph.s1, ph.v1, ph.s2, ph.v2, ph.s3
