@@ -115,3 +115,21 @@ def test_distance_with_shared_targets_equals_its_own(rows, seed, time_s):
         p = rng.uniform(0.0, 4.0, (rows, 16))
         fast = _distance(v0, a0, vt, p, limits, time_s, targets)
         assert fast.tobytes() == _distance(v0, a0, vt, p, limits, time_s).tobytes()
+
+
+_EDGES = [0.0, -0.0, 1.0, -1.0, 1e-310, -1e-310, 1e300, -1e300, 0.1, -0.3]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(*[st.one_of(st.sampled_from(_EDGES),
+                                      st.floats(-1e6, 1e6, allow_nan=False))] * 4),
+                min_size=1, max_size=50))
+def test_newton_dot_product_equals_numpy_sum(rows):
+    """The Newton steps' (0.0 + rx * tx) + ry * ty is (rel * tan).sum(axis=1) bit for bit,
+    signed zeros included (numpy's reduction starts from 0.0)."""
+    arr = np.array(rows, dtype=float)
+    rel, tan = arr[:, :2], arr[:, 2:]
+    with np.errstate(over="ignore", invalid="ignore"):
+        fast = (0.0 + rel[:, 0] * tan[:, 0]) + rel[:, 1] * tan[:, 1]
+        slow = (rel * tan).sum(axis=1)
+    assert fast.tobytes() == slow.tobytes()

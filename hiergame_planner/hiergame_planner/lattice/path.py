@@ -22,6 +22,11 @@ from scipy.spatial import cKDTree
 from ..scene import geometry as geo
 from .limits import DEFAULT_LATTICE, EPS, LatticeConfig
 
+try:  # np.interp's compiled kernel without its Python wrapper (the same function)
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
+
 __all__ = ["RoutePath", "RoutePathError", "norm2"]
 
 
@@ -280,9 +285,11 @@ class RoutePath:
             c, tan = self._spline(s_in), self._spline(s_in, 1)
             tan /= norm2(tan)[:, None]
             rel = p_in - c
-            along = (rel * tan).sum(axis=1)
-            across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
-            kappa = np.interp(s_in, self.s, self.curvature)
+            rx, ry, tx, ty = rel[:, 0], rel[:, 1], tan[:, 0], tan[:, 1]
+            # (rel * tan).sum(axis=1) as numpy reduces it (from 0.0), without the reduction
+            along = (0.0 + rx * tx) + ry * ty
+            across = tx * ry - ty * rx
+            kappa = _interp(s_in, self.s, self.curvature)
             s_in = s_in + along / np.maximum(1.0 - kappa * across, 0.1)
         s[inner], d[inner] = s_in, across
         return s, d
