@@ -16,10 +16,16 @@ from typing import Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.spatial import cKDTree
 
 from ..scene import geometry as geo
 from .limits import DEFAULT_LATTICE, EPS, LatticeConfig
+
+try:  # np.interp's compiled kernel without its Python wrapper (the same function)
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
 
 __all__ = ["RoutePath", "RoutePathError", "norm2"]
 
@@ -274,14 +280,16 @@ class RoutePath:
         inner = np.flatnonzero((s > 0.0) & (s < self.length))
         if not len(inner):
             return s, d
-        s_in, p_in = s[inner], pts[inner]
+        s_in, p_in = s[inner], np.take(pts, inner, axis=0)   # rows: np.take is ~10x faster
         for _ in range(2):  # Newton steps from the chord projection onto the spline itself
             c, tan = self._spline(s_in), self._spline(s_in, 1)
             tan /= norm2(tan)[:, None]
             rel = p_in - c
-            along = (rel * tan).sum(axis=1)
-            across = tan[:, 0] * rel[:, 1] - tan[:, 1] * rel[:, 0]
-            kappa = np.interp(s_in, self.s, self.curvature)
+            rx, ry, tx, ty = rel[:, 0], rel[:, 1], tan[:, 0], tan[:, 1]
+            # (rel * tan).sum(axis=1) as numpy reduces it (from 0.0), without the reduction
+            along = (0.0 + rx * tx) + ry * ty
+            across = tx * ry - ty * rx
+            kappa = _interp(s_in, self.s, self.curvature)
             s_in = s_in + along / np.maximum(1.0 - kappa * across, 0.1)
         s[inner], d[inner] = s_in, across
         return s, d
@@ -349,27 +357,49 @@ _WINDOW = 2
 _BANDS = (_WINDOW, 5, 20)
 #: The farthest [m] :meth:`_DensePolyline.bounds` looks for vertices beyond the last band.
 _CLEAR_MAX = 5.0
-_OFFSETS = np.arange(-_WINDOW, _WINDOW + 1)
+
+
+#: Odd multiplier mixing a point's y bits into its one-number sort key (:func:`_unique_points`).
+_MIX = np.int64(-7046029254386353131)
 
 
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows of ``pts`` (N, 2) (equal bit for bit), per row its index there, and
     per distinct row the index in ``pts`` of one row equal to it.
-    The lexsort (x bits first) also leaves the points in a spatially coherent order, which the
-    KD-tree queries of the projection profit from: one argsort of a hash of both coordinates,
-    ~0.25 ms faster itself, made the replayed lattice calls ~3 % slower."""
+    The rows are grouped by one argsort of a key mixing both coordinates' bits, faster than a
+    lexsort of the two (equal rows have equal keys; should two distinct rows share a key, the
+    lexsort groups them instead), and the distinct rows are kept in the order of the input
+    (a trajectory's points one after the other along the route): the projection's
+    interval searches (scipy's spline evaluation, ``np.interp``) start from the previous
+    point's interval, which is then nearly always the right one.  In the sorted order the
+    replayed lattice calls were ~2 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
-    order = np.lexsort((by, bx))
-    sx, sy = bx[order], by[order]
-    new = np.empty(len(pts), dtype=bool)
+    key = bx ^ (by * _MIX)
+    order = np.argsort(key)
+    new = _new_rows(bx[order], by[order])
+    sk = key[order]
+    if (new[1:] & (sk[1:] == sk[:-1])).any():      # distinct rows share a key: group exactly
+        order = np.lexsort((by, bx))
+        new = _new_rows(bx[order], by[order])
+    # one row of each group (the first in the sorted order), numbered in the input's order
+    is_first = np.zeros(len(pts), dtype=bool)
+    is_first[order[new]] = True
+    number = np.cumsum(is_first) - 1
+    group = np.empty(len(pts), dtype=np.intp)
+    group[order] = np.cumsum(new) - 1
+    inverse = number[order[new]][group]
+    first = np.flatnonzero(is_first)
+    return np.take(pts, first, axis=0), inverse, first   # rows: ~10x faster than [first]
+
+
+def _new_rows(sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
+    """Per row of the grouped bits (sx, sy): True where it differs from the row before."""
+    new = np.empty(len(sx), dtype=bool)
     new[0] = True
     np.not_equal(sx[1:], sx[:-1], out=new[1:])
     new[1:] |= sy[1:] != sy[:-1]
-    inverse = np.empty(len(pts), dtype=np.intp)
-    inverse[order] = np.cumsum(new) - 1
-    first = order[new]
-    return pts[first], inverse, first
+    return new
 
 
 class _DensePolyline:
@@ -393,6 +423,7 @@ class _DensePolyline:
         self._vx, self._vy = self.vec[:, 0].copy(), self.vec[:, 1].copy()
         self._len2 = self.seg_len ** 2
         self._bounds = None          # per vertex, see bounds()
+        self._windows = None         # see windows()
 
     def bounds(self, g: np.ndarray) -> np.ndarray:
         """Rows (len(g), 2 + 3 * bands + 1) of what proves that no vertex outside the window
@@ -410,7 +441,16 @@ class _DensePolyline:
         if len(missing):
             missing = np.unique(missing)
             self._bounds[missing] = self._window_bounds(missing)
-        return self._bounds[g]
+        return np.take(self._bounds, g, axis=0)     # rows gathered: ~4x faster than [g]
+
+    def windows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per vertex g >= _WINDOW, the coordinates (x, y) of the vertices g - _WINDOW ..
+        g + _WINDOW in row g - _WINDOW (computed on first use, kept): a point's window is then
+        one row gather, ~3x faster than gathering its vertices one by one."""
+        if getattr(self, "_windows", None) is None:
+            self._windows = tuple(np.ascontiguousarray(sliding_window_view(c, 2 * _WINDOW + 1))
+                                  for c in (self._px, self._py))
+        return self._windows
 
     def _window_bounds(self, g: np.ndarray) -> np.ndarray:
         """:meth:`bounds` of the vertices ``g`` (distinct), computed."""
@@ -452,19 +492,25 @@ class _DensePolyline:
             return self.tree.query(pts, k=2)[1]
         g = np.searchsorted(self.s, near)
         np.clip(g, _WINDOW, len(self.points) - 1 - _WINDOW, out=g)
-        win = g[:, None] + _OFFSETS                                  # (N, 2 W + 1)
-        dx, dy = pts[:, :1] - self._px[win], pts[:, 1:] - self._py[win]
+        wx, wy = self.windows()                       # row g - W: the vertices g +- W
+        dx = pts[:, :1] - np.take(wx, g - _WINDOW, axis=0)           # (N, 2 W + 1)
+        dy = pts[:, 1:] - np.take(wy, g - _WINDOW, axis=0)
         d2 = dx * dx
         d2 += dy * dy
         ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
         centre = np.sqrt(d2[:, _WINDOW])
-        rows = np.arange(len(pts))
+        # the nearest, second and third nearest in the window, by flat index into d2 (faster
+        # than d2[rows, k])
+        flat = d2.reshape(-1)
+        base = np.arange(0, flat.size, d2.shape[1])
         k0 = np.argmin(d2, axis=1)
-        a = d2[rows, k0]
-        d2[rows, k0] = np.inf
+        at = base + k0
+        a = flat[at]
+        flat[at] = np.inf
         k1 = np.argmin(d2, axis=1)
-        b = d2[rows, k1]
-        d2[rows, k1] = np.inf
+        at = base + k1
+        b = flat[at]
+        flat[at] = np.inf
         c = d2.min(axis=1)
         bound = self.bounds(g)
         tx, ty = bound[:, 0], bound[:, 1]
@@ -498,10 +544,10 @@ class _DensePolyline:
         cand[:, 2:] = idx
         np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
-        px, py = self._px[cand], self._py[cand]
-        vx, vy = self._vx[cand], self._vy[cand]
+        px, py = np.take(self._px, cand), np.take(self._py, cand)     # (faster than [cand])
+        vx, vy = np.take(self._vx, cand), np.take(self._vy, cand)
         rx, ry = qx - px, qy - py
-        t = (rx * vx + ry * vy) / self._len2[cand]
+        t = (rx * vx + ry * vy) / np.take(self._len2, cand)
         np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)       # np.clip(t, 0, 1)
         px += t * vx                                             # nearest point of each segment
         py += t * vy
