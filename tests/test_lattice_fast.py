@@ -53,12 +53,7 @@ def _at_nested(prof, t):
         return np.where(in3, arr[..., 3], np.where(in2, arr[..., 2],
                                                    np.where(in1, arr[..., 1], arr[..., 0])))
 
-    tau = t - take(pt)
-    v_k, a_k, j_k = take(prof.phase_v), take(prof.phase_a), take(prof.phase_j)
-    s = take(prof.phase_s) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
-    v = v_k + tau * (a_k + 0.5 * j_k * tau)
-    a = a_k + j_k * tau
-    return prof.sign * s, np.maximum(prof.sign * v, 0.0), prof.sign * a
+    return prof.states(t, take)
 
 
 @settings(max_examples=100, deadline=None)

@@ -55,11 +55,13 @@ class Profiles:
         # the flat index of each time's phase in the tables (..., 4): one gather per table
         # instead of three nested np.where (the same values, ~2x faster)
         k += 4 * np.arange(pt.size // 4).reshape(pt.shape[:-1])
+        return self.states(t, lambda arr: np.take(arr, k))
 
-        def take(arr):  # the value of the phase each time falls in
-            return np.take(arr, k)
-
-        tau = t - take(pt)
+    def states(self, t: np.ndarray, take) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, v, a) at times ``t`` of the jerk-limited phases, ``take(table)`` giving the value
+        of the phase each time falls in (the phase's start time, distance, speed, acceleration,
+        jerk): the polynomial of the phase, in the real frame (``sign``)."""
+        tau = t - take(self.phase_t)
         v_k, a_k, j_k = take(self.phase_v), take(self.phase_a), take(self.phase_j)
         s = take(self.phase_s) + tau * (v_k + tau * (0.5 * a_k + tau * j_k / 6.0))
         v = v_k + tau * (a_k + 0.5 * j_k * tau)
