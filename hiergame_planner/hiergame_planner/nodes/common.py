@@ -38,6 +38,9 @@ from hiergame_msgs_py.definitions import full_text
 from hiergame_msgs_py.mcap_io import type_name_of
 
 from ..config import Config
+from ..examples import illustrative_games
+from ..msgs.convert import game_set_to_msg
+from ..msgs.records import GameInfo
 
 TOPIC_CLOCK = "/clock"
 TOPIC_DATASET = "/hiergame/dataset"
@@ -379,9 +382,5 @@ def warm_up_game_set():
     pay the first calls of each code path and type support (issue 11: in a fresh process the
     first game's message, solve and output serialisation took about 0.16 s against 0.02 s for
     the next ones -- the ego planner's first plan)."""
-    from ..examples import illustrative_games
-    from ..msgs.convert import game_set_to_msg
-    from ..msgs.records import GameInfo
-
     return game_set_to_msg(illustrative_games(), GameInfo("warm-up"))
 
