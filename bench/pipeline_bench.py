@@ -231,7 +231,8 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
     from hiergame_msgs import msg as M
     from hiergame_msgs_py import workspace
     from hiergame_planner.nodes.common import (TOPIC_AGENTS, TOPIC_DECISIONS, TOPIC_GAMES,
-                                               TOPIC_PLAN, stamp_of, stream_qos)
+                                               TOPIC_PLAN, stamp_of, stamp_reader,
+                                               stream_qos)
 
     domain = 200 + os.getpid() % 30
     env = workspace.ros_environment()
@@ -249,8 +250,9 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
     # stamp -> arrival of the ego's own game (raw CDR: not decoded here); with this listener
     # the games have three subscribers, so the builder waits for the solver's and recorder's
     own = {}
+    game_stamp = stamp_reader(M.HierGameSet)
     node.create_subscription(M.HierGameSet, TOPIC_GAMES, lambda data: _own_game(
-        data, ego_id, own), stream_qos(), raw=True)
+        data, game_stamp(data), ego_id, own), stream_qos(), raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
 
@@ -301,17 +303,17 @@ def _split(name: str, seconds: np.ndarray) -> dict:
             f"{name}_p99_s": round(float(np.nanpercentile(seconds, 99)), 4)}
 
 
-def _own_game(data: bytes, ego_id: int, own: dict) -> None:
-    """Note when the ego's own game (``HierGameSet`` CDR: header stamp, frame_id, game_id
-    ".../subject=ID") arrives, keyed by its stamp, without decoding the message."""
+def _own_game(data: bytes, stamp: float, ego_id: int, own: dict) -> None:
+    """Note when the ego's own game arrives, keyed by its ``stamp``, without decoding the
+    message: in its CDR the header (stamp, frame_id) is followed by game_id ".../subject=ID"."""
     import struct
 
-    sec, nanosec, n = struct.unpack_from("<iII", data, 4)
+    n, = struct.unpack_from("<I", data, 12)                  # frame_id's length
     at = 16 + n + (-n % 4)
     m, = struct.unpack_from("<I", data, at)
     game_id = data[at + 4:at + 3 + m].decode()
     if game_id.rsplit("subject=", 1)[-1] == str(ego_id):
-        own.setdefault(round(sec + nanosec * 1e-9, 3), time.perf_counter())
+        own.setdefault(round(stamp, 3), time.perf_counter())
 
 
 def main() -> int:

@@ -48,6 +48,18 @@ class _Truncated(Exception):
     """Raised by a walker whose bytes end before the layout does."""
 
 
+def register_schema(store, msg_type: str, definition: str) -> None:
+    """Register ``pkg/msg/Name`` and the types it uses, parsed from its ``ros2msg`` schema
+    text, in the rosbags typestore ``store`` (those already there are kept); a text that does
+    not parse is a :class:`CdrError` naming the type."""
+    try:
+        types = get_types_from_msg(definition, msg_type)
+        store.register({k: v for k, v in types.items() if k not in store.fielddefs})
+    except Exception as exc:  # rosbags raises its own parser / typesys errors
+        raise CdrError(f"{msg_type}: the schema text does not parse "
+                       f"({type(exc).__name__}: {_one_line(exc)})") from None
+
+
 class CanonicalCdr:
     """Zeroes the CDR padding of messages of the types registered with :meth:`add`."""
 
@@ -60,13 +72,7 @@ class CanonicalCdr:
         """Register ``pkg/msg/Name`` and its dependencies from its ``ros2msg`` schema text."""
         if msg_type in self._types:
             return
-        try:
-            types = get_types_from_msg(definition, msg_type)
-            fresh = {k: v for k, v in types.items() if k not in self._store.fielddefs}
-            self._store.register(fresh)
-        except Exception as exc:  # rosbags raises its own parser / typesys errors
-            raise CdrError(f"{msg_type}: the schema text does not parse "
-                           f"({type(exc).__name__}: {_one_line(exc)})") from None
+        register_schema(self._store, msg_type, definition)
         _Compiler(self._store.fielddefs, self._walkers).walker(msg_type)
         self._types.add(msg_type)
 

@@ -36,9 +36,9 @@ from array import array
 from typing import Callable
 
 from rosbags.interfaces import Nodetype
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 
-from .cdr import CdrError, _one_line
+from .cdr import CdrError, register_schema
 
 __all__ = ["CdrDecoder", "LightMessage"]
 
@@ -93,13 +93,7 @@ class CdrDecoder:
         """Register ``pkg/msg/Name`` and its dependencies from its ``ros2msg`` schema text."""
         if msg_type in self._decoders:
             return
-        try:
-            types = get_types_from_msg(definition, msg_type)
-            self._store.register({k: v for k, v in types.items()
-                                  if k not in self._store.fielddefs})
-        except Exception as exc:  # rosbags raises its own parser / typesys errors
-            raise CdrError(f"{msg_type}: the schema text does not parse "
-                           f"({type(exc).__name__}: {_one_line(exc)})") from None
+        register_schema(self._store, msg_type, definition)
         _Compiler(self._store.fielddefs, self._decoders, self.classes).decoder(msg_type)
 
     def decode(self, data: bytes, msg_type: str) -> LightMessage:

@@ -135,7 +135,7 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
            horizon: HorizonConfig, near: np.ndarray | None = None):
     """Feasibility of every sample on its own arrays (package docstring, item 5); per sample its
     mode's ``row_limits`` and its manoeuvre's ``stop_at`` (NaN: no stop point).  ``rest``
-    (rows, x, y[, s guess]): where the stop samples come to rest; their route arc lengths
+    (rows, x, y, s guess): where the stop samples come to rest; their route arc lengths
     ``stop_s`` (NaN for the other rows) are projected with the trajectories' points, in one
     projection (each point on its own: the same values as apart); ``near`` (with the rest
     points' guesses) guesses the points' arc lengths, to speed the projection up
@@ -157,9 +157,9 @@ def check(path: RoutePath, traj: np.ndarray, accel_profile: np.ndarray, d0: floa
         "jerk": (jerk_max - lim["jerk"]) / lim["jerk"],
         "lateral": (lat_max - lim["lateral_accel"]) / lim["lateral_accel"],
     }
-    rest_rows, rest_x, rest_y = rest[:3]
+    rest_rows, rest_x, rest_y, rest_s = rest
     size = traj[..., 1].size
-    guess = None if near is None or len(rest) < 4 else np.concatenate([near.ravel(), rest[3]])
+    guess = None if near is None else np.concatenate([near.ravel(), rest_s])
     s_all, d_all = path.project(np.concatenate([traj[..., 1].ravel(), rest_x]),
                                 np.concatenate([traj[..., 2].ravel(), rest_y]), guess)
     s, d = s_all[:size].reshape(traj.shape[:2]), d_all[:size].reshape(traj.shape[:2])

@@ -22,10 +22,11 @@ from scipy.spatial import cKDTree
 from ..scene import geometry as geo
 from .limits import DEFAULT_LATTICE, EPS, LatticeConfig
 
-try:  # np.interp's compiled kernel without its Python wrapper (the same function)
-    from numpy._core.multiarray import interp as _interp
+try:  # np.interp's compiled kernel without its Python wrapper (which only dispatches on complex
+    # values and periods): the same function, ~3 us less per call (also spline._interp_rows)
+    from numpy._core.multiarray import interp
 except ImportError:  # pragma: no cover - another numpy layout
-    _interp = np.interp
+    interp = np.interp
 
 __all__ = ["RoutePath", "RoutePathError", "norm2"]
 
@@ -289,7 +290,7 @@ class RoutePath:
             # (rel * tan).sum(axis=1) as numpy reduces it (from 0.0), without the reduction
             along = (0.0 + rx * tx) + ry * ty
             across = tx * ry - ty * rx
-            kappa = _interp(s_in, self.s, self.curvature)
+            kappa = interp(s_in, self.s, self.curvature)
             s_in = s_in + along / np.maximum(1.0 - kappa * across, 0.1)
         s[inner], d[inner] = s_in, across
         return s, d
@@ -435,6 +436,7 @@ class _DensePolyline:
         ``clear`` (at most _CLEAR_MAX) from p_g.  A point q at (u, v) in that frame is then at
         least hypot(max(ahead - u, 0), max(|v| - side, 0)) from a band's vertices ahead
         (likewise behind) and clear - |q - p_g| from the rest (triangle inequality)."""
+        # getattr: a _DensePolyline pickled by older code (``--calls`` files) has no such slot
         if getattr(self, "_bounds", None) is None:
             self._bounds = np.full((len(self.points), 3 * len(_BANDS)), np.nan)
         missing = g[np.isnan(self._bounds[g, 0])]

@@ -16,17 +16,10 @@ from scipy.linalg import solve_banded
 
 from ..scene import geometry as geo
 from .limits import LatticeConfig
-from .path import RoutePath, norm2
+from .path import RoutePath, interp, norm2
 from .targets import StartState
 
 __all__ = ["Spline"]
-
-try:  # np.interp's compiled kernel without its Python wrapper (which only dispatches on complex
-    # values and periods): the same function, ~3 us less per call, and _interp_rows calls it per
-    # sample
-    from numpy._core.multiarray import interp as _interp
-except ImportError:  # pragma: no cover - another numpy layout
-    _interp = np.interp
 
 
 def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
@@ -35,7 +28,7 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     xp_rows = np.ascontiguousarray(xp.T)                                 # (n, M)
     out = np.empty(x.shape)
     for i in range(x.shape[0]):
-        out[i] = _interp(x[i], xp_rows[i], fp)
+        out[i] = interp(x[i], xp_rows[i], fp)  # per sample: the wrapper-free np.interp
     return out
 
 
