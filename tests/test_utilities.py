@@ -4,10 +4,11 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import pickle
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy import integrate, stats
 from scipy.special import erf
 
@@ -16,8 +17,9 @@ from hiergame_planner.examples import illustrative_game, illustrative_games
 from hiergame_planner.solver import _prototypes_of, sampling_games
 from hiergame_planner.spec import (AgentSpec, CollisionType, GameSpec, Manoeuvre, ManoeuvreKind,
                                    Mode)
-from hiergame_planner.utilities import (Footprints, GameUtilities, excitatory, footprint_discs,
-                                        min_gaps, pedestrian_inhibitory, vehicle_inhibitory)
+from hiergame_planner.utilities import (Footprints, GameUtilities, UtilityCache, excitatory,
+                                        footprint_discs, min_gaps, pedestrian_inhibitory,
+                                        vehicle_inhibitory)
 
 
 @pytest.mark.parametrize("d", [-3.0, -0.5, 0.0, 0.7, 1.0, 2.5, 4.0, 9.0])
@@ -245,3 +247,41 @@ def test_illustrative_s1_game_is_sample_0_of_the_others():
     assert _prototypes_of(specs["S(1)"], specs["S(1+B)"])
     games = sampling_games(specs)
     _assert_same_utilities(games["S(1)"].utilities, GameUtilities.from_spec(specs["S(1)"]))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**16), orders=st.lists(st.permutations(range(5)), min_size=2,
+                                                    max_size=6),
+       capacity=st.sampled_from([(1, 1), (3, 4), (64, 512)]))
+def test_cache_shared_by_games_gives_each_games_own_utilities(seed, orders, capacity):
+    """Games of one step share players (in any order and subset, with any collision types);
+    through one ``UtilityCache`` -- even one too small to hold them -- every game's terms
+    equal, bit for bit, those computed without it.  A player that has the id of a cached one
+    but other arrays (moved, or other pedestrian flags) is computed anew."""
+    pool = _bundle_game(seed, 5, 10.0).agents
+    moved = dataclasses.replace(pool[1], trajectories=tuple(
+        t + np.array([0, 0.25, 0, 0, 0]) for t in pool[1].trajectories))
+    flagged = dataclasses.replace(pool[2], ped_conflict=tuple(
+        ~f for f in pool[2].ped_conflict))
+    cache = UtilityCache(*capacity)
+    for k, order in enumerate(orders + [[1, 0, 2], [0, 1, 2]]):
+        players = [pool[a] for a in order[:2 + k % 4]]
+        if k == len(orders):
+            players = [moved if p is pool[1] else flagged if p is pool[2] else p
+                       for p in players]
+        kinds = list(CollisionType)
+        collision = {(i, j): kinds[(i + j + k) % 3] for i in range(len(players))
+                     for j in range(i + 1, len(players))}
+        spec = GameSpec(tuple(players), collision, "S(1+G)")
+        cached = GameUtilities.from_spec(spec, cache=cache)
+        _assert_same_utilities(cached, GameUtilities.from_spec(spec))
+        assert not any(a.flags.writeable for a in (*cached.exc, *cached.inh.values()))
+
+
+def test_a_pickled_cache_arrives_empty():
+    """A worker process gets the cache's capacities, not its entries."""
+    cache = UtilityCache(5, 7)
+    GameUtilities.from_spec(_bundle_game(0, 3, 5.0), cache=cache)
+    copy = pickle.loads(pickle.dumps(cache))
+    assert copy.capacity == (5, 7) and not copy._agents and not copy._pairs
+    assert len(cache._agents) == 3 and len(cache._pairs) == 3

@@ -26,7 +26,7 @@ from .config import Config, SolverConfig, default
 from .game import IntersectionGame, Level1Game
 from .models import MODELS, BehaviourModel
 from .spec import GameSpec
-from .utilities import GameUtilities
+from .utilities import GameUtilities, UtilityCache
 import csv
 
 
@@ -145,8 +145,10 @@ def study_precisions(path: str | Path, models: Iterable[str]) -> dict[str, Preci
     return out
 
 
-def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> dict[str, IntersectionGame]:
+def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None,
+                   cache: UtilityCache | None = None) -> dict[str, IntersectionGame]:
     """One ``IntersectionGame`` per sampling scheme; S(1) is derived from sample 0 if absent.
+    ``cache`` (:class:`~.utilities.UtilityCache`) shares utility terms with earlier games.
 
     A given S(1) game whose players are another scheme's sample 0 (``_prototypes_of``, as the
     game builder sends them) takes that scheme's utilities restricted to sample 0 instead of
@@ -158,12 +160,12 @@ def sampling_games(specs: Mapping[str, GameSpec], cfg: Config | None = None) -> 
     utilities = {}
     for sampling, spec in specs.items():
         if sampling != "S(1)":
-            utilities[sampling] = GameUtilities.from_spec(spec, cfg.utility)
+            utilities[sampling] = GameUtilities.from_spec(spec, cfg.utility, cache)
     games = {}
     for sampling, spec in specs.items():
         if sampling == "S(1)":
             parent = next((s for s in utilities if _prototypes_of(spec, specs[s])), None)
-            util = (GameUtilities.from_spec(spec, cfg.utility) if parent is None
+            util = (GameUtilities.from_spec(spec, cfg.utility, cache) if parent is None
                     else utilities[parent].restrict([0]))
         else:
             util = utilities[sampling]
@@ -192,13 +194,16 @@ def _prototypes_of(spec: GameSpec, parent: GameSpec) -> bool:
 
 def solve_models(specs: Mapping[str, GameSpec], models: Iterable[BehaviourModel] = MODELS,
                  cfg: Config | None = None,
-                 precisions: Mapping[str, Precisions] | None = None) -> dict[str, ModelSolution]:
+                 precisions: Mapping[str, Precisions] | None = None,
+                 cache: UtilityCache | None = None) -> dict[str, ModelSolution]:
     """Solve the game (given per sampling scheme) with every requested model, by name.
 
     ``precisions`` (by model name) may give a Ql1 model its own alpha (else
     ``solver.ql1_alpha``); the lambdas only matter for mixed responses (``ModelSolution.mixed``).
+    ``cache``: a :class:`~.utilities.UtilityCache` the caller keeps across the games of a
+    step (the batch path and the solver node do); the results are the same without it.
     """
-    games = sampling_games(specs, cfg)
+    games = sampling_games(specs, cfg, cache)
     return solve_prepared(games, models, cfg, precisions)
 
 

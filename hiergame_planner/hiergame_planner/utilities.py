@@ -14,11 +14,15 @@ are covered by discs (``footprint_discs``): a car of 4.5 x 1.8 m by 3 discs of r
 which over-estimates the side extent by ~0.27 m and never under-estimates any extent, so the
 gap is conservative.  All pairwise gaps of a game are computed once, vectorised over every
 trajectory pair and time step (``GameUtilities.from_spec``); solvers only index into them.
+The games of one planning step share most of their players, so a ``UtilityCache`` kept
+across them computes each agent's terms and each agent pair's block once, with the same bits.
 """
 from __future__ import annotations
 
 import functools
+import itertools
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -291,24 +295,21 @@ class GameUtilities:
         return self.valid[0].shape[1]
 
     @classmethod
-    def from_spec(cls, spec: GameSpec, cfg: UtilityConfig = UtilityConfig()) -> "GameUtilities":
-        """Compute every utility term of ``spec`` once (all trajectory pairs, vectorised)."""
+    def from_spec(cls, spec: GameSpec, cfg: UtilityConfig = UtilityConfig(),
+                  cache: "UtilityCache | None" = None) -> "GameUtilities":
+        """Compute every utility term of ``spec`` once (all trajectory pairs, vectorised);
+        ``cache`` shares the agents' and pairs' terms with other games of the same step."""
+        cache = UtilityCache() if cache is None else cache
         k_max = max(len(t) for a in spec.agents for t in a.trajectories)
-        flat, valid, exc, ped = [], [], [], []
-        for agent in spec.agents:
-            traj, mask = _pad(agent.trajectories, k_max)
-            flat.append(Footprints.of(traj.reshape((-1,) + traj.shape[2:]), agent.length,
-                                      agent.width, cfg.min_discs))
-            valid.append(mask)
-            exc.append(np.where(mask, excitatory(traj, cfg.goal_distance), np.nan))
-            flags, _ = _pad(tuple(f.astype(float) for f in agent.ped_conflict), k_max)
-            ped.append(np.where(mask, pedestrian_inhibitory(flags > 0), np.nan))
+        terms = [cache.agent(spec.sampling, agent, k_max, cfg) for agent in spec.agents]
         inh = {}
         for i in range(spec.n_agents):
             for j in range(i + 1, spec.n_agents):
-                inh[(i, j)] = _pair_inhibitory(spec, cfg, i, j, flat, valid, k_max)
+                safe_gap = cfg.safe_gap(spec.collision_type(i, j))
+                inh[(i, j)] = cache.pair(terms[i], terms[j], safe_gap, cfg)
                 inh[(j, i)] = inh[(i, j)].transpose(2, 3, 0, 1)
-        return cls(spec.shape, tuple(valid), tuple(exc), tuple(ped), inh, cfg.weights)
+        return cls(spec.shape, tuple(t.valid for t in terms), tuple(t.exc for t in terms),
+                   tuple(t.ped for t in terms), inh, cfg.weights)
 
     @classmethod
     def from_arrays(cls, exc: Sequence[np.ndarray], ped: Sequence[np.ndarray], inh: dict,
@@ -357,14 +358,111 @@ def _pad(arrays: tuple[np.ndarray, ...], k_max: int) -> tuple[np.ndarray, np.nda
     return out, mask
 
 
-def _pair_inhibitory(spec: GameSpec, cfg: UtilityConfig, i: int, j: int,
-                     flat: list[Footprints], valid: list[np.ndarray], k_max: int) -> np.ndarray:
-    """u_v_inh for every trajectory pair of agents i and j: (M_i, K, M_j, K)."""
-    ai, aj = spec.agents[i], spec.agents[j]
-    safe_gap = cfg.safe_gap(spec.collision_type(i, j))
-    gaps = min_gaps(flat[i], flat[j], prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
+@dataclass(frozen=True, eq=False)
+class AgentTerms:
+    """One agent's own utility terms in a game with ``K`` = ``k_max`` samples per manoeuvre:
+    its disc footprints (every padded sample), ``valid`` (M, K), u_v_exc and u_p_inh (M, K),
+    and the arrays they were computed from (``source``: trajectories and pedestrian flags),
+    against which :class:`UtilityCache` checks a later game's agent.  ``token`` names these
+    terms in the cache's pair keys."""
+
+    token: int
+    source: tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]
+    footprints: Footprints
+    valid: np.ndarray
+    exc: np.ndarray
+    ped: np.ndarray
+
+    @classmethod
+    def of(cls, token: int, agent, k_max: int, cfg: UtilityConfig) -> "AgentTerms":
+        """Compute the terms of ``agent`` (an ``AgentSpec``)."""
+        traj, mask = _pad(agent.trajectories, k_max)
+        footprints = Footprints.of(traj.reshape((-1,) + traj.shape[2:]), agent.length,
+                                   agent.width, cfg.min_discs)
+        exc = np.where(mask, excitatory(traj, cfg.goal_distance), np.nan)
+        flags, _ = _pad(tuple(f.astype(float) for f in agent.ped_conflict), k_max)
+        ped = np.where(mask, pedestrian_inhibitory(flags > 0), np.nan)
+        return cls(token, (agent.trajectories, agent.ped_conflict), footprints,
+                   _frozen(mask), _frozen(exc), _frozen(ped))
+
+    def computed_from(self, agent) -> bool:
+        """Whether ``agent``'s trajectories and pedestrian flags are bit for bit the ones
+        these terms were computed from."""
+        trajectories, flags = self.source
+        return (len(trajectories) == len(agent.trajectories)
+                and all(map(_same, trajectories, agent.trajectories))
+                and len(flags) == len(agent.ped_conflict)
+                and all(map(_same, flags, agent.ped_conflict)))
+
+
+class UtilityCache:
+    """The utility terms of recent agents and agent pairs, shared by the games of a step.
+
+    The games of one planning step have most players in common (default scenario: 1.9 games
+    per agent and 1.4 per ordered agent pair): an agent's :class:`AgentTerms` depend only on
+    its own arrays and size, and a pair's u_v_inh block only on the two agents' terms and
+    the pair's safe gap d*, so each is computed once.  An agent is found by (sampling, id,
+    K, size, configuration) and its entry is used only if it was computed from bit for bit
+    the same arrays (the solver node decodes every game anew), so a game's utilities are
+    exactly those computed without the cache, whatever came before.  Beyond the capacities
+    the least recently used entries go.  Cached arrays are read-only; a pickled cache
+    arrives empty (each worker process keeps its own).
+    """
+
+    def __init__(self, agents: int = 64, pairs: int = 512):
+        self.capacity = (agents, pairs)
+        self._agents: OrderedDict = OrderedDict()
+        self._pairs: OrderedDict = OrderedDict()
+        self._tokens = itertools.count()
+
+    def __reduce__(self):
+        return UtilityCache, self.capacity
+
+    def agent(self, sampling: str, agent, k_max: int, cfg: UtilityConfig) -> AgentTerms:
+        """``agent``'s terms in a ``sampling`` game of ``k_max`` samples per manoeuvre."""
+        key = (sampling, agent.agent_id, k_max, agent.length, agent.width, cfg)
+        terms = self._agents.get(key)
+        if terms is None or not terms.computed_from(agent):
+            terms = AgentTerms.of(next(self._tokens), agent, k_max, cfg)
+        return _remember(self._agents, key, terms, self.capacity[0])
+
+    def pair(self, a: AgentTerms, b: AgentTerms, safe_gap: float,
+             cfg: UtilityConfig) -> np.ndarray:
+        """u_v_inh of every trajectory pair of ``a`` and ``b``: (M_a, K, M_b, K), read-only."""
+        key = (a.token, b.token, safe_gap)
+        block = self._pairs.get(key)
+        if block is None:
+            block = _frozen(_pair_inhibitory(a, b, safe_gap, cfg))
+        return _remember(self._pairs, key, block, self.capacity[1])
+
+
+def _remember(entries: OrderedDict, key, value, capacity: int):
+    """Store ``value`` as the most recently used entry, dropping the oldest beyond
+    ``capacity``; returns ``value``."""
+    entries[key] = value
+    entries.move_to_end(key)
+    while len(entries) > capacity:
+        entries.popitem(last=False)
+    return value
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Bit-for-bit equality (so -0.0 differs from 0.0, as it may in the results)."""
+    return a is b or (a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes())
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def _pair_inhibitory(a: AgentTerms, b: AgentTerms, safe_gap: float,
+                     cfg: UtilityConfig) -> np.ndarray:
+    """u_v_inh for every trajectory pair of agents a and b: (M_a, K, M_b, K)."""
+    gaps = min_gaps(a.footprints, b.footprints,
+                    prune_beyond=safe_gap + 2.0 * cfg.sigma * _ERF_SATURATION)
     block = vehicle_inhibitory(gaps, safe_gap, cfg.sigma)
-    block = block.reshape(len(ai.manoeuvres), k_max, len(aj.manoeuvres), k_max)
-    if not (valid[i].all() and valid[j].all()):
-        block[~(valid[i][:, :, None, None] & valid[j][None, None, :, :])] = np.nan
+    block = block.reshape(a.valid.shape + b.valid.shape)
+    if not (a.valid.all() and b.valid.all()):
+        block[~(a.valid[:, :, None, None] & b.valid[None, None, :, :])] = np.nan
     return block

@@ -18,6 +18,7 @@ from ..models import MODELS, BehaviourModel
 from ..scene.builder import BuilderConfig, BuiltGame, build_games
 from ..scene.lanelet_map import IntersectionMap
 from ..solver import solve_models
+from ..utilities import UtilityCache
 from .config import EstimationConfig
 from .errors import ErrorTable, ErrorTableBuilder, GameRecord
 
@@ -65,6 +66,7 @@ def solve_into(builder: ErrorTableBuilder, games: Iterable["BuiltGame"],
     """Solve every built game with ``models`` into ``builder`` (a batch task passes one that
     already knows the previous step's observations); the stats filled."""
     stats = stats if stats is not None else RunStats()
+    cache = UtilityCache()  # the games of a step share most players
     iterator = iter(games)
     while True:
         t0 = time.perf_counter()
@@ -76,7 +78,7 @@ def solve_into(builder: ErrorTableBuilder, games: Iterable["BuiltGame"],
         stats.games += 1
         solutions = {}
         if not built.meta.horizon_past_data:
-            solutions = solve_models(built.specs, models, core)
+            solutions = solve_models(built.specs, models, core, cache=cache)
             stats.solved += 1
             stats.players += len(built.meta.agent_ids)
             stats.subjects.add(built.meta.subject_id)

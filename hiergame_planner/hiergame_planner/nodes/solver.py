@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import sys
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from hiergame_msgs import msg as M
@@ -45,6 +45,7 @@ from hiergame_planner.msgs.wire import cdr_decoder, from_cdr
 
 from .. import models as registry
 from ..solver import Precisions, solve_models, study_precisions
+from ..utilities import UtilityCache
 from .common import (TOPIC_DECISIONS, TOPIC_END, TOPIC_GAMES, TOPIC_PLAN, TOPIC_PLAN_MARKERS,
                      PipelineNode, latched_qos, serialized, spin_node, stream_qos,
                      warm_up_game_set)
@@ -185,6 +186,8 @@ class SolveTask:
     precisions: dict
     ego: int
     ego_model: str
+    #: utility terms shared by the games of a step (each process keeps its own)
+    cache: UtilityCache = field(default_factory=UtilityCache, compare=False, repr=False)
 
     def solve(self, msg, models) -> tuple:
         """(``DecisionArray``, the ego's plan ``AgentDecision`` or None, the plan markers,
@@ -192,7 +195,7 @@ class SolveTask:
         check_size(msg, self.config.nodes)
         specs, info = game_set_from_msg(msg)
         ids = [a.agent_id for a in next(iter(specs.values())).agents]
-        solutions = solve_models(specs, models, self.config, self.precisions)
+        solutions = solve_models(specs, models, self.config, self.precisions, self.cache)
         given = self.precisions
         decisions = [Decision.from_solution(sol, ids, info.game_id, given[name].precision,
                                             given[name].precision_l0)
