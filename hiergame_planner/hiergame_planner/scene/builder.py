@@ -29,6 +29,7 @@ time, agent, manoeuvre) with a dataset tag independent of where the data lives.
 """
 from __future__ import annotations
 
+import functools
 import math
 import multiprocessing
 from dataclasses import dataclass, field
@@ -197,6 +198,14 @@ class _AgentBuild:
     context: LabelContext
     observed: ObservedAction
 
+    @functools.cached_property
+    def specs(self) -> dict[str, AgentSpec]:
+        """The agent's ``AgentSpec`` per scheme, made (and checked) once for every game of
+        its step that it plays in."""
+        sit = self.view.situation
+        return {s: AgentSpec(int(sit.vehicle_id), self.manoeuvres, t, sit.length, sit.width,
+                             self.rule, self.ped_flags[s]) for s, t in self.trajectories.items()}
+
 
 def dataset_tag(recording: "Recording") -> str:
     """A location-independent name of a recording (map file stem and recording id), used to
@@ -317,9 +326,7 @@ class GameBuilder:
                      for i in range(len(ids)) for j in range(i + 1, len(ids))}
         specs = {}
         for scheme in self.cfg.schemes:
-            agents = tuple(AgentSpec(int(v), b.manoeuvres, b.trajectories[scheme],
-                                     b.view.situation.length, b.view.situation.width, b.rule,
-                                     b.ped_flags[scheme]) for v, b in zip(ids, builds))
+            agents = tuple(b.specs[scheme] for b in builds)
             specs[scheme] = GameSpec(agents, collision, scheme, f"{game_id}/{scheme}")
         specs = {s: specs[s] for s in SCHEMES if s in specs}
         observed = [b.observed for b in builds]
@@ -375,9 +382,7 @@ class GameBuilder:
             trajs[scheme] = tuple(
                 results[m][source].trajectories[:1] if prototype_only or scheme == "S(1)"
                 else results[m][source].kept for m in kept)
-        flags = {s: tuple(pedestrian_conflicts(t, view.pedestrians, self.crosswalks,
-                                               sit.length / 2.0) for t in trajs[s])
-                 for s in self.cfg.schemes}
+        flags = self._pedestrian_flags(trajs, view)
         rule = next((m for m in rule_candidates(view.predicates) if m in kept), kept[0])
         manoeuvres = tuple(kept)
         context = label_context(view, manoeuvres)
@@ -385,6 +390,17 @@ class GameBuilder:
         observed = self._observe(vid, sit.t, context, samples)
         return _AgentBuild(view, manoeuvres, trajs, flags, rule, dropped, fallback, context,
                            observed)
+
+    def _pedestrian_flags(self, trajs: Mapping[str, tuple[np.ndarray, ...]],
+                          view: AgentView) -> dict[str, tuple[np.ndarray, ...]]:
+        """u_p_inh's conflict flags of every trajectory, per scheme and manoeuvre, from one
+        :func:`pedestrian_conflicts` sweep over all of them (each point is tested on its own,
+        so the flags are those of one sweep per manoeuvre)."""
+        groups = [t for s in self.cfg.schemes for t in trajs[s]]
+        flags = pedestrian_conflicts(np.concatenate(groups), view.pedestrians,
+                                     self.crosswalks, view.situation.length / 2.0)
+        parts = iter(np.split(flags, np.cumsum([len(t) for t in groups])[:-1]))
+        return {s: tuple(next(parts) for _ in trajs[s]) for s in self.cfg.schemes}
 
     def _lattice(self, scene: FrameScene, view: AgentView, wanted: tuple[Manoeuvre, ...],
                  schemes: list[str]) -> dict[Manoeuvre, dict[str, lat.LatticeResult]]:
