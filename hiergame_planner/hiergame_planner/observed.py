@@ -588,9 +588,9 @@ def nearest(observed: np.ndarray, context: LabelContext, samples: Sequence[np.nd
         raise ObservedError(f"{len(samples)} trajectory sets for {len(available)} available "
                             "manoeuvres (need one per manoeuvre, at least one)")
     distances: dict[ManoeuvreKind, float] = {}
-    for man, trajs in zip(available, samples):
-        d = float(trajectory_distances(observed, trajs, config).min())
-        distances[man.kind] = min(d, distances.get(man.kind, math.inf))
+    every = trajectory_distances(observed, np.concatenate(samples), config)  # row by row
+    for man, d in zip(available, np.split(every, np.cumsum([len(t) for t in samples])[:-1])):
+        distances[man.kind] = min(float(d.min()), distances.get(man.kind, math.inf))
     min_speed = float(observed[:, V].min())
     waits = executes_wait(observed[:, 0], observed[:, V], period, config)
     may_wait = waits is not False

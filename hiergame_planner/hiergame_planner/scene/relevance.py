@@ -175,6 +175,7 @@ class FrameScene:
         self._lead_gaps: dict[str, float] = {}  # centre-to-centre route distance to the lead
         self._links: dict[str, dict[str, ConflictLink]] = {}
         self._views: dict[str, AgentView] = {}
+        self._crosswalk_peds: dict[int, tuple[RelevantPedestrian, ...]] = {}
         # lanelet -> [(vehicle id, index in its ahead)] for vehicles whose route ahead has it
         self._on_ahead: dict[int, list[tuple[str, int]]] = {}
         for vid, sit in self.situations.items():
@@ -336,23 +337,29 @@ class FrameScene:
         """Pedestrians on / near a crosswalk of ``vid``'s route ahead, predicted forward."""
         if not self.pedestrians:
             return ()
-        sit, cfg = self.situations[vid], self.cfg
-        ahead = self._crosswalks_ahead(sit)
-        if not ahead:
-            return ()
+        ahead = self._crosswalks_ahead(self.situations[vid])
+        return tuple(p for cw_id in ahead for p in self._near_crosswalk(cw_id))
+
+    def _near_crosswalk(self, cw_id: int) -> tuple[RelevantPedestrian, ...]:
+        """The pedestrians near crosswalk ``cw_id``, predicted forward: the same for every
+        vehicle whose route crosses it, so found once per frame."""
+        found = self._crosswalk_peds.get(cw_id)
+        if found is not None:
+            return found
+        cfg = self.cfg
         pts = np.array([[p.x, p.y] for p in self.pedestrians])
         vel = np.array([[p.vx, p.vy] for p in self.pedestrians])
         t = np.arange(cfg.n_steps) * cfg.dt
+        geom = self._crosswalks[cw_id]
+        near = geom.distance(pts) <= cfg.pedestrian_radius_m
         out = []
-        for cw_id in ahead:
-            geom = self._crosswalks[cw_id]
-            near = geom.distance(pts) <= cfg.pedestrian_radius_m
-            for j in np.nonzero(near)[0].tolist():
-                pred = pts[j][None, :] + t[:, None] * vel[j][None, :]
-                on = geom.distance(pred) <= cfg.pedestrian_on_margin_m
-                out.append(RelevantPedestrian(self.pedestrians[j].agent_id, cw_id, pred,
-                                              _soon(on, cfg)))
-        return tuple(out)
+        for j in np.nonzero(near)[0].tolist():
+            pred = pts[j][None, :] + t[:, None] * vel[j][None, :]
+            on = geom.distance(pred) <= cfg.pedestrian_on_margin_m
+            out.append(RelevantPedestrian(self.pedestrians[j].agent_id, cw_id, pred,
+                                          _soon(on, cfg)))
+        found = self._crosswalk_peds[cw_id] = tuple(out)
+        return found
 
     def _crosswalks_ahead(self, sit: Situation) -> list[int]:
         """Crosswalks crossed by the route ahead and not yet passed (ids, sorted)."""
