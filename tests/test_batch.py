@@ -22,6 +22,7 @@ from hiergame_planner import cli
 from hiergame_planner.batch.cache import TaskCache, task_key
 from hiergame_planner.batch.config import BatchConfig
 from hiergame_planner.batch.driver import run_study
+from hiergame_planner.batch.executors import _Shares
 from hiergame_planner.batch.progress import Progress
 from hiergame_planner.batch.tasks import chunks, make_tasks
 from hiergame_planner.config import Config
@@ -223,3 +224,27 @@ def test_a_study_killed_with_sigkill_resumes_computing_only_what_is_missing(tmp_
     for name in ("errors.csv", "labels.csv", "baselines.csv", "lambda.csv", "report.md"):
         assert (tmp_path / "resumed" / name).read_bytes() == \
             (tmp_path / "fresh" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("n_tasks,workers,order", [
+    (10, 2, [0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 1, 1]), (7, 3, [2, 2, 2, 2, 0, 1, 1, 0, 0, 0]),
+    (1, 2, [1, 0, 1]), (5, 1, [0] * 6)])
+def test_processes_work_through_contiguous_shares(n_tasks, workers, order):
+    """Each process gets a contiguous run of the tasks (so it opens a recording and matches
+    its vehicles once); one whose run is done takes the others' last tasks, last first; every
+    task is handed out exactly once, whoever asks when."""
+    shares = _Shares(list(range(n_tasks)), workers)
+    got: dict[int, list] = {w: [] for w in range(workers)}
+    for w in order:
+        task = shares.next(w)
+        if task is not None:
+            got[w].append(task)
+    handed = sorted(t for tasks in got.values() for t in tasks)
+    assert handed == list(range(n_tasks)) and all(shares.next(w) is None for w in range(workers))
+    size = -(-n_tasks // workers)
+    for w, tasks in got.items():
+        own = [t for t in tasks if t // size == w]
+        assert tasks[:len(own)] == list(range(w * size, w * size + len(own)))  # its run first
+        for victim in set(range(workers)) - {w}:
+            taken = [t for t in tasks if t // size == victim]
+            assert taken == sorted(taken, reverse=True)               # from the back

@@ -32,19 +32,51 @@ def run_serial(tasks: Sequence[Task]) -> Iterator[tuple[Task, TaskResult | TaskF
 
 def run_processes(tasks: Sequence[Task], workers: int
                   ) -> Iterator[tuple[Task, TaskResult | TaskFailure]]:
-    """Run the tasks in ``workers`` forkserver processes, at most ``2 * workers`` queued, so
-    finished results reach the driver (and the cache) promptly and memory stays bounded."""
+    """Run the tasks in ``workers`` forkserver processes, each with at most 2 queued, so
+    finished results reach the driver (and the cache) promptly and memory stays bounded.
+
+    Each process works through its own contiguous share of the tasks (:class:`_Shares`):
+    a process opens a recording and matches its vehicles once for all the tasks it runs there
+    (``tasks._context``), so handing the tasks out in turn would make every process open every
+    recording and match its vehicles again (measured on ``default:10``, 2 processes: 71.8 s of
+    set-up in 2050 s of task time).
+    """
     context = multiprocessing.get_context("forkserver")
-    pending = list(reversed(tasks))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        running = {}
-        while pending or running:
-            while pending and len(running) < 2 * workers:
-                task = pending.pop()
-                running[pool.submit(run_task, task)] = task
+    pools = [ProcessPoolExecutor(max_workers=1, mp_context=context) for _ in range(workers)]
+    shares = _Shares(tasks, workers)
+    try:
+        running: dict = {}
+        while True:
+            for w, pool in enumerate(pools):
+                while sum(1 for v in running.values() if v[0] == w) < 2:
+                    task = shares.next(w)
+                    if task is None:
+                        break
+                    running[pool.submit(run_task, task)] = (w, task)
+            if not running:
+                return
             done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in sorted(done, key=lambda f: running[f].index):
-                yield running.pop(future), future.result()
+            for future in sorted(done, key=lambda f: running[f][1].index):
+                yield running.pop(future)[1], future.result()
+    finally:
+        for pool in pools:
+            pool.shutdown(cancel_futures=True)
+
+
+class _Shares:
+    """The tasks cut into one contiguous run per process; a process whose run is done takes
+    tasks from the back of the longest other run (the end furthest from that run's owner)."""
+
+    def __init__(self, tasks: Sequence[Task], workers: int):
+        size = -(-len(tasks) // workers)
+        self.runs = [list(tasks[k:k + size]) for k in range(0, size * workers, size)]
+
+    def next(self, w: int) -> Task | None:
+        """The next task for process ``w``, or None when every run is done."""
+        if self.runs[w]:
+            return self.runs[w].pop(0)
+        victim = max(self.runs, key=len)
+        return victim.pop() if victim else None
 
 
 def run_ray(tasks: Sequence[Task], address: str | None, workers: int
