@@ -173,6 +173,18 @@ def _match_for(frames: Sequence[int]) -> None:
     builder.add_vehicles(new)
 
 
+def _games_at(builder: GameBuilder, frame: int) -> list:
+    """``builder.games_at(frame)``, keeping the last frame's games: a process that runs the
+    next task of its share (``executors.run_processes``) finds that task's seed frame built
+    (a frame's games depend only on the vehicles present at it, matched by then)."""
+    last = _CONTEXT.get("last")
+    if last is not None and last[0] == frame:
+        return last[1]
+    games = builder.games_at(frame)
+    _CONTEXT["last"] = (frame, games)
+    return games
+
+
 def run_task(task: Task) -> TaskResult | TaskFailure:
     """Build, solve and label the task's planning steps; its rows (module docstring).
 
@@ -186,10 +198,10 @@ def run_task(task: Task) -> TaskResult | TaskFailure:
         setup = time.perf_counter() - started
         table = ErrorTableBuilder(task.cfg, task.core)
         if task.seed_frame is not None:
-            for built in builder.games_at(task.seed_frame):
+            for built in _games_at(builder, task.seed_frame):
                 table.remember(record_from_built(built, {}))
         stats = RunStats()
-        games = (g for frame in task.frames for g in builder.games_at(frame))
+        games = (g for frame in task.frames for g in _games_at(builder, frame))
         solve_into(table, games, tuple(get(n) for n in task.models), task.core, None, stats)
     except (ValueError, KeyError, OSError) as exc:
         return TaskFailure(task.index, f"{task.label}: {exc}")
