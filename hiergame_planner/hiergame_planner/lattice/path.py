@@ -541,9 +541,8 @@ class _DensePolyline:
                 ) -> tuple[np.ndarray, np.ndarray]:
         idx = self.nearest_two(pts, near)
         n = len(pts)
-        cand = np.empty((n, 4), dtype=np.intp)          # segments before and after each vertex
-        np.subtract(idx, 1, out=cand[:, :2])
-        cand[:, 2:] = idx
+        cand = _candidates(idx)
+        width = cand.shape[1]
         np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
         px, py = np.take(self._px, cand), np.take(self._py, cand)     # (faster than [cand])
@@ -556,11 +555,32 @@ class _DensePolyline:
         ex, ey = np.subtract(qx, px, out=px), np.subtract(qy, py, out=py)
         d2 = ex * ex
         d2 += ey * ey
-        pick = np.arange(0, 4 * n, 4) + np.argmin(d2, axis=1)     # flat index of the nearest
+        pick = np.arange(0, width * n, width) + np.argmin(d2, axis=1)   # flat index: nearest
         seg, tt = cand.ravel()[pick], t.ravel()[pick]
         cross = self._vx[seg] * ry.ravel()[pick] - self._vy[seg] * rx.ravel()[pick]
         dist = np.sqrt(d2.ravel()[pick])
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
+
+
+def _candidates(idx: np.ndarray) -> np.ndarray:
+    """The segments (before clipping to the path's) that :meth:`_DensePolyline.project`
+    compares per point, from its two nearest vertices (i0, i1): i0 - 1, i1 - 1, i0, i1, in
+    that order (the first nearest wins a tie).  When every point's two vertices are
+    neighbours (nearly always), one of the last two repeats an earlier one (i1 = i0 + 1: i0 is
+    i1 - 1; i1 = i0 - 1: i1 is i0 - 1) and cannot win (its distance equals the earlier one's),
+    so the three others, i0 - 1, i1 - 1, max(i0, i1), pick the same segment: a quarter less
+    work."""
+    i0, i1 = idx[:, 0], idx[:, 1]
+    step = i1 - i0
+    if np.all(np.abs(step) == 1):
+        cand = np.empty((len(idx), 3), dtype=np.intp)
+        np.subtract(idx, 1, out=cand[:, :2])
+        np.maximum(i0, i1, out=cand[:, 2])
+        return cand
+    cand = np.empty((len(idx), 4), dtype=np.intp)          # segments before and after each vertex
+    np.subtract(idx, 1, out=cand[:, :2])
+    cand[:, 2:] = idx
+    return cand
 
 
 #: Per map: whether lanelet a's ``side`` bound lies on lanelet b's opposite bound, by
