@@ -269,18 +269,21 @@ def peak_reaching1(v0: float, a0: float, vt: float, p_min: float, p_max: float, 
 
 
 def solve_monotone(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
-                    passes: int = 3, points: int = 16) -> np.ndarray:
+                    passes: int = 3, points: int = 16,
+                    first: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
     """Vectorised root of f(x) = 0 for f increasing in x on [lo, hi] per row (clipped to the
     ends when there is no sign change).  Each pass evaluates f on a grid of ``points`` per row
     in one call and keeps the bracketing cell; the last pass interpolates linearly, so
-    ``passes`` grid calls replace tens of bisection steps (cell width (hi - lo) / 15^passes)."""
+    ``passes`` grid calls replace tens of bisection steps (cell width (hi - lo) / 15^passes).
+    ``first`` (optional) gives f on the first pass's grid instead of ``f`` (the same values;
+    a caller that needs another evaluation before it can define f folds it into that call)."""
     lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
     frac = np.linspace(0.0, 1.0, points)
     # flat index of each row's first grid point, to pick the bracketing cell per row
     base = np.arange(lo.size).reshape(lo.shape) * points
     for k in range(passes):
         grid = lo[..., None] + (hi - lo)[..., None] * frac
-        vals = f(grid)
+        vals = first(grid) if k == 0 and first is not None else f(grid)
         cell = base + np.minimum(np.maximum((vals <= 0).sum(axis=-1) - 1, 0), points - 2)
         flat_grid = grid.reshape(-1)
         x0, x1 = flat_grid[cell], flat_grid[cell + 1]
@@ -333,17 +336,27 @@ def peak_for_distance(v0, a0, vt, target, p_lo, p_hi, limits, time_s: float | No
     grid_limits = limits.expanded() if isinstance(limits, RowLimits) else limits
     targets = _targets(v0, a0, vt[..., None], grid_limits.jerk)    # the same in every pass
 
+    rising = goal = None    # per row: distance increasing in p; the goal clipped to the ends
+
     def dist(p):
         return _distance(v0, a0, vt[..., None], p, grid_limits, time_s, targets)
 
-    def excess(p):  # once per grid: the same distances either way round
-        d = dist(p)
+    def excess(p, d=None):  # once per grid: the same distances either way round
+        d = dist(p) if d is None else d
         return np.where(rising, d - goal, goal - d)
 
-    ends = dist(np.stack([p_lo, p_hi], axis=-1))
-    rising = (ends[..., 1] >= ends[..., 0])[..., None]
-    goal = np.clip(target, ends.min(axis=-1), ends.max(axis=-1))[..., None]
-    return solve_monotone(excess, p_lo, p_hi)
+    def first(grid):
+        """The first grid's excess, its distances computed in one call with those of the ends
+        (p_lo, p_hi), which set ``rising`` and ``goal`` (elementwise: the same values as two
+        calls, one ~90-operation profile evaluation of small arrays less)."""
+        nonlocal rising, goal
+        d = dist(np.concatenate([np.stack([p_lo, p_hi], axis=-1), grid], axis=-1))
+        ends = d[..., :2]
+        rising = (ends[..., 1] >= ends[..., 0])[..., None]
+        goal = np.clip(target, ends.min(axis=-1), ends.max(axis=-1))[..., None]
+        return excess(grid, d[..., 2:])
+
+    return solve_monotone(excess, p_lo, p_hi, first=first)
 
 
 def _distance(v0: float, a0: float, v_target, peak, limits, time_s: float | None,
