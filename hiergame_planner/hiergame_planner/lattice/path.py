@@ -502,7 +502,8 @@ class _DensePolyline:
         ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
         centre = np.sqrt(d2[:, _WINDOW])
         # the nearest, second and third nearest in the window, by flat index into d2 (faster
-        # than d2[rows, k])
+        # than d2[rows, k]); the third too by its argmin (the same value as d2.min(axis=1),
+        # NaN included: a reduction along rows of 5 is ~4x slower than argmin and a gather)
         flat = d2.reshape(-1)
         base = np.arange(0, flat.size, d2.shape[1])
         k0 = np.argmin(d2, axis=1)
@@ -513,7 +514,7 @@ class _DensePolyline:
         at = base + k1
         b = flat[at]
         flat[at] = np.inf
-        c = d2.min(axis=1)
+        c = flat[base + np.argmin(d2, axis=1)]
         bound = self.bounds(g)
         tx, ty = bound[:, 0], bound[:, 1]
         u = ux * tx + uy * ty
