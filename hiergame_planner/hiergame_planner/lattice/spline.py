@@ -127,6 +127,7 @@ class Spline:
         also a guess of the points' route arc lengths (s0 + u * length at the spline parameter
         u, the knots' own arc lengths, plus the distance gone straight on), for
         :meth:`RoutePath.project`'s ``near``."""
+        every_row = rows is None
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
         x, y, yaw = (np.empty(dist.shape) for _ in range(3))
         guess = np.empty(dist.shape) if route_s else None
@@ -138,16 +139,29 @@ class Spline:
             yaw[still] = self.yaw0
             if route_s:
                 guess[still] = self.s0 + dist[still]
+        if len(moving) and moving.all():   # the usual case: no row gathers and scatters
+            x, y, yaw, moved = self._moving_at(dist, rows, None if every_row else rows,
+                                               route_s)
+            return (x, y, yaw) if guess is None else (x, y, yaw, moved)
         if moving.any():
-            cols, travelled = rows[moving], dist[moving]
-            within = np.minimum(travelled, self.length[cols][:, None])
-            u = _interp_rows(within, self.cum[:, cols], self.u)
-            p, t = _ppoly_rows(self.spline, u, cols)
-            heading = np.arctan2(t[..., 1], t[..., 0])
-            extra = travelled - within
-            x[moving] = p[..., 0] + extra * np.cos(heading)
-            y[moving] = p[..., 1] + extra * np.sin(heading)
-            yaw[moving] = heading
+            cols = rows[moving]
+            x[moving], y[moving], yaw[moving], moved = self._moving_at(dist[moving], cols,
+                                                                       cols, route_s)
             if route_s:
-                guess[moving] = self.s0 + u * self.span[cols][:, None] + extra
+                guess[moving] = moved
         return (x, y, yaw) if guess is None else (x, y, yaw, guess)
+
+    def _moving_at(self, travelled: np.ndarray, cols: np.ndarray, table_cols, route_s: bool):
+        """:meth:`at` of moving samples ``cols`` (their distances ``travelled``, one row each):
+        (x, y, yaw, route arc length guess or None); ``table_cols`` None: ``cols`` are all
+        samples in order (the arc-length table is used as it is)."""
+        within = np.minimum(travelled, self.length[cols][:, None])
+        table = self.cum if table_cols is None else self.cum[:, table_cols]
+        u = _interp_rows(within, table, self.u)
+        p, t = _ppoly_rows(self.spline, u, cols)
+        heading = np.arctan2(t[..., 1], t[..., 0])
+        extra = travelled - within
+        x = p[..., 0] + extra * np.cos(heading)
+        y = p[..., 1] + extra * np.sin(heading)
+        guess = self.s0 + u * self.span[cols][:, None] + extra if route_s else None
+        return x, y, heading, guess
