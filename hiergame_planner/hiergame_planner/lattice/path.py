@@ -367,19 +367,25 @@ _MIX = np.int64(-7046029254386353131)
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows of ``pts`` (N, 2) (equal bit for bit), per row its index there, and
     per distinct row the index in ``pts`` of one row equal to it.
-    The rows are grouped by one argsort of a key mixing both coordinates' bits, faster than a
+    The rows are grouped by one sort of a key mixing both coordinates' bits, faster than a
     lexsort of the two (equal rows have equal keys; should two distinct rows share a key, the
-    lexsort groups them instead), and the distinct rows are kept in the order of the input
+    lexsort groups them instead): the key's low bits are replaced by the row's index, so that
+    a sort of the values (vectorised, ~3x faster than an argsort) also gives the order, and the
+    distinct rows are kept in the order of the input
     (a trajectory's points one after the other along the route): the projection's
     interval searches (scipy's spline evaluation, ``np.interp``) start from the previous
     point's interval, which is then nearly always the right one.  In the sorted order the
     replayed lattice calls were ~2 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
-    key = bx ^ (by * _MIX)
-    order = np.argsort(key)
+    low = max((len(pts) - 1).bit_length(), 1)       # bits of a row index
+    mask = np.int64((1 << low) - 1)
+    packed = (bx ^ (by * _MIX)) & ~mask                # the key: its high bits ...
+    packed |= np.arange(len(pts), dtype=np.int64)      # ... and the row's index
+    packed.sort()                                      # by key, then index
+    order = (packed & mask).astype(np.intp)
     new = _new_rows(bx[order], by[order])
-    sk = key[order]
+    sk = packed >> low
     if (new[1:] & (sk[1:] == sk[:-1])).any():      # distinct rows share a key: group exactly
         order = np.lexsort((by, bx))
         new = _new_rows(bx[order], by[order])
