@@ -367,19 +367,25 @@ _MIX = np.int64(-7046029254386353131)
 def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows of ``pts`` (N, 2) (equal bit for bit), per row its index there, and
     per distinct row the index in ``pts`` of one row equal to it.
-    The rows are grouped by one argsort of a key mixing both coordinates' bits, faster than a
+    The rows are grouped by one sort of a key mixing both coordinates' bits, faster than a
     lexsort of the two (equal rows have equal keys; should two distinct rows share a key, the
-    lexsort groups them instead), and the distinct rows are kept in the order of the input
+    lexsort groups them instead): the key's low bits are replaced by the row's index, so that
+    a sort of the values (vectorised, ~3x faster than an argsort) also gives the order, and the
+    distinct rows are kept in the order of the input
     (a trajectory's points one after the other along the route): the projection's
     interval searches (scipy's spline evaluation, ``np.interp``) start from the previous
     point's interval, which is then nearly always the right one.  In the sorted order the
     replayed lattice calls were ~2 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
-    key = bx ^ (by * _MIX)
-    order = np.argsort(key)
+    low = max((len(pts) - 1).bit_length(), 1)       # bits of a row index
+    mask = np.int64((1 << low) - 1)
+    packed = (bx ^ (by * _MIX)) & ~mask                # the key: its high bits ...
+    packed |= np.arange(len(pts), dtype=np.int64)      # ... and the row's index
+    packed.sort()                                      # by key, then index
+    order = (packed & mask).astype(np.intp)
     new = _new_rows(bx[order], by[order])
-    sk = key[order]
+    sk = packed >> low
     if (new[1:] & (sk[1:] == sk[:-1])).any():      # distinct rows share a key: group exactly
         order = np.lexsort((by, bx))
         new = _new_rows(bx[order], by[order])
@@ -502,7 +508,8 @@ class _DensePolyline:
         ux, uy = -dx[:, _WINDOW], -dy[:, _WINDOW]                    # q - p_g
         centre = np.sqrt(d2[:, _WINDOW])
         # the nearest, second and third nearest in the window, by flat index into d2 (faster
-        # than d2[rows, k])
+        # than d2[rows, k]); the third too by its argmin (the same value as d2.min(axis=1),
+        # NaN included: a reduction along rows of 5 is ~4x slower than argmin and a gather)
         flat = d2.reshape(-1)
         base = np.arange(0, flat.size, d2.shape[1])
         k0 = np.argmin(d2, axis=1)
@@ -513,7 +520,7 @@ class _DensePolyline:
         at = base + k1
         b = flat[at]
         flat[at] = np.inf
-        c = d2.min(axis=1)
+        c = flat[base + np.argmin(d2, axis=1)]
         bound = self.bounds(g)
         tx, ty = bound[:, 0], bound[:, 1]
         u = ux * tx + uy * ty
@@ -541,9 +548,8 @@ class _DensePolyline:
                 ) -> tuple[np.ndarray, np.ndarray]:
         idx = self.nearest_two(pts, near)
         n = len(pts)
-        cand = np.empty((n, 4), dtype=np.intp)          # segments before and after each vertex
-        np.subtract(idx, 1, out=cand[:, :2])
-        cand[:, 2:] = idx
+        cand = _candidates(idx)
+        width = cand.shape[1]
         np.minimum(np.maximum(cand, 0, out=cand), len(self.vec) - 1, out=cand)
         qx, qy = pts[:, :1], pts[:, 1:]
         px, py = np.take(self._px, cand), np.take(self._py, cand)     # (faster than [cand])
@@ -556,11 +562,32 @@ class _DensePolyline:
         ex, ey = np.subtract(qx, px, out=px), np.subtract(qy, py, out=py)
         d2 = ex * ex
         d2 += ey * ey
-        pick = np.arange(0, 4 * n, 4) + np.argmin(d2, axis=1)     # flat index of the nearest
+        pick = np.arange(0, width * n, width) + np.argmin(d2, axis=1)   # flat index: nearest
         seg, tt = cand.ravel()[pick], t.ravel()[pick]
         cross = self._vx[seg] * ry.ravel()[pick] - self._vy[seg] * rx.ravel()[pick]
         dist = np.sqrt(d2.ravel()[pick])
         return self.s[seg] + tt * self.seg_len[seg], np.where(cross >= 0, dist, -dist)
+
+
+def _candidates(idx: np.ndarray) -> np.ndarray:
+    """The segments (before clipping to the path's) that :meth:`_DensePolyline.project`
+    compares per point, from its two nearest vertices (i0, i1): i0 - 1, i1 - 1, i0, i1, in
+    that order (the first nearest wins a tie).  When every point's two vertices are
+    neighbours (nearly always), one of the last two repeats an earlier one (i1 = i0 + 1: i0 is
+    i1 - 1; i1 = i0 - 1: i1 is i0 - 1) and cannot win (its distance equals the earlier one's),
+    so the three others, i0 - 1, i1 - 1, max(i0, i1), pick the same segment: a quarter less
+    work."""
+    i0, i1 = idx[:, 0], idx[:, 1]
+    step = i1 - i0
+    if np.all(np.abs(step) == 1):
+        cand = np.empty((len(idx), 3), dtype=np.intp)
+        np.subtract(idx, 1, out=cand[:, :2])
+        np.maximum(i0, i1, out=cand[:, 2])
+        return cand
+    cand = np.empty((len(idx), 4), dtype=np.intp)          # segments before and after each vertex
+    np.subtract(idx, 1, out=cand[:, :2])
+    cand[:, 2:] = idx
+    return cand
 
 
 #: Per map: whether lanelet a's ``side`` bound lies on lanelet b's opposite bound, by
