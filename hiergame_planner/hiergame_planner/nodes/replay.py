@@ -64,7 +64,8 @@ class ReplayNode(PipelineNode):
         self.wait_for = self.declare_int("wait_for_subscribers", 1,
                                          "subscribers of /hiergame/agents to wait for", 0, 100)
         self._load(None if start < 0 else start, None if end < 0 else end)
-        self.clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, 10)
+        # as deep as the other streams: a recorder that falls behind at rate max loses none
+        self.clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, stream_qos(self.qos_depth))
         self.agents_pub = self.create_publisher(M.AgentStateArray, TOPIC_AGENTS,
                                                 stream_qos(self.qos_depth))
         self.signals_pub = self.create_publisher(M.TrafficSignalArray, TOPIC_SIGNALS,
