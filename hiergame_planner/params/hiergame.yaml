@@ -196,8 +196,9 @@ labels:
 nodes: {signals_timeout_s: 1.0, signals_policy: last_known, max_players: 8, max_manoeuvres: 18,
   max_trajectories: 16, max_steps: 101, summary_every_games: 50}
 # Batch studies (issue 12): planning steps per task (a task also builds the step before its
-# first, for BR-prev: 1/chunk_steps extra building; outputs never depend on it) and seconds
-# between plain progress lines when stderr is not a terminal.
+# first, for BR-prev: up to 1/chunk_steps extra building, none when its process has just built
+# it; outputs never depend on it) and seconds between plain progress lines when stderr is not
+# a terminal.
 batch: {chunk_steps: 20, progress_interval_s: 10.0}
 # Live view in Foxglove (issue 15): the recorder's WebSocket server (hiergame run --foxglove
 # [PORT]; recorder parameters foxglove_port, foxglove_host default to these). port 0 = off;

@@ -578,15 +578,13 @@ def _candidates(idx: np.ndarray) -> np.ndarray:
     so the three others, i0 - 1, i1 - 1, max(i0, i1), pick the same segment: a quarter less
     work."""
     i0, i1 = idx[:, 0], idx[:, 1]
-    step = i1 - i0
-    if np.all(np.abs(step) == 1):
-        cand = np.empty((len(idx), 3), dtype=np.intp)
-        np.subtract(idx, 1, out=cand[:, :2])
+    neighbours = bool(np.all(np.abs(i1 - i0) == 1))
+    cand = np.empty((len(idx), 3 if neighbours else 4), dtype=np.intp)
+    np.subtract(idx, 1, out=cand[:, :2])                    # the segments before each vertex
+    if neighbours:
         np.maximum(i0, i1, out=cand[:, 2])
-        return cand
-    cand = np.empty((len(idx), 4), dtype=np.intp)          # segments before and after each vertex
-    np.subtract(idx, 1, out=cand[:, :2])
-    cand[:, 2:] = idx
+    else:
+        cand[:, 2:] = idx                                   # and after each
     return cand
 
 

@@ -129,9 +129,13 @@ class Spline:
         :meth:`RoutePath.project`'s ``near``."""
         every_row = rows is None
         rows = np.arange(self.n) if rows is None else np.asarray(rows)
+        moving = self.moving[rows]
+        if len(moving) and moving.all():   # the usual case: no row gathers and scatters
+            x, y, yaw, guess = self._moving_at(dist, rows, None if every_row else rows,
+                                               route_s)
+            return (x, y, yaw) if guess is None else (x, y, yaw, guess)
         x, y, yaw = (np.empty(dist.shape) for _ in range(3))
         guess = np.empty(dist.shape) if route_s else None
-        moving = self.moving[rows]
         still = ~moving
         if still.any():
             x[still] = self.start[0] + dist[still] * math.cos(self.yaw0)
@@ -139,10 +143,6 @@ class Spline:
             yaw[still] = self.yaw0
             if route_s:
                 guess[still] = self.s0 + dist[still]
-        if len(moving) and moving.all():   # the usual case: no row gathers and scatters
-            x, y, yaw, moved = self._moving_at(dist, rows, None if every_row else rows,
-                                               route_s)
-            return (x, y, yaw) if guess is None else (x, y, yaw, moved)
         if moving.any():
             cols = rows[moving]
             x[moving], y[moving], yaw[moving], moved = self._moving_at(dist[moving], cols,

@@ -383,4 +383,3 @@ def warm_up_game_set():
     first game's message, solve and output serialisation took about 0.16 s against 0.02 s for
     the next ones -- the ego planner's first plan)."""
     return game_set_to_msg(illustrative_games(), GameInfo("warm-up"))
-
