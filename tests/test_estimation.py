@@ -23,6 +23,7 @@ from hiergame_planner.examples import illustrative_games
 from hiergame_planner.models import BY_NAME, MODELS, S1_MODELS
 from hiergame_planner.report import safe_name, write_report, write_tables
 from hiergame_planner.report_paper import paper_vs_here
+from hiergame_planner.report_worker import WORKER_FIGURES, FigureWorker
 from hiergame_planner.estimation import (
     BASELINES, FACTORS, EstimationConfig, EstimationError, GameRecord, dunn, errors_table,
     exp_loglik, fit_alpha, fit_model, fit_models, fit_precision,
@@ -514,6 +515,28 @@ def test_lambda_by_factor_means_per_level(simulated):
 
 
 # ------------------------------------------------------------------------ report, determinism
+
+def test_report_worker_renders_the_figures_write_report_renders(solved, tmp_path):
+    """The recorder's figure worker (issue 11) gives the in-process files byte for byte, and
+    a worker that dies leaves write_report rendering them itself (the same files again)."""
+    result = evaluate_table(errors_table(solved), EstimationConfig(splits=4, seed=3))
+    local = write_report(result, tmp_path / "local", {"dataset": "demo"})
+    worker = FigureWorker()
+    job = worker.start(result, tmp_path / "worker")
+    remote = write_report(result, tmp_path / "worker", {"dataset": "demo"}, job)
+    worker.close()
+    assert job.error is None and set(job.names) == set(WORKER_FIGURES)
+    dead = FigureWorker()
+    late = dead.start(result, tmp_path / "dead")
+    dead.close()  # killed before it answers
+    fallback = write_report(result, tmp_path / "dead", {"dataset": "demo"}, late)
+    assert late.error
+    for files in (remote, fallback):
+        assert [p.name for p in files] == [p.name for p in local]
+        for a, b in zip(local, files):
+            assert a.read_bytes() == b.read_bytes(), b
+    assert not job.job_file.exists() and not late.job_file.exists()
+
 
 def test_report_files_are_byte_identical(solved, tmp_path):
     table = errors_table(solved)

@@ -447,22 +447,37 @@ def report_markdown(result: EvaluationResult, info: dict) -> str:
     return "\n".join(lines)
 
 
-def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | None = None
-                 ) -> list[Path]:
-    """Write every file of the module docstring into ``out_dir`` (created); returns them."""
+#: The report's figures in the order ``write_report`` lists them: file name -> plot function.
+FIGURES = {"lambda.png": plot_lambda, "errors_box.png": plot_errors,
+           "heldout_box.png": plot_heldout, "confusion.png": plot_confusions}
+
+
+def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | None = None,
+                 job=None) -> list[Path]:
+    """Write every file of the module docstring into ``out_dir`` (created); returns them.
+
+    ``job``: a :class:`~.report_worker.FigureJob`, figures another process is already
+    rendering into ``out_dir``; they are waited for (and rendered here if it failed), so the
+    files are the same either way.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = write_tables(result, out)
-    files += [plot_lambda(result, out / "lambda.png"), plot_errors(result, out / "errors_box.png"),
-              plot_heldout(result, out / "heldout_box.png"),
-              plot_confusions(result, out / "confusion.png")]
+    remote = set(job.names) if job is not None else set()
+    figures = {name: plot(result, out / name) for name, plot in FIGURES.items()
+               if name not in remote}
+    if job is not None:
+        done = job.wait()
+        figures.update((name, FIGURES[name](result, out / name)) if done is None
+                       else (name, out / name) for name in job.names)
+    files += [figures[name] for name in FIGURES]
     path = out / "report.md"
     path.write_text(report_markdown(result, info or {}), encoding="utf-8", newline="\n")
     files.append(path)
     return files
 
 
-__all__ = ["write_report", "write_tables", "report_markdown", "lambda_section", "rq3_section",
+__all__ = ["write_report", "FIGURES", "write_tables", "report_markdown", "lambda_section", "rq3_section",
            "paper_vs_here", "paper_section", "safe_name", "accuracy_section",
            "trajectory_section", "labels_section",
            "plot_lambda", "plot_errors", "plot_heldout", "plot_confusions", "BASELINES"]

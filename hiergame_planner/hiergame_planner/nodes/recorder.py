@@ -66,6 +66,7 @@ from ..estimation.results import evaluate_table
 from ..estimation.stream import EvaluationStream, PendingGame
 from ..foxglove.game_view import game_view
 from ..report import write_report
+from ..report_worker import FigureWorker
 from .common import (TOPIC_AGENTS, TOPIC_AGENT_MARKERS, TOPIC_CLOCK, TOPIC_DATASET,
                      TOPIC_DECISIONS, TOPIC_END, TOPIC_EVALUATION, TOPIC_GAME_MARKERS,
                      TOPIC_GAMES, TOPIC_MARKERS, TOPIC_PLAN, TOPIC_PLAN_MARKERS, TOPIC_SIGNALS,
@@ -92,9 +93,6 @@ class RecorderNode(PipelineNode):
 
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-
-
-
         self.out = Path(str(self.declare_value("out", "out/bag", "output bag directory")))
         self.exit_when_done = bool(self.declare_value(
             "exit_when_done", True, "shut down once every stream has ended and is recorded"))
@@ -110,6 +108,8 @@ class RecorderNode(PipelineNode):
             "hold", False, "handle inputs only when released frame by frame (the harness's "
             "deterministic pipelined run; module docstring)"))
         self.bag = BagWriter(self.out, WriterConfig(wall_clock_flush=wall))
+        #: renders most report figures while close sorts the bag (started now: its imports)
+        self.figures = FigureWorker() if self.write_report else None
         self.stream = EvaluationStream(self.config.estimation, self.config)
         self.rates = RunningLambdas(self.config.estimation)  # the running summaries' fits
         self.dataset = ""
@@ -365,8 +365,6 @@ class RecorderNode(PipelineNode):
         """Label what is left, estimate, publish the summary, write the report, close the bag."""
         if self.closed:
             return
-
-
         self._advance(final=True)
         table = self.stream.result()
         log = self.get_logger()
@@ -377,14 +375,30 @@ class RecorderNode(PipelineNode):
             self._emit(self.summary_pub, TOPIC_SUMMARY, summary_to_msg(self.summary))
         except EstimationError as exc:
             log.warning(f"no estimation: {exc}")
+        report = self.out / "report"
+        job = (self.figures.start(self.result, report)
+               if self.result is not None and self.figures is not None else None)
         self._flush_early()
         self.closed = True
         self.bag.close()
         if self.live is not None:
             self.live_stats = self.live.close()
-        if self.result is not None and self.write_report:
-            write_report(self.result, self.out / "report", {"dataset": self.dataset})
+        if job is not None:
+            write_report(self.result, report, {"dataset": self.dataset}, job)
+            if job.error:
+                log.warning(f"report figures rendered here, the figure worker failed: "
+                            f"{job.error}")
+        self._stop_figures()
         log.info(self.describe())
+
+    def _stop_figures(self) -> None:
+        if self.figures is not None:
+            self.figures.close()
+            self.figures = None
+
+    def destroy_node(self):
+        self._stop_figures()
+        return super().destroy_node()
 
     def describe(self) -> str:
         """One paragraph: counts per topic, evaluations, the best models by lambda."""
