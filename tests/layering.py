@@ -11,8 +11,8 @@ plumbing   ``hiergame_msgs_py``                         ``hiergame_msgs``, ROS
 core       ``hiergame_planner`` (all but those below)   data; no ROS
 msgs       ``hiergame_planner.msgs``                    data, core, plumbing, ``hiergame_msgs``
 top        ``hiergame_planner.{nodes,harness,           everything below, ROS
-           commands,cli,report,report_paper,
-           truth_report,foxglove}``
+           commands,cli,report,report_worker,
+           report_paper,truth_report,foxglove}``
 replay     ``replay`` (the ``replay_node`` executable)  everything below, ROS
 =========  ==========================================  =====================================
 
@@ -39,7 +39,8 @@ ROS = frozenset({"rclpy", "rcl_interfaces", "hiergame_msgs", "std_msgs", "builti
 
 #: Modules of hiergame_planner above the core (module prefixes).
 TOP = ("hiergame_planner.nodes", "hiergame_planner.harness", "hiergame_planner.commands",
-       "hiergame_planner.cli", "hiergame_planner.report", "hiergame_planner.report_paper",
+       "hiergame_planner.cli", "hiergame_planner.report", "hiergame_planner.report_worker",
+       "hiergame_planner.report_paper",
        "hiergame_planner.truth_report", "hiergame_planner.foxglove")
 
 #: Layer -> the layers it may import (itself included).
