@@ -18,6 +18,7 @@ import importlib
 import json
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import tempfile
@@ -91,7 +92,10 @@ class FigureJob:
 
 
 def main() -> int:
-    """The worker: warm up, read one job file's path from stdin, render, answer on stdout."""
+    """The worker: warm up, read one job file's path from stdin, render, answer on stdout.
+    Ctrl-C reaches the whole process group: the owner decides when the worker goes (it
+    exits when the owner closes its stdin or dies), so SIGINT is ignored here."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in ("matplotlib.figure", "matplotlib.backends.backend_agg"):  # warm-up
         importlib.import_module(name)
 
