@@ -516,7 +516,7 @@ def test_lambda_by_factor_means_per_level(simulated):
 
 # ------------------------------------------------------------------------ report, determinism
 
-def test_report_worker_renders_the_figures_write_report_renders(solved, tmp_path):
+def test_report_worker_renders_the_figures_write_report_renders(solved, tmp_path, monkeypatch):
     """The recorder's figure worker (issue 11) gives the in-process files byte for byte, and
     a worker that dies leaves write_report rendering them itself (the same files again)."""
     result = evaluate_table(errors_table(solved), EstimationConfig(splits=4, seed=3))
@@ -531,7 +531,13 @@ def test_report_worker_renders_the_figures_write_report_renders(solved, tmp_path
     dead.close()  # killed before it answers
     fallback = write_report(result, tmp_path / "dead", {"dataset": "demo"}, late)
     assert late.error
-    for files in (remote, fallback):
+    monkeypatch.setattr("sys.executable", str(tmp_path / "no-python"))
+    absent = FigureWorker()  # no process could start: everything is rendered here
+    none = absent.start(result, tmp_path / "none")
+    alone = write_report(result, tmp_path / "none", {"dataset": "demo"}, none)
+    absent.close()
+    assert "no-python" in none.error
+    for files in (remote, fallback, alone):
         assert [p.name for p in files] == [p.name for p in local]
         for a, b in zip(local, files):
             assert a.read_bytes() == b.read_bytes(), b

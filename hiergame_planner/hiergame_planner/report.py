@@ -477,7 +477,7 @@ def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | Non
     return files
 
 
-__all__ = ["write_report", "FIGURES", "write_tables", "report_markdown", "lambda_section", "rq3_section",
-           "paper_vs_here", "paper_section", "safe_name", "accuracy_section",
+__all__ = ["write_report", "FIGURES", "write_tables", "report_markdown", "lambda_section",
+           "rq3_section", "paper_vs_here", "paper_section", "safe_name", "accuracy_section",
            "trajectory_section", "labels_section",
            "plot_lambda", "plot_errors", "plot_heldout", "plot_confusions", "BASELINES"]

@@ -36,14 +36,20 @@ class FigureWorker:
     """One worker process, for one report (module docstring)."""
 
     def __init__(self):
-        self._proc = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE)
+        try:
+            self._proc = subprocess.Popen([sys.executable, "-m", __name__],
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+            self._error = None
+        except OSError as exc:  # no worker: every figure is rendered by the caller
+            self._proc, self._error = None, f"{type(exc).__name__}: {exc}"
 
     def start(self, result, out_dir: str | Path,
               names: tuple[str, ...] = WORKER_FIGURES) -> "FigureJob":
         """Begin rendering the figures ``names`` of ``result`` into ``out_dir`` (created)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        if self._proc is None:
+            return FigureJob(tuple(names), None, None, self._error)
         fd, job_file = tempfile.mkstemp(prefix="hiergame-figures-", suffix=".pkl")
         try:
             with os.fdopen(fd, "wb") as f:
@@ -57,6 +63,8 @@ class FigureWorker:
 
     def close(self) -> None:
         """Stop the process if it still runs (a figure still rendering is abandoned)."""
+        if self._proc is None:
+            return
         if self._proc.poll() is None:
             self._proc.kill()
         self._proc.wait()
@@ -69,7 +77,8 @@ class FigureJob:
     """Figures a :class:`FigureWorker` is rendering; ``wait`` for them (``job_file``, the
     pickled job, is removed then)."""
 
-    def __init__(self, names: tuple[str, ...], proc, job_file: Path, error: str | None = None):
+    def __init__(self, names: tuple[str, ...], proc, job_file: Path | None,
+                 error: str | None = None):
         self.names, self._proc, self.job_file, self.error = names, proc, job_file, error
 
     def wait(self, timeout: float = WORKER_TIMEOUT) -> list[Path] | None:
@@ -88,7 +97,7 @@ class FigureJob:
             self.error = f"{type(exc).__name__}: {exc}"
             return None
         finally:
-            self.job_file.unlink(missing_ok=True)
+            self.job_file.unlink(missing_ok=True)  # (a job with a process has its file)
 
 
 def main() -> int:
