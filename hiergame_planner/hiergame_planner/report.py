@@ -463,14 +463,12 @@ def write_report(result: EvaluationResult, out_dir: str | Path, info: dict | Non
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = write_tables(result, out)
-    remote = set(job.names) if job is not None else set()
+    remote = job.names if job is not None else ()
     figures = {name: plot(result, out / name) for name, plot in FIGURES.items()
                if name not in remote}
-    if job is not None:
-        done = job.wait()
-        figures.update((name, FIGURES[name](result, out / name)) if done is None
-                       else (name, out / name) for name in job.names)
-    files += [figures[name] for name in FIGURES]
+    if job is not None and not job.wait():  # the worker failed: its figures are drawn here
+        figures.update((name, FIGURES[name](result, out / name)) for name in remote)
+    files += [figures.get(name, out / name) for name in FIGURES]
     path = out / "report.md"
     path.write_text(report_markdown(result, info or {}), encoding="utf-8", newline="\n")
     files.append(path)

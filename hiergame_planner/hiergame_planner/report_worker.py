@@ -81,21 +81,21 @@ class FigureJob:
                  error: str | None = None):
         self.names, self._proc, self.job_file, self.error = names, proc, job_file, error
 
-    def wait(self, timeout: float = WORKER_TIMEOUT) -> list[Path] | None:
-        """The rendered files, or None if the worker failed (``error`` says why)."""
+    def wait(self, timeout: float = WORKER_TIMEOUT) -> bool:
+        """Whether the worker rendered the figures (if not, ``error`` says why)."""
         if self._proc is None:
-            return None
+            return False
         try:
             answer, _ = self._proc.communicate(timeout=timeout)
             reply = json.loads(answer or b"{}")
             if "files" not in reply:
                 raise RuntimeError(reply.get("error") or
                                    f"worker exited with code {self._proc.returncode}")
-            return [Path(p) for p in reply["files"]]
+            return True
         except Exception as exc:  # noqa: BLE001 -- the caller renders the figures itself
             self._proc.kill()
             self.error = f"{type(exc).__name__}: {exc}"
-            return None
+            return False
         finally:
             self.job_file.unlink(missing_ok=True)  # (a job with a process has its file)
 

@@ -11,9 +11,9 @@ class BatchConfig:
     chunk_steps: planning steps per task.  A task also builds (without solving) the step
         before its first, for the BR-prev baseline, so a chunk costs up to ``1/chunk_steps``
         extra building (none when its process has just built that step, as the previous task
-        of its share, ``executors.run_processes``); 20 steps (20 s of data at the 1 s planning period) keep that at 5 % while a
-        600 s recording still gives 30 tasks to spread over workers.  Outputs do not depend on
-        it.
+        of its share, ``executors.run_processes``); 20 steps (20 s of data at the 1 s planning
+        period) keep that at 5 % while a 600 s recording still gives 30 tasks to spread over
+        workers.  Outputs do not depend on it.
     progress_interval_s: s between two plain progress lines on stderr when it is not a
         terminal (a terminal gets a bar redrawn at every finished task).
     """

@@ -370,12 +370,11 @@ def _unique_points(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     The rows are grouped by one sort of a key mixing both coordinates' bits, faster than a
     lexsort of the two (equal rows have equal keys; should two distinct rows share a key, the
     lexsort groups them instead): the key's low bits are replaced by the row's index, so that
-    a sort of the values (vectorised, ~3x faster than an argsort) also gives the order, and the
-    distinct rows are kept in the order of the input
-    (a trajectory's points one after the other along the route): the projection's
-    interval searches (scipy's spline evaluation, ``np.interp``) start from the previous
-    point's interval, which is then nearly always the right one.  In the sorted order the
-    replayed lattice calls were ~2 % slower."""
+    a sort of the values (vectorised, ~3x faster than an argsort) also gives the order.  The
+    distinct rows are kept in the order of the input (a trajectory's points one after the
+    other along the route): the projection's interval searches (scipy's spline evaluation,
+    ``np.interp``) start from the previous point's interval, which is then nearly always the
+    right one.  In the sorted order the replayed lattice calls were ~2 % slower."""
     bits = np.ascontiguousarray(pts).view(np.int64)
     bx, by = bits[:, 0], bits[:, 1]
     low = max((len(pts) - 1).bit_length(), 1)       # bits of a row index

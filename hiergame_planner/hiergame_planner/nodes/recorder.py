@@ -375,15 +375,14 @@ class RecorderNode(PipelineNode):
             self._emit(self.summary_pub, TOPIC_SUMMARY, summary_to_msg(self.summary))
         except EstimationError as exc:
             log.warning(f"no estimation: {exc}")
-        report = self.out / "report"
-        job = (self.figures.start(self.result, report)
-               if self.result is not None and self.figures is not None else None)
+        report = self.out / "report" if self.result is not None and self.write_report else None
+        job = self.figures.start(self.result, report) if report else None
         self._flush_early()
         self.closed = True
         self.bag.close()
         if self.live is not None:
             self.live_stats = self.live.close()
-        if job is not None:
+        if report:
             write_report(self.result, report, {"dataset": self.dataset}, job)
             if job.error:
                 log.warning(f"report figures rendered here, the figure worker failed: "
