@@ -26,8 +26,10 @@ The harness case (``--workers N``, default 0, the harness's lock-step) also repo
 ``peak_rss_mb``: the peak of the summed resident memory of this process, which runs the four
 nodes, and of every process below it (the solver's worker processes and their forkserver),
 sampled every 0.1 s (issue 11 target 5: < 1 GB on EP0; ``peak_rss_self_mb`` is this process
-alone), and ``cpu_seconds``: the CPU time of the run of that whole process tree (all threads),
-steadier than the wall time on a shared machine.
+alone), ``peak_pss_mb``: the same tree's peak summed PSS, sampled every second (forked workers
+share pages with their server, which the summed RSS counts in each; :class:`TreeMonitor`), and
+``cpu_seconds``: the CPU time of the run of that whole process tree (all threads), steadier
+than the wall time on a shared machine.
 Targets (issues 5, 11): >= 10x real time through the harness with zero lost messages.
 """
 from __future__ import annotations
@@ -67,10 +69,15 @@ print(len(client.messages))
 class TreeMonitor:
     """Samples (from /proc) the resident memory and CPU time of this process and of every
     process below it, every ``period`` s in a thread: the peak summed RSS and each process's
-    last CPU time (so workers that have exited still count)."""
+    last CPU time (so workers that have exited still count); every ``pss_every``-th sample
+    also the summed PSS (proportional set size: a page shared by k processes counts 1/k in
+    each -- worker processes forked from one server share the stack's pages, which the summed
+    RSS counts once per process).  PSS is sampled less often because the kernel walks every
+    page to compute it (about 6 ms for a 500 MB process)."""
 
-    def __init__(self, period: float = 0.1):
-        self.period, self.peak_rss = period, 0
+    def __init__(self, period: float = 0.1, pss_every: int = 10):
+        self.period, self.peak_rss, self.peak_pss = period, 0, 0
+        self.pss_every, self._samples = pss_every, 0
         self._cpu: dict[int, float] = {}
         self._stop = threading.Event()
         self._tick = os.sysconf("SC_CLK_TCK")
@@ -105,22 +112,30 @@ class TreeMonitor:
         return pids
 
     def _sample(self) -> float:
-        rss = 0
+        rss, pss, with_pss = 0, 0, self._samples % self.pss_every == 0
+        self._samples += 1
         for pid in self._tree():
             try:
                 with open(f"/proc/{pid}/stat") as f:
                     fields = f.read().rsplit(")", 1)[1].split()
                 with open(f"/proc/{pid}/statm") as f:
                     rss += int(f.read().split()[1]) * self._page
+                pss += _pss(pid) if with_pss else 0
             except OSError:
                 continue
             self._cpu[pid] = (int(fields[11]) + int(fields[12])) / self._tick
-        self.peak_rss = max(self.peak_rss, rss)
+        self.peak_rss, self.peak_pss = max(self.peak_rss, rss), max(self.peak_pss, pss)
         return sum(self._cpu.values())
 
     def _run(self) -> None:
         while not self._stop.wait(self.period):
             self._sample()
+
+
+def _pss(pid: int) -> int:
+    """Proportional set size [bytes] of process ``pid`` (``/proc/PID/smaps_rollup``)."""
+    with open(f"/proc/{pid}/smaps_rollup") as f:
+        return next(int(line.split()[1]) * 1024 for line in f if line.startswith("Pss:"))
 
 
 def harness(dataset: str, start, end, out: Path, foxglove: bool = False,
@@ -159,6 +174,7 @@ def harness(dataset: str, start, end, out: Path, foxglove: bool = False,
             "rejected": run.rejected, "workers": workers,
             "cpu_seconds": round(tree.cpu_seconds, 2),
             "peak_rss_mb": round(tree.peak_rss / 2 ** 20, 1),
+            "peak_pss_mb": round(tree.peak_pss / 2 ** 20, 1),
             "peak_rss_self_mb": round(usage.ru_maxrss / 1024, 1),
             **({"foxglove_client_messages": received} if client else {})}
 

@@ -248,3 +248,33 @@ def test_processes_work_through_contiguous_shares(n_tasks, workers, order):
         for victim in set(range(workers)) - {w}:
             taken = [t for t in tasks if t // size == victim]
             assert taken == sorted(taken, reverse=True)               # from the back
+
+
+
+_PRELOAD_SCRIPT = """
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+
+def imported(name):
+    return name in sys.modules
+
+
+if __name__ == "__main__":
+    from hiergame_planner.batch.executors import forkserver_context
+
+    with ProcessPoolExecutor(1, mp_context=forkserver_context(sys.argv[1])) as pool:
+        print(sys.argv[1] in sys.modules, pool.submit(imported, sys.argv[1]).result())
+"""
+
+
+@pytest.mark.parametrize("module", ["hiergame_planner.examples", "no_such_module_anywhere"])
+def test_the_fork_server_imports_what_workers_need_before_forking_them(tmp_path, module):
+    """``forkserver_context``: in a fresh interpreter, the worker process has the module
+    imported though neither it nor the parent imported it (a name that does not import is
+    skipped, as multiprocessing skips it: the workers still start)."""
+    script = tmp_path / "preload.py"
+    script.write_text(_PRELOAD_SCRIPT)
+    out = subprocess.run([sys.executable, str(script), module], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split()
+    assert out == ["False", str(module == "hiergame_planner.examples")], out

@@ -3,7 +3,8 @@
 All three call the same :func:`~.tasks.run_task` and yield ``(task, result)`` as tasks finish
 (any order; :func:`~.tasks.assemble` restores task order, so outputs never depend on the
 executor).  Worker processes are started with ``forkserver`` (no fork of a process that may
-hold threads), each opens the recordings and rebuilds the map itself.  Ray: with no address a
+hold threads; :func:`forkserver_context`), each opens the recordings and rebuilds the map
+itself.  Ray: with no address a
 local Ray is started with ``workers`` CPUs and stopped afterwards; with an address (``auto``,
 ``ray://HOST:10001``, ``HOST:6379``) the driver joins that cluster, whose nodes need this
 package installed and the data at the same absolute paths.
@@ -23,6 +24,21 @@ from typing import Callable, Iterator, Sequence
 
 from .tasks import Task, TaskFailure, TaskResult, run_task
 
+#: Modules the fork server imports before it forks a worker (:func:`forkserver_context`).
+_PRELOAD: set[str] = set()
+
+
+def forkserver_context(module: str):
+    """The ``forkserver`` multiprocessing context, its server asked to import ``module`` (and
+    ``__main__``, its default) before it forks any worker -- if it has not started yet; once
+    started it keeps what it has.  Each worker is then forked with the stack imported instead
+    of importing it itself: about 2.5 s of CPU per worker process (the harness's builder and
+    solver workers), paid once in the server."""
+    _PRELOAD.add(module)
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["__main__", *sorted(_PRELOAD)])
+    return context
+
 
 def run_serial(tasks: Sequence[Task]) -> Iterator[tuple[Task, TaskResult | TaskFailure]]:
     """Run the tasks one after the other in this process."""
@@ -41,7 +57,7 @@ def run_processes(tasks: Sequence[Task], workers: int
     recording and match its vehicles again (measured on ``default:10``, 2 processes: 71.8 s of
     set-up in 2050 s of task time).
     """
-    context = multiprocessing.get_context("forkserver")
+    context = forkserver_context(run_task.__module__)
     pools = [ProcessPoolExecutor(max_workers=1, mp_context=context) for _ in range(workers)]
     shares = _Shares(tasks, workers)
     try:
@@ -141,8 +157,8 @@ def fit_mapper(workers: int = 1, use_ray: bool = False):
 
     def process_map(fn: Callable, items: Sequence) -> Iterator:
         if not pools:
-            pools.append(ProcessPoolExecutor(
-                max_workers=workers, mp_context=multiprocessing.get_context("forkserver")))
+            pools.append(ProcessPoolExecutor(max_workers=workers,
+                                             mp_context=forkserver_context(fn.__module__)))
         return pools[0].map(fn, items)
 
     try:

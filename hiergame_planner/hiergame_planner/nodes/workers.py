@@ -8,21 +8,22 @@ the node publishes exactly the messages, in exactly the order, it would have pub
 the results are CDR bytes too (:func:`.common.serialized`), which the node publishes as they are: a
 generated message object is slow to pickle and unpickle, and the node would serialise it again
 to publish it.  The workers are started with the ``forkserver`` method (never ``fork`` after
-``rclpy.init``: DDS threads do not survive a fork) and never initialise rclpy themselves.
+``rclpy.init``: DDS threads do not survive a fork), the server importing the initializer's
+module first (:func:`..batch.executors.forkserver_context`), and never initialise rclpy
+themselves.
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
 import copyreg
-import multiprocessing
 import types
 from collections import deque
 from typing import Any, Callable
 
-__all__ = ["OrderedPool", "START_METHOD"]
+from ..batch.executors import forkserver_context
 
-#: How worker processes are started (a fresh server process forks them; see the module doc).
-START_METHOD = "forkserver"
+__all__ = ["OrderedPool"]
+
 
 def _read_only(items: dict) -> types.MappingProxyType:
     return types.MappingProxyType(items)
@@ -39,7 +40,7 @@ class OrderedPool:
     def __init__(self, node, workers: int, initializer: Callable, initargs: tuple,
                  on_result: Callable[[cf.Future, Any], None]):
         self._executor = cf.ProcessPoolExecutor(
-            int(workers), mp_context=multiprocessing.get_context(START_METHOD),
+            int(workers), mp_context=forkserver_context(initializer.__module__),
             initializer=initializer, initargs=initargs)
         self._pending: deque = deque()
         self._on_result = on_result
