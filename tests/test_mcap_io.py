@@ -6,6 +6,8 @@ before t - flush_period must be recoverable (the data-clock chunking rule), what
 """
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import os
 import signal
 import subprocess
@@ -23,6 +25,9 @@ from ros_env import require_interfaces
 require_interfaces()
 
 from mcap.reader import make_reader  # noqa: E402
+from mcap.exceptions import EndOfFile  # noqa: E402
+from mcap.records import Chunk  # noqa: E402
+from mcap.stream_reader import StreamReader  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
 from hiergame_planner.msgs import convert as cv  # noqa: E402
@@ -158,6 +163,40 @@ def test_chunks_close_every_flush_period_of_data(tmp_path):
     assert all(c.message_end_time - c.message_start_time < 1_000_000_000 for c in chunks)
     assert [c.message_start_time for c in chunks] == [k * 1_000_000_000 for k in range(6)]
 
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_chunks_are_compressed_once_in_the_finished_file(tmp_path, compression):
+    """With ``sort_on_close`` the file being recorded holds uncompressed chunks (it is
+    rewritten at close) and the finished one the configured compression, with the same
+    messages; without it the chunks are compressed as they are written."""
+    config = WriterConfig(wall_clock_flush=False, compression=compression)
+    payloads = [serialize_message(cv.frame_to_msg(frame(k))) for k in range(25)]
+
+    def torn_chunk_compressions(path: Path) -> set[str]:  # a file being recorded: no summary
+        found: set[str] = set()
+        with open(path, "rb") as f, contextlib.suppress(EndOfFile):
+            found.update(r.compression for r in StreamReader(f, emit_chunks=True).records
+                         if isinstance(r, Chunk))
+        return found
+
+    def chunk_compressions(path: Path) -> set[str]:
+        with open(path, "rb") as f:
+            return {c.compression for c in make_reader(f).get_summary().chunk_indexes}
+
+    for sort in (True, False):
+        bag = BagWriter(tmp_path / f"sort{sort}", dataclasses.replace(config, sort_on_close=sort))
+        bag.add_topic(AGENTS, "hiergame_msgs/msg/AgentStateArray")
+        for k, data in enumerate(payloads):
+            bag.write(AGENTS, data, k * 100_000_000)
+        bag.flush()
+        expected = "" if compression == "none" else compression
+        assert torn_chunk_compressions(bag.file) == {"" if sort else expected}
+        assert mcap_io.recover(bag.path, tmp_path / f"live{sort}").messages == 25
+        bag.close()
+        assert chunk_compressions(bag.file) == {expected}
+        assert [m.data for m in mcap_io.read_bag(bag.path)] == \
+            [m.data for m in mcap_io.read_bag(tmp_path / f"live{sort}")]
 
 def torn_copy(src: Path, dst: Path, size: int | None = None) -> Path:
     """A copy of a bag's .mcap cut to ``size`` bytes (default: as it is now), no metadata."""

@@ -7,7 +7,7 @@ metadata ``offered_qos_profiles`` / ``topic_type_hash`` and a ``rosbag2`` metada
 rosbag2's MCAP storage writes them; so ``ros2 bag``, rosbags, Foxglove and the mcap tools read it.
 
 Crash safety (a SIGKILL loses at most ``flush_period`` of data): messages are grouped in
-compressed chunks; a chunk is closed and written through to the operating system
+chunks; a chunk is closed and written through to the operating system
 
 * before a message whose log time is ``flush_period`` or more after the chunk's first message
   (data clock: deterministic, so the same sequence of ``write`` calls gives byte-identical
@@ -87,7 +87,11 @@ class WriterConfig:
     flush_period: seconds of data (log time) and of wall-clock waiting after which a chunk is
         closed and written through; bounds what a SIGKILL loses.
     wall_clock_flush: run the wall-clock timer (off for byte-identical batch output).
-    compression: ``zstd``, ``lz4`` or ``none`` (per chunk).
+    compression: ``zstd``, ``lz4`` or ``none`` (per chunk) of the finished file.  With
+        ``sort_on_close`` the file being recorded is rewritten at ``close``, so its chunks are
+        written uncompressed and compressed once, by the rewrite (a torn recording is an
+        uncompressed but valid MCAP for :func:`recover`): the EP0 harness's 224 MB bag cost
+        2.2-3.0 s of the recorder's time compressed twice (live, then sorted) and read once.
     fsync: also ``os.fsync`` after each flush (survives power loss, not only a killed process).
     canonical_cdr: re-encode every message with zeroed CDR padding (:mod:`.cdr`), so that the
         bytes depend on the values only; rmw leaves the padding uninitialised (issue 13, D8).
@@ -176,8 +180,9 @@ class BagWriter:
         self.path.mkdir(parents=True)
         self.file = self.path / f"{self.path.name}_0.mcap"
         self._stream = open(self.file, "wb")
+        live = "none" if config.sort_on_close else config.compression
         self._writer = Writer(self._stream, chunk_size=config.chunk_size,
-                              compression=_COMPRESSION[config.compression])
+                              compression=_COMPRESSION[live])
         self._library = f"hiergame_msgs_py mcap_io; mcap {mcap.__version__}"
         self._writer.start(profile="ros2", library=self._library)
         self._topics: dict[str, _Topic] = {}
