@@ -287,3 +287,35 @@ def test_stamps_read_from_the_bytes_equal_the_decoded_stamps():
     from action_msgs.msg import GoalInfo  # its stamp comes after the goal id: decode
 
     assert common.stamp_reader(GoalInfo) is None
+
+
+@pytest.mark.parametrize("frames_before", [0, 1, 2])
+def test_held_recording_logs_the_map_at_the_first_data_time_however_late_it_comes(
+        ros, tmp_path, frames_before):
+    """With ``hold`` (the harness) the latched map markers are logged at the earliest data
+    time whether they arrive before the first frame or after some: pipelined, the replay runs
+    ahead, and the markers were once logged at the second frame's time, so the bag depended
+    on timing.  The recorder's own subscription callbacks get the CDR bytes."""
+    from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from hiergame_data.dataset import Frame
+    from hiergame_msgs_py.mcap_io import read_bag
+
+    context, _, add = ros
+    recorder = add(RecorderNode(context=context, parameter_overrides=common.overrides(
+        {"out": str(tmp_path / "bag"), "report": False, "exit_when_done": False,
+         "wall_clock_flush": False, "hold": True})))
+    feed = {s.topic_name: s.callback for s in recorder.subscriptions}
+    frames = [serialize_message(frame_to_msg(Frame(0.1 * k, k, ()))) for k in (1, 2, 3)]
+    markers = serialize_message(MarkerArray(markers=[Marker(ns="map")]))
+    for k, data in enumerate(frames):
+        if k == frames_before:
+            feed[common.TOPIC_MARKERS](markers)
+        feed[common.TOPIC_AGENTS](data)
+    recorder.close()
+    logged: dict = {}
+    for m in read_bag(tmp_path / "bag"):
+        logged.setdefault(m.topic, []).append(m.log_time_ns)
+    assert logged[common.TOPIC_AGENTS] == [100_000_000, 200_000_000, 300_000_000]
+    assert logged[common.TOPIC_MARKERS] == [100_000_000]

@@ -125,6 +125,7 @@ class RecorderNode(PipelineNode):
         self.result = None
         self._now = 0.0  # data time of what has been handled (with hold: released)
         self._latest = 0.0  # latest stamp received
+        self._earliest = math.inf  # earliest stamp received
         #: hold: (key, stamp, topic, handler, msg) waiting; stampless messages per topic
         self._held: list = []
         self._seq = itertools.count()
@@ -191,6 +192,7 @@ class RecorderNode(PipelineNode):
         def callback(msg, data: bytes) -> None:
             t = stamp_of(msg) if msg is not None else read_stamp(data)
             if t is not None:
+                self._earliest = min(self._earliest, t)
                 self._latest, self._timed = max(self._latest, t), True
                 self._now = self._now if self.hold else self._latest
                 if topic == TOPIC_AGENTS:
@@ -203,9 +205,8 @@ class RecorderNode(PipelineNode):
                     self._early.append((topic, name, data))
                 else:
                     self._flush_early()
-                    # stampless here (with hold: latched): at the latest data time, as the
-                    # early ones are, whichever of the map and the first stamp came first
-                    self._write_bytes(topic, name, data, t if t is not None else self._latest)
+                    self._write_bytes(topic, name, data, t if t is not None else
+                                      self._stampless_time())
             if self.hold and topic in _HELD:
                 key = (math.inf if topic == TOPIC_END else t, _HELD[topic], next(self._seq))
                 self._held.append((key, t, topic, handler, msg))
@@ -260,7 +261,14 @@ class RecorderNode(PipelineNode):
         topic order: which latched message came first does not matter)."""
         early, self._early = sorted(self._early, key=lambda e: e[0]), []
         for topic, name, data in early:
-            self._write_bytes(topic, name, data, self._latest)
+            self._write_bytes(topic, name, data, self._stampless_time())
+
+    def _stampless_time(self) -> float:
+        """The data time a stampless message is written at when it arrives (with ``hold``:
+        a latched one, the map): the latest data time; with ``hold`` the earliest, so that
+        it does not depend on how many frames came before it (pipelined, the replay runs
+        ahead: the map's markers were once logged at the second frame's time)."""
+        return self._earliest if self.hold and self._timed else self._latest
 
     def _emit(self, publisher, topic: str, msg, time: float | None = None) -> None:
         """Publish a message of this node and record (and serve live) it, at its stamp or
