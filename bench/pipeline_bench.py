@@ -275,10 +275,13 @@ def ego(dataset: str, start, end, out: Path, ego_id: int, ego_model: str) -> dic
     from hiergame_planner import models as registry
 
     schemes = {"builder.schemes": f"['{registry.get(ego_model).sampling}']"}  # only its game
+    # the decisions have two subscribers (the recorder and this listener): the solver waits
+    # for both, or a recorder that matches late misses the first ones and never finishes
     procs = [start_node(env, "hiergame_planner", "recorder", {"out": str(out), "report": "false",
                                                          **schemes}),
              start_node(env, "hiergame_planner", "solver", {"models": f"['{ego_model}']",
-                                                       "ego": ego_id, "ego_model": ego_model}),
+                                                       "ego": ego_id, "ego_model": ego_model,
+                                                       "min_subscribers": 2}),
              start_node(env, "hiergame_planner", "game_builder", {"min_subscribers": 3,
                                                                  "ego": ego_id, **schemes}),
              start_node(env, "replay", "replay_node", {

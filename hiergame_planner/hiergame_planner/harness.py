@@ -18,15 +18,17 @@ the harness releases the frame, once everything the frame caused has arrived, in
 order (the lock-step run releases every frame the same way).  So the bag, the evaluations and
 the results are byte for byte the same for any ``workers``; only the wall time changes.  The
 workers hand back CDR bytes, published as they are (:func:`.nodes.common.serialized`).  It
-is not the default: on 2 cores it gains on EP0 (quiet machine: 87.8 s lock-step, 77.8 s with
-``workers`` = 1, 71.4 s with 2, which peaks above 1 GB), but the frame-to-decisions latency
-becomes a queue's (p99 about 5 s: the replay runs ahead), and on the default scenario's larger
-games it was slower (120-150 s, loaded machine: 54.7 s lock-step, 91.1 s with 1), as each
-worker imports the stack and the builder's loads the map (README, Performance).  The Foxglove
-live view (``foxglove_port``) works with either mode: the recorder hands the bridge the bytes
-it records, and a client that stops reading only loses its own oldest queued messages
-(tests/test_foxglove_live.py runs that case lock-step, tests/test_harness_workers.py
-pipelined).
+is not the default: on 2 cores it is usually faster (session 13, EP0 with ``workers`` = 1:
+29.5-31.6 s in 3 of 4 runs, one 37.9 s, against 29.9-37.4 s lock-step in 8; the default
+scenario 120-180 s: 29.2 / 30.1 s against 31.8 / 38.0 s), but it takes about 1.4x the CPU
+time and 2.7x the memory (EP0, ``workers`` = 1: 1.03 GB summed RSS, 0.71 GB summed PSS,
+against 0.38 GB), and the frame-to-decisions latency becomes a queue's (p99 0.8 s on EP0,
+4.7-4.9 s on the default scenario: the replay runs ahead).  The workers are forked from a
+server that imported the stack once (README, Performance).
+The Foxglove live view (``foxglove_port``) works with either mode: the recorder hands the
+bridge the bytes it records, and a client that stops reading only loses its own oldest
+queued messages (tests/test_foxglove_live.py runs that case lock-step,
+tests/test_harness_workers.py pipelined).
 """
 from __future__ import annotations
 
