@@ -250,7 +250,6 @@ def test_processes_work_through_contiguous_shares(n_tasks, workers, order):
             assert taken == sorted(taken, reverse=True)               # from the back
 
 
-
 _PRELOAD_SCRIPT = """
 import sys
 from concurrent.futures import ProcessPoolExecutor

@@ -90,8 +90,9 @@ class WriterConfig:
     compression: ``zstd``, ``lz4`` or ``none`` (per chunk) of the finished file.  With
         ``sort_on_close`` the file being recorded is rewritten at ``close``, so its chunks are
         written uncompressed and compressed once, by the rewrite (a torn recording is an
-        uncompressed but valid MCAP for :func:`recover`): the EP0 harness's 224 MB bag cost
-        2.2-3.0 s of the recorder's time compressed twice (live, then sorted) and read once.
+        uncompressed but valid MCAP for :func:`recover`).  Writing and closing the EP0
+        harness's bag (224 MB, 56 MB compressed) took 2.2-3.0 s with the live chunks
+        compressed too, 1.6-1.8 s without.
     fsync: also ``os.fsync`` after each flush (survives power loss, not only a killed process).
     canonical_cdr: re-encode every message with zeroed CDR padding (:mod:`.cdr`), so that the
         bytes depend on the values only; rmw leaves the padding uninitialised (issue 13, D8).

@@ -4,10 +4,9 @@ All three call the same :func:`~.tasks.run_task` and yield ``(task, result)`` as
 (any order; :func:`~.tasks.assemble` restores task order, so outputs never depend on the
 executor).  Worker processes are started with ``forkserver`` (no fork of a process that may
 hold threads; :func:`forkserver_context`), each opens the recordings and rebuilds the map
-itself.  Ray: with no address a
-local Ray is started with ``workers`` CPUs and stopped afterwards; with an address (``auto``,
-``ray://HOST:10001``, ``HOST:6379``) the driver joins that cluster, whose nodes need this
-package installed and the data at the same absolute paths.
+itself.  Ray: with no address a local Ray is started with ``workers`` CPUs and stopped
+afterwards; with an address (``auto``, ``ray://HOST:10001``, ``HOST:6379``) the driver joins
+that cluster, whose nodes need this package installed and the data at the same absolute paths.
 
 The driver's fits (one job per behaviour model: the lambda GLMs, then all held-out splits of
 the model) run through :func:`fit_mapper` on the same resources: ``workers`` processes, or Ray

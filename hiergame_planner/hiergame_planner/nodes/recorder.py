@@ -264,10 +264,11 @@ class RecorderNode(PipelineNode):
             self._write_bytes(topic, name, data, self._stampless_time())
 
     def _stampless_time(self) -> float:
-        """The data time a stampless message is written at when it arrives (with ``hold``:
-        a latched one, the map): the latest data time; with ``hold`` the earliest, so that
-        it does not depend on how many frames came before it (pipelined, the replay runs
-        ahead: the map's markers were once logged at the second frame's time)."""
+        """The data time at which a stampless message written on arrival is logged (with
+        ``hold`` only the latched ones are: the map's markers): the latest data time, or with
+        ``hold`` the earliest, so that it does not depend on how many frames came first
+        (pipelined, the replay runs ahead: the markers were once logged at the second frame's
+        time)."""
         return self._earliest if self.hold and self._timed else self._latest
 
     def _emit(self, publisher, topic: str, msg, time: float | None = None) -> None:
