@@ -116,11 +116,18 @@ def test_game_builder_rejects_bad_frames_and_goes_on(ros):
     tester, agents = _publisher(context, M.AgentStateArray, common.TOPIC_AGENTS,
                                 common.stream_qos())
     add(tester)
+
+    def streams() -> set:
+        return {s.topic_name for s in builder.subscriptions} & {common.TOPIC_AGENTS,
+                                                                common.TOPIC_SIGNALS}
+
+    assert not streams()  # it subscribes to the frames once it can build them (map loaded)
     info = tester.create_publisher(M.DatasetInfo, common.TOPIC_DATASET, common.latched_qos())
     msg = dataset_info_to_msg("default", "x", str(rec.map_path), rec.map_origin, 120.0, 121.0, 11)
     info.publish(msg)
     spin_until(executor, lambda: agents.get_subscription_count() > 0
                and builder.ready)
+    assert streams() == {common.TOPIC_AGENTS, common.TOPIC_SIGNALS}
     frames = list(rec.frames())
     good = [frame_to_msg(f) for f in frames[:3]]
     bad = frame_to_msg(frames[3])

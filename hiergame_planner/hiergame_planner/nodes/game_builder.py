@@ -5,7 +5,11 @@ and the S(1+G) seed tag), ``/hiergame/agents`` and ``/hiergame/signals``; feeds 
 into :class:`hiergame_planner.scene.live.LiveGameBuilder` and, at every planning step (each
 1 s of sim time), publishes one ``HierGameSet`` per subject vehicle on ``/hiergame/games``:
 the N-player 2-level game under every sampling scheme.  Frames are processed in stamp order
-once the dataset info (and, with signals, the frame's signal states) is there.  After the
+once the dataset info (and, with signals, the frame's signal states) is there; the node
+subscribes to the frames and signals only once the dataset info has come and the map is
+loaded, so a replay that waits for its subscribers (``wait_for_subscribers``) starts when the
+builder can build (the ego planner's first plan waited behind the map load, 0.18 s on the
+default scenario).  After the
 replay's end of stream and all its frames, it sends its own ``/hiergame/end``.  With ``ego``
 set to a vehicle id (the ego planner, issue 11), the ego's own game (it is the subject; the
 solver's plan is its decision there) is built and published first, as soon as it is built,
@@ -86,8 +90,6 @@ class GameBuilderNode(PipelineNode):
         serialized(warm_up_game_set())  # the first planning step's message costs no more
         self.end_pub = self.create_publisher(M.StreamEnd, TOPIC_END, latched_qos())
         self.subscribe(M.DatasetInfo, TOPIC_DATASET, self.on_dataset, latched_qos())
-        self.subscribe(M.AgentStateArray, TOPIC_AGENTS, self.on_agents)
-        self.subscribe(M.TrafficSignalArray, TOPIC_SIGNALS, self.on_signals)
         self.subscribe(M.StreamEnd, TOPIC_END, self.on_end, latched_qos(16))
         timeout = self.config.nodes.signals_timeout_s
         self._pairing_timer = self.create_timer(min(0.1, timeout / 4), self._on_quiet)
@@ -107,6 +109,9 @@ class GameBuilderNode(PipelineNode):
             self.builder = _live_builder(msg.map_path, origin, msg.tag, self.config)
         self.has_signals = bool(msg.has_signals)
         self.get_logger().info(f"building games of {msg.source} (tag {msg.tag})")
+        # only now: a replay waiting for its subscribers starts when the map is loaded
+        self.subscribe(M.AgentStateArray, TOPIC_AGENTS, self.on_agents)
+        self.subscribe(M.TrafficSignalArray, TOPIC_SIGNALS, self.on_signals)
         self._drain()
 
     @property
