@@ -9,11 +9,11 @@ once the dataset info (and, with signals, the frame's signal states) is there; t
 subscribes to the frames and signals only once the dataset info has come and the map is
 loaded, so a replay that waits for its subscribers (``wait_for_subscribers``) starts when the
 builder can build (the ego planner's first plan waited behind the map load, 0.18 s on the
-default scenario).  After the
-replay's end of stream and all its frames, it sends its own ``/hiergame/end``.  With ``ego``
-set to a vehicle id (the ego planner, issue 11), the ego's own game (it is the subject; the
-solver's plan is its decision there) is built and published first, as soon as it is built,
-so that the plan waits only for it; the other games follow, reusing its agents.
+default scenario).  After the replay's end of stream and all its frames, it sends its own
+``/hiergame/end``.  With ``ego`` set to a vehicle id (the ego planner, issue 11), the ego's own
+game (it is the subject; the solver's plan is its decision there) is built and published
+first, as soon as it is built, so that the plan waits only for it; the other games follow,
+reusing its agents.
 
 ``workers`` = 1 (issue 11: the second core) keeps the :class:`LiveGameBuilder` in one worker
 process (:class:`.workers.OrderedPool`; the builder's state is sequential, so one process):
