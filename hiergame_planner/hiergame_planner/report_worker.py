@@ -88,7 +88,7 @@ class FigureJob:
         try:
             answer, _ = self._proc.communicate(timeout=timeout)
             reply = json.loads(answer or b"{}")
-            if "files" not in reply:
+            if not reply.get("done"):
                 raise RuntimeError(reply.get("error") or
                                    f"worker exited with code {self._proc.returncode}")
             return True
@@ -114,8 +114,9 @@ def main() -> int:
     try:
         with open(line, "rb") as f:
             result, out, names = pickle.load(f)
-        files = [str(report.FIGURES[name](result, Path(out) / name)) for name in names]
-        reply = {"files": files}
+        for name in names:
+            report.FIGURES[name](result, Path(out) / name)
+        reply = {"done": True}
     except Exception as exc:  # noqa: BLE001 -- reported to the owner, which renders them
         reply = {"error": f"{type(exc).__name__}: {exc}"}
     sys.stdout.write(json.dumps(reply) + "\n")

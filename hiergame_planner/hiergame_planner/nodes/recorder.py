@@ -136,7 +136,6 @@ class RecorderNode(PipelineNode):
         #: stampless messages (a latched map) that came before any data time: written at the
         #: first data time, so that a bag's log times do not depend on which came first
         self._early: list[tuple[str, str, bytes]] = []
-        self._timed = False
         self.eval_pub = self.create_publisher(M.GameEvaluation, TOPIC_EVALUATION,
                                               stream_qos(self.qos_depth))
         self.summary_pub = self.create_publisher(M.EvaluationSummary, TOPIC_SUMMARY,
@@ -193,7 +192,7 @@ class RecorderNode(PipelineNode):
             t = stamp_of(msg) if msg is not None else read_stamp(data)
             if t is not None:
                 self._earliest = min(self._earliest, t)
-                self._latest, self._timed = max(self._latest, t), True
+                self._latest = max(self._latest, t)
                 self._now = self._now if self.hold else self._latest
                 if topic == TOPIC_AGENTS:
                     self.frame_stamps.append(t)
@@ -270,6 +269,11 @@ class RecorderNode(PipelineNode):
         (pipelined, the replay runs ahead: the markers were once logged at the second frame's
         time)."""
         return self._earliest if self.hold and self._timed else self._latest
+
+    @property
+    def _timed(self) -> bool:
+        """A stamped message has been received (there is a data time)."""
+        return self._earliest < math.inf
 
     def _emit(self, publisher, topic: str, msg, time: float | None = None) -> None:
         """Publish a message of this node and record (and serve live) it, at its stamp or
